@@ -1,0 +1,41 @@
+# grasp_nodes: every target sets up what is still missing (venv, pinned
+# dependencies, the grasp_msgs interface package), idempotently.
+PY ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+DEPS := $(VENV)/.deps.stamp
+MSGS := $(VENV)/.grasp_msgs.stamp
+
+.PHONY: setup demo test test-slow bench lint clean
+
+setup: $(MSGS)
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+$(DEPS): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e ".[interfaces,dev]"
+	touch $@
+
+$(MSGS): $(DEPS) $(wildcard msgs/*.xml msgs/*.txt msgs/msg/* msgs/srv/*)
+	tools/build_msgs.sh $(VENV)
+
+demo: setup
+	$(BIN)/grasp plan
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+test-slow: setup
+	# pytest exits 5 when no test carries the marker: not a failure
+	$(BIN)/python -m pytest -m slow; s=$$?; if [ $$s -eq 5 ]; then exit 0; else exit $$s; fi
+
+bench: setup
+	$(BIN)/python -m bench
+
+lint: setup
+	$(BIN)/ruff check grasp_nodes tests bench tools
+
+clean:
+	rm -rf build $(VENV)

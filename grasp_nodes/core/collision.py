@@ -1,0 +1,240 @@
+"""Collision checking of the robot against the scene and itself, with python-fcl (layer: core).
+
+Each robot link is a few primitives (box, cylinder, sphere).  A query computes FK
+once, culls candidate pairs with bounding spheres against object boxes in numpy,
+and asks FCL only about the pairs that survive.  Scene objects are FCL boxes,
+convex hulls (``fcl.Convex``) or, for non-convex solids, triangle meshes
+(``fcl.BVHModel``) with an inside test so a link swallowed whole is not missed.
+
+Contacts report the robot link, what it touches, a world point, the unit normal
+pointing from the other body towards the robot link (the direction that link
+must move to separate), and the penetration depth in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+
+from .geometry import quat_wxyz_from_xyzw
+from .robot import FINGERS, HAND_ROOT_LINK, RobotModel
+from .world import Scene, SceneObject
+
+# Arm links the hand is checked against (links beyond joint 3 are too close to the
+# wrist to meet the hand except through the wrist joints' own limits).
+ARM_LINKS_CHECKED_AGAINST_HAND = ("base_link", "link_1", "link_2", "link_3")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact: robot ``link`` touching ``other`` (an object id, or a link name when ``self_collision``).
+
+    point (3,) and normal (3,) in the world frame; normal from ``other`` towards ``link``;
+    depth >= 0 in metres.
+    """
+
+    link: str
+    other: str
+    point: np.ndarray
+    normal: np.ndarray
+    depth: float
+    self_collision: bool = False
+
+
+def fcl_transform(T: np.ndarray) -> fcl.Transform:
+    """An FCL transform from a 4x4 matrix (rotation passed as a matrix: no quaternion order to get wrong)."""
+    return fcl.Transform(T[:3, :3], T[:3, 3])
+
+
+def fcl_transform_from_pose(xyz, quat_xyzw) -> fcl.Transform:
+    """An FCL transform from a position and a message-order quaternion (x, y, z, w)."""
+    return fcl.Transform(quat_wxyz_from_xyzw(quat_xyzw), np.asarray(xyz, dtype=float))
+
+
+def fcl_geometry_of_object(obj: SceneObject) -> tuple[fcl.CollisionGeometry, bool]:
+    """FCL geometry of a scene object in its own frame, and whether it is a solid FCL shape."""
+    if obj.shape == "box":
+        return fcl.Box(*obj.size), True
+    poly = obj.local
+    if poly.is_convex():
+        flat = []
+        for f in poly.faces:
+            flat.append(len(f))
+            flat.extend(int(i) for i in f)
+        return fcl.Convex(poly.vertices.copy(), len(poly.faces), np.array(flat, dtype=np.int64)), True
+    model = fcl.BVHModel()
+    tris = poly.triangles()
+    model.beginModel(len(poly.vertices), len(tris))
+    model.addSubModel(poly.vertices.copy(), tris.astype(np.int64))
+    model.endModel()
+    return model, False
+
+
+def _fcl_primitive(kind: str, dims) -> fcl.CollisionGeometry:
+    if kind == "box":
+        return fcl.Box(*dims)
+    if kind == "cylinder":
+        return fcl.Cylinder(dims[0], dims[1])
+    return fcl.Sphere(dims[0])
+
+
+class CollisionChecker:
+    """Queries of one robot in one scene.
+
+    ``T_world_base`` comes from the scene.  All configurations are q (15,) rad.
+    """
+
+    def __init__(self, robot: RobotModel, scene: Scene):
+        self.robot, self.scene = robot, scene
+        self.T_world_base = scene.T_world_base
+        prims = [p for link in robot.link_names for p in robot.collision[link]]
+        self.prim_links = [p.link for p in prims]
+        self._prim_link_idx = np.array([robot.link_index[p.link] for p in prims])
+        self._T_link_prim = np.array([p.T_link_shape for p in prims])  # (P, 4, 4)
+        self._prim_radius = np.array([p.bounding_radius() for p in prims])
+        self._prim_obj = [fcl.CollisionObject(_fcl_primitive(p.kind, p.dims), fcl.Transform()) for p in prims]
+        self._prim_shape = prims
+        tips = {f"{f}_fingertip" for f in FINGERS}
+        self._is_tip = np.array([p.link in tips for p in prims])
+
+        self.object_ids = [o.id for o in scene.objects]
+        self._obj = []
+        self._obj_solid = []
+        lo, hi = [], []
+        for o in scene.objects:
+            geom, solid = fcl_geometry_of_object(o)
+            self._obj.append(fcl.CollisionObject(geom, fcl_transform(o.T_world_object)))
+            self._obj_solid.append(solid)
+            lo.append(o.solid.vertices.min(axis=0))
+            hi.append(o.solid.vertices.max(axis=0))
+        self._obj_lo = np.array(lo).reshape(-1, 3)
+        self._obj_hi = np.array(hi).reshape(-1, 3)
+        self._self_pairs = self._self_collision_pairs()
+
+    def _self_collision_pairs(self) -> np.ndarray:
+        """Primitive index pairs (K, 2) checked for self-collision.
+
+        The hand against itself and against the arm links up to the forearm, for
+        links not joined by a joint (adjacent links touch by construction).
+        """
+        hand = set(self.robot.link_names[self.robot.link_index[HAND_ROOT_LINK]:])
+        arm_side = set(ARM_LINKS_CHECKED_AGAINST_HAND)
+        pairs = []
+        P = len(self.prim_links)
+        for i in range(P):
+            for j in range(i + 1, P):
+                a, b = self.prim_links[i], self.prim_links[j]
+                if a == b or frozenset((a, b)) in self.robot.adjacent_pairs:
+                    continue
+                if (a in hand and b in hand) or (a in hand and b in arm_side) or (b in hand and a in arm_side):
+                    pairs.append((i, j))
+        return np.array(pairs, dtype=int).reshape(-1, 2)
+
+    # ------------------------------------------------------------ placing
+    def primitive_poses(self, q: np.ndarray, T_links: np.ndarray | None = None) -> np.ndarray:
+        """World poses (P, 4, 4) of every robot collision primitive at q (15,)."""
+        T = self.robot.fk(q) if T_links is None else T_links
+        return self.T_world_base @ T[self._prim_link_idx] @ self._T_link_prim
+
+    def _candidates(self, T_prims: np.ndarray) -> np.ndarray:
+        """(primitive, object) index pairs whose bounding sphere meets the object's box, (K, 2)."""
+        c = T_prims[:, None, :3, 3]  # (P, 1, 3)
+        r = self._prim_radius[:, None, None]
+        near = ((c + r >= self._obj_lo) & (c - r <= self._obj_hi)).all(axis=2)
+        return np.argwhere(near)
+
+    def _collide(self, i: int, T_prim: np.ndarray, obj: fcl.CollisionObject, want_contacts: bool, max_contacts: int = 4):
+        o = self._prim_obj[i]
+        o.setTransform(fcl_transform(T_prim))
+        req = fcl.CollisionRequest(num_max_contacts=max_contacts if want_contacts else 1, enable_contact=want_contacts)
+        res = fcl.CollisionResult()
+        hit = fcl.collide(o, obj, req, res)
+        return hit, res
+
+    # ------------------------------------------------------------ queries
+    def contacts(self, q: np.ndarray, target: str | None = None, include_self: bool = True) -> list[Contact]:
+        """Every contact of the robot at q with the scene (and itself).
+
+        With ``target``, fingertip contacts with that object are left out: a grasp
+        touches its target by design; ask :meth:`fingertip_contacts` for them.
+        """
+        T_prims = self.primitive_poses(q)
+        out: list[Contact] = []
+        for i, k in self._candidates(T_prims):
+            if target is not None and self._is_tip[i] and self.object_ids[k] == target:
+                continue
+            out.extend(self._object_contacts(i, k, T_prims[i]))
+        if include_self:
+            out.extend(self._self_contacts(T_prims))
+        return out
+
+    def fingertip_contacts(self, q: np.ndarray, target: str) -> list[Contact]:
+        """Contacts of the three fingertip spheres with the target object only."""
+        k = self.object_ids.index(target)
+        T_prims = self.primitive_poses(q)
+        out: list[Contact] = []
+        for i in np.nonzero(self._is_tip)[0]:
+            out.extend(self._object_contacts(int(i), k, T_prims[i]))
+        return out
+
+    def _object_contacts(self, i: int, k: int, T_prim: np.ndarray) -> list[Contact]:
+        hit, res = self._collide(i, T_prim, self._obj[k], True)
+        link, oid = self.prim_links[i], self.object_ids[k]
+        if hit:
+            # FCL's normal points from the first object (the link) to the second.
+            return [Contact(link, oid, np.array(c.pos), -np.array(c.normal), float(abs(c.penetration_depth)))
+                    for c in res.contacts]
+        if not self._obj_solid[k]:
+            centre = T_prim[:3, 3]
+            solid = self.scene.objects[k].solid
+            if solid.contains(centre[None])[0]:
+                # Swallowed whole by a non-convex solid (FCL's mesh is only a surface):
+                # report the way out, towards the nearest surface point; the depth is
+                # the centre's distance to it, a lower bound on the penetration.
+                nearest, dist = solid.closest_points(centre[None])
+                out_dir = (nearest[0] - centre) / max(dist[0], 1e-12)
+                return [Contact(link, oid, centre.copy(), out_dir, float(dist[0]))]
+        return []
+
+    def _self_contacts(self, T_prims: np.ndarray) -> list[Contact]:
+        pairs = self._self_pairs
+        if len(pairs) == 0:
+            return []
+        c = T_prims[:, :3, 3]
+        d = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1)
+        near = pairs[d <= self._prim_radius[pairs[:, 0]] + self._prim_radius[pairs[:, 1]]]
+        out = []
+        for i, j in near:
+            self._prim_obj[j].setTransform(fcl_transform(T_prims[j]))
+            hit, res = self._collide(int(i), T_prims[i], self._prim_obj[j], True, 1)
+            if hit:
+                cc = res.contacts[0]
+                out.append(Contact(self.prim_links[i], self.prim_links[j], np.array(cc.pos), -np.array(cc.normal),
+                                   float(abs(cc.penetration_depth)), True))
+        return out
+
+    def in_collision(self, q: np.ndarray, target: str | None = None, include_self: bool = True,
+                     T_links: np.ndarray | None = None) -> bool:
+        """Fast yes/no: does the robot at q touch any object (or itself)?
+
+        ``target`` excuses fingertip contacts with that object, as in :meth:`contacts`.
+        """
+        T_prims = self.primitive_poses(q, T_links)
+        for i, k in self._candidates(T_prims):
+            if target is not None and self._is_tip[i] and self.object_ids[k] == target:
+                continue
+            hit, _ = self._collide(int(i), T_prims[i], self._obj[k], False)
+            if hit:
+                return True
+            if not self._obj_solid[k] and self.scene.objects[k].solid.contains(T_prims[i][None, :3, 3])[0]:
+                return True
+        if include_self and self._self_contacts(T_prims):
+            return True
+        return False
+
+    def in_collision_batch(self, Q: np.ndarray, target: str | None = None, include_self: bool = True) -> np.ndarray:
+        """Yes/no for each configuration of Q (B, 15); returns (B,) bool.  FK runs once for the batch."""
+        T_all = self.robot.fk_batch(Q)
+        return np.array([self.in_collision(None, target, include_self, T_links=T) for T in T_all], dtype=bool)

@@ -1,0 +1,324 @@
+"""Polyhedra with planar polygonal faces (layer: core; numpy only).
+
+A :class:`Polyhedron` is the shape every scene object becomes: vertices (V, 3) in
+metres, faces as lists of vertex indices counter-clockwise seen from outside, and
+per-face outward unit normals and plane offsets (n . x = offset on the face).
+Faces may be non-convex and the solid may be non-convex; faces must be planar and
+the surface closed and consistently oriented.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class PolyhedronError(ValueError):
+    """Raised with a message naming the offending face or edge; the loader adds file/object."""
+
+    def __init__(self, message: str, field: str):
+        super().__init__(message)
+        self.field = field
+
+
+def newell_normal(points: np.ndarray) -> np.ndarray:
+    """Newell's area vector (3,) of a planar polygon (N, 3): normal times twice the area."""
+    nxt = np.roll(points, -1, axis=0)
+    return np.array([
+        np.sum((points[:, 1] - nxt[:, 1]) * (points[:, 2] + nxt[:, 2])),
+        np.sum((points[:, 2] - nxt[:, 2]) * (points[:, 0] + nxt[:, 0])),
+        np.sum((points[:, 0] - nxt[:, 0]) * (points[:, 1] + nxt[:, 1])),
+    ])
+
+
+def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (3,) spanning the plane with normal n, with u x v = n."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(n, a)
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
+    """Ear-clipping triangulation of a simple counter-clockwise polygon (N, 2).
+
+    Returns index triples, counter-clockwise.  Handles non-convex polygons; O(N^2).
+    """
+    idx = list(range(len(points2d)))
+    tris: list[tuple[int, int, int]] = []
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    guard = 0
+    while len(idx) > 3 and guard < 10 * len(points2d) ** 2:
+        guard += 1
+        n = len(idx)
+        for k in range(n):
+            i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % n]
+            a, b, c = points2d[i0], points2d[i1], points2d[i2]
+            if cross(a, b, c) <= 1e-14:  # reflex or collinear corner: not an ear
+                if abs(cross(a, b, c)) <= 1e-14 and n > 3:
+                    # a collinear vertex contributes no area; drop it from the outline
+                    pass
+                else:
+                    continue
+            inside = False
+            for j in idx:
+                if j in (i0, i1, i2):
+                    continue
+                p = points2d[j]
+                if cross(a, b, p) >= -1e-14 and cross(b, c, p) >= -1e-14 and cross(c, a, p) >= -1e-14:
+                    inside = True
+                    break
+            if inside:
+                continue
+            if abs(cross(a, b, c)) > 1e-14:
+                tris.append((i0, i1, i2))
+            idx.pop(k)
+            break
+        else:
+            break  # no ear found: polygon not simple; stop rather than loop forever
+    if len(idx) == 3:
+        a, b, c = (points2d[i] for i in idx)
+        if abs(cross(a, b, c)) > 1e-14:
+            tris.append((idx[0], idx[1], idx[2]))
+    return tris
+
+
+@dataclass
+class Polyhedron:
+    """A closed polyhedral surface.
+
+    vertices: (V, 3) m.  faces: list of index arrays, counter-clockwise from outside.
+    normals: (F, 3) outward unit normals.  offsets: (F,) with normals[f] . x = offsets[f]
+    on face f.  areas: (F,) m^2.
+    """
+
+    vertices: np.ndarray
+    faces: list[np.ndarray]
+    normals: np.ndarray = field(init=False)
+    offsets: np.ndarray = field(init=False)
+    areas: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.vertices = np.asarray(self.vertices, dtype=float)
+        self.faces = [np.asarray(f, dtype=int) for f in self.faces]
+        self.validate()
+
+    # -------------------------------------------------------------- checks
+    def validate(self) -> None:
+        """Check indices, planarity, closure and orientation; raise PolyhedronError."""
+        V = self.vertices
+        if V.ndim != 2 or V.shape[1] != 3 or len(V) < 4:
+            raise PolyhedronError("needs at least four vertices of three coordinates each", "vertices")
+        if not np.all(np.isfinite(V)):
+            raise PolyhedronError("has a non-finite coordinate", "vertices")
+        if len(self.faces) < 4:
+            raise PolyhedronError("needs at least four faces", "faces")
+        extent = float(np.ptp(V, axis=0).max())
+        if extent <= 0:
+            raise PolyhedronError("all vertices coincide", "vertices")
+        tol = 1e-6 * max(extent, 1e-3)
+        normals, offsets, areas = [], [], []
+        for fi, f in enumerate(self.faces):
+            if f.ndim != 1 or len(f) < 3:
+                raise PolyhedronError(f"face {fi} has fewer than three vertices", f"faces[{fi}]")
+            if f.min() < 0 or f.max() >= len(V):
+                raise PolyhedronError(f"face {fi} has a vertex index out of range 0..{len(V) - 1}", f"faces[{fi}]")
+            if len(set(f.tolist())) != len(f):
+                raise PolyhedronError(f"face {fi} repeats a vertex", f"faces[{fi}]")
+            P = V[f]
+            area_vec = newell_normal(P)
+            area2 = float(np.linalg.norm(area_vec))
+            if area2 <= tol * tol:
+                raise PolyhedronError(f"face {fi} has no area", f"faces[{fi}]")
+            n = area_vec / area2
+            d = P @ n
+            off = float(d.mean())
+            if np.abs(d - off).max() > tol:
+                raise PolyhedronError(
+                    f"face {fi} is not planar (a vertex lies {np.abs(d - off).max():.3g} m off its plane)", f"faces[{fi}]")
+            normals.append(n)
+            offsets.append(off)
+            areas.append(0.5 * area2)
+        # Closure and orientation: every directed edge once, its reverse once.
+        directed: dict[tuple[int, int], int] = {}
+        for fi, f in enumerate(self.faces):
+            for a, b in zip(f, np.roll(f, -1)):
+                key = (int(a), int(b))
+                if key in directed:
+                    raise PolyhedronError(
+                        f"edge {key[0]}-{key[1]} runs the same way in faces {directed[key]} and {fi}: inconsistently oriented",
+                        f"faces[{fi}]")
+                directed[key] = fi
+        for (a, b), fi in directed.items():
+            if (b, a) not in directed:
+                raise PolyhedronError(f"edge {a}-{b} of face {fi} has no neighbouring face: the surface is open", f"faces[{fi}]")
+        self.normals = np.array(normals)
+        self.offsets = np.array(offsets)
+        self.areas = np.array(areas)
+        if self.volume() <= 0:
+            raise PolyhedronError("faces are clockwise seen from outside (the volume is negative)", "faces")
+
+    # ------------------------------------------------------------ geometry
+    def volume(self) -> float:
+        """Enclosed volume, m^3 (divergence theorem over the faces)."""
+        return float(sum(a * o for a, o in zip(self.areas, self.offsets)) / 3.0)
+
+    def centroid(self) -> np.ndarray:
+        """Centre of the vertices (3,) (not the centre of mass)."""
+        return self.vertices.mean(axis=0)
+
+    def is_convex(self, tol: float = 1e-9) -> bool:
+        """Whether every vertex lies on the inner side of every face plane."""
+        dist = self.vertices @ self.normals.T - self.offsets  # (V, F)
+        scale = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
+        return bool(dist.max() <= tol * scale + 1e-12)
+
+    def triangles(self) -> np.ndarray:
+        """Triangulation of the faces, (T, 3) vertex indices, counter-clockwise from outside."""
+        out = []
+        for f, n in zip(self.faces, self.normals):
+            if len(f) == 3:
+                out.append(tuple(f))
+                continue
+            u, v = _plane_basis(n)
+            P = self.vertices[f]
+            pts2 = np.stack([P @ u, P @ v], axis=1)
+            for a, b, c in triangulate_polygon(pts2):
+                out.append((f[a], f[b], f[c]))
+        return np.array(out, dtype=int)
+
+    def transformed(self, T: np.ndarray) -> Polyhedron:
+        """The same solid moved by the rigid transform T (4, 4)."""
+        return Polyhedron(self.vertices @ T[:3, :3].T + T[:3, 3], [f.copy() for f in self.faces])
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Whether each of ``points`` (N, 3) lies inside the solid (generalised winding number)."""
+        tris = self.vertices[self.triangles()]  # (T, 3, 3)
+        a = tris[None, :, 0, :] - points[:, None, :]
+        b = tris[None, :, 1, :] - points[:, None, :]
+        c = tris[None, :, 2, :] - points[:, None, :]
+        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+        det = np.einsum("ntk,ntk->nt", a, np.cross(b, c))
+        den = la * lb * lc + np.einsum("ntk,ntk->nt", a, b) * lc + np.einsum("ntk,ntk->nt", b, c) * la \
+            + np.einsum("ntk,ntk->nt", c, a) * lb
+        winding = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
+        return winding > 0.5
+
+    def closest_points(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest surface point (N, 3) to each of ``points`` (N, 3), and the distances (N,).
+
+        Exact point-triangle distance (Ericson, Real-Time Collision Detection 5.1.5)
+        over the face triangulation, vectorised over points and triangles.
+        """
+        tris = self.vertices[self.triangles()]
+        p = np.asarray(points, dtype=float)[:, None, :]  # (N, 1, 3)
+        a, b, c = tris[None, :, 0], tris[None, :, 1], tris[None, :, 2]
+        ab, ac, ap = b - a, c - a, p - a
+        d1, d2 = np.sum(ab * ap, -1), np.sum(ac * ap, -1)
+        bp = p - b
+        d3, d4 = np.sum(ab * bp, -1), np.sum(ac * bp, -1)
+        cp = p - c
+        d5, d6 = np.sum(ab * cp, -1), np.sum(ac * cp, -1)
+        va = d3 * d6 - d5 * d4
+        vb = d5 * d2 - d1 * d6
+        vc = d1 * d4 - d3 * d2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            denom = 1.0 / (va + vb + vc)
+            v = vb * denom
+            w = vc * denom
+            q = a + ab * v[..., None] + ac * w[..., None]  # interior of the face
+            t_ab = d1 / (d1 - d3)
+            t_ac = d2 / (d2 - d6)
+            t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        regions = [
+            ((d1 <= 0) & (d2 <= 0), a + 0 * q),
+            ((d3 >= 0) & (d4 <= d3), b + 0 * q),
+            ((d6 >= 0) & (d5 <= d6), c + 0 * q),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[..., None]),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[..., None]),
+            ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[..., None]),
+        ]
+        done = np.zeros(q.shape[:2], dtype=bool)
+        for mask, point in regions:
+            take = mask & ~done
+            q = np.where(take[..., None], point, q)
+            done |= take
+        dist = np.linalg.norm(q - p, axis=-1)  # (N, T)
+        k = np.argmin(dist, axis=1)
+        rows = np.arange(len(k))
+        return q[rows, k], dist[rows, k]
+
+    @classmethod
+    def box(cls, size) -> Polyhedron:
+        """Axis-aligned box centred at the origin with full side lengths size (3,), m."""
+        hx, hy, hz = (0.5 * float(s) for s in size)
+        V = np.array([[x, y, z] for z in (-hz, hz) for y in (-hy, hy) for x in (-hx, hx)])
+        faces = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+        return cls(V, faces)
+
+    @classmethod
+    def from_triangles(cls, vertices: np.ndarray, triangles: np.ndarray) -> Polyhedron:
+        """Merge coplanar edge-adjacent triangles (T, 3) into polygonal faces.
+
+        A merged region whose outline is not one simple loop (a face with a hole,
+        or two regions touching at a vertex) keeps its triangles as separate faces.
+        """
+        V = np.asarray(vertices, dtype=float)
+        tris = np.asarray(triangles, dtype=int)
+        P = V[tris]
+        nvec = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+        norms = np.linalg.norm(nvec, axis=1)
+        keep = norms > 1e-15
+        tris, nvec, norms = tris[keep], nvec[keep], norms[keep]
+        n = nvec / norms[:, None]
+        off = np.einsum("ij,ij->i", n, V[tris[:, 0]])
+        scale = max(float(np.ptp(V, axis=0).max()), 1e-3)
+        parent = list(range(len(tris)))
+
+        def find(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        edge_owner: dict[tuple[int, int], int] = {}
+        for t, (a, b, c) in enumerate(tris):
+            for e in ((a, b), (b, c), (c, a)):
+                edge_owner[(int(e[0]), int(e[1]))] = t
+        for (a, b), t in edge_owner.items():
+            u = edge_owner.get((b, a))
+            if u is not None and n[t] @ n[u] > 1 - 1e-9 and abs(off[t] - off[u]) < 1e-7 * scale:
+                parent[find(t)] = find(u)
+        groups: dict[int, list[int]] = {}
+        for t in range(len(tris)):
+            groups.setdefault(find(t), []).append(t)
+        faces: list[list[int]] = []
+        for members in groups.values():
+            edges = {(int(e[0]), int(e[1])) for t in members for e in
+                     ((tris[t][0], tris[t][1]), (tris[t][1], tris[t][2]), (tris[t][2], tris[t][0]))}
+            boundary = [(a, b) for (a, b) in edges if (b, a) not in edges]
+            nxt: dict[int, int] = {}
+            simple = True
+            for a, b in boundary:
+                if a in nxt:
+                    simple = False
+                nxt[a] = b
+            loop: list[int] = []
+            if simple and boundary:
+                start = boundary[0][0]
+                v = start
+                while True:
+                    loop.append(v)
+                    v = nxt[v]
+                    if v == start or len(loop) > len(boundary):
+                        break
+                simple = len(loop) == len(boundary)
+            if simple:
+                faces.append(loop)
+            else:
+                faces.extend([list(map(int, tris[t])) for t in members])
+        return cls(V, faces)

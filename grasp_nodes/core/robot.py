@@ -1,0 +1,518 @@
+"""Robot model: the Puma 560 with the Salisbury hand, loaded from URDF (layer: core).
+
+Kinematics are computed from arrays extracted once from the URDF, so forward
+kinematics of every link is a handful of vectorised numpy operations, for one
+configuration or for a batch.  Joint vectors ``q`` always hold the 15 actuated
+joints in :attr:`RobotModel.joint_names` order (arm joint_1..6, then the fingers
+left, right, thumb, joints 1..3 each), in radians.  Poses are in the frame of
+``base_link`` unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import NoIKSolutionError, URDFError
+from .geometry import rot_x, rot_z, transform
+from .paths import DEFAULT_ROBOT_CONFIG, DEFAULT_URDF
+
+ARM_JOINTS = tuple(f"joint_{k}" for k in range(1, 7))
+FINGERS = ("left", "right", "thumb")
+FINGER_JOINTS = tuple(f"{f}_joint_{k}" for f in FINGERS for k in (1, 2, 3))
+JOINT_NAMES = ARM_JOINTS + FINGER_JOINTS
+HAND_ROOT_LINK = "palm"
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """One collision or visual primitive of a link.
+
+    kind: 'box' (dims = full sizes x, y, z), 'cylinder' (dims = radius, length, axis z)
+    or 'sphere' (dims = radius,); ``T_link_shape`` (4, 4) places it in the link frame.
+    """
+
+    link: str
+    kind: str
+    dims: tuple[float, ...]
+    T_link_shape: np.ndarray
+
+    def bounding_radius(self) -> float:
+        """Radius (m) of the sphere about the shape's centre that encloses it."""
+        if self.kind == "box":
+            return 0.5 * float(np.linalg.norm(self.dims))
+        if self.kind == "cylinder":
+            return float(math.hypot(self.dims[0], 0.5 * self.dims[1]))
+        return float(self.dims[0])
+
+
+@dataclass(frozen=True)
+class FingerKinematics:
+    """The structure finger IK relies on, read from the URDF.
+
+    Joint 1 turns about the palm z axis at ``T_palm_base``; joint 2 sits ``l1`` up that
+    axis; joints 2 and 3 turn about the finger frame's y axis, links of length ``l2``
+    and ``l3`` (m) to the fingertip centre.
+    """
+
+    name: str
+    T_palm_base: np.ndarray  # (4, 4) joint 1 frame at zero angle, in the palm frame
+    l1: float
+    l2: float
+    l3: float
+    lower: np.ndarray  # (3,) rad
+    upper: np.ndarray  # (3,) rad
+
+
+def _within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float = 1e-9) -> bool:
+    return bool(np.all(q >= lower - tol) and np.all(q <= upper + tol))
+
+
+def _fit_into_limits(angle: float, lo: float, hi: float, ref: float) -> float | None:
+    """The representative angle + 2 pi k within [lo, hi] nearest ``ref``, or None."""
+    k_lo = math.ceil((lo - 1e-9 - angle) / (2 * math.pi))
+    k_hi = math.floor((hi + 1e-9 - angle) / (2 * math.pi))
+    if k_lo > k_hi:
+        return None
+    cands = [angle + 2 * math.pi * k for k in range(k_lo, k_hi + 1)]
+    return min(cands, key=lambda a: abs(a - ref))
+
+
+class RobotModel:
+    """Kinematics of the arm and hand from a URDF.
+
+    Attributes:
+        joint_names: the 15 actuated joints, in q order.
+        link_names: every link, parents before children; index ``i`` of FK output.
+        lower, upper: joint limits (15,), rad.
+        collision: primitives of each link, by link name.
+        named_poses: name -> q (15,) (arm poses with the hand open).
+    """
+
+    def __init__(self, urdf_path: str | Path = DEFAULT_URDF, config_path: str | Path = DEFAULT_ROBOT_CONFIG):
+        self.urdf_path = Path(urdf_path)
+        self._load_urdf(self.urdf_path)
+        self._load_config(Path(config_path))
+
+    # ---------------------------------------------------------------- loading
+    def _load_urdf(self, path: Path) -> None:
+        import yourdfpy  # import here: loading is the only place that needs it
+
+        if not path.is_file():
+            raise URDFError(f"URDF {path}: file not found")
+        try:
+            urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
+        except Exception as exc:  # yourdfpy raises many kinds; report them as one
+            raise URDFError(f"URDF {path}: cannot be parsed: {exc}") from exc
+        self.urdf_text = path.read_text()
+        self._check_files(urdf, path)
+        robot = urdf.robot
+        joints = {j.name: j for j in robot.joints}
+        child_joint = {j.child: j for j in robot.joints}
+        roots = [link.name for link in robot.links if link.name not in child_joint]
+        if roots != ["base_link"]:
+            raise URDFError(f"URDF {path}: the root link must be 'base_link', found {roots}")
+        actuated = [j.name for j in robot.joints if j.type in ("revolute", "continuous", "prismatic")]
+        if sorted(actuated) != sorted(JOINT_NAMES):
+            raise URDFError(f"URDF {path}: actuated joints must be {list(JOINT_NAMES)}, found {actuated}")
+        self.joint_names: list[str] = list(JOINT_NAMES)
+        jindex = {n: i for i, n in enumerate(self.joint_names)}
+
+        # Links in breadth-first order from the root, so parents come first.
+        children: dict[str, list] = {}
+        for j in robot.joints:
+            children.setdefault(j.parent, []).append(j)
+        order, parent_idx, joint_idx, origins, axes = ["base_link"], [-1], [-1], [np.eye(4)], [np.zeros(3)]
+        kinds = [None]
+        k = 0
+        while k < len(order):
+            for j in children.get(order[k], []):
+                order.append(j.child)
+                parent_idx.append(k)
+                origins.append(np.array(j.origin if j.origin is not None else np.eye(4), dtype=float))
+                if j.type == "fixed":
+                    joint_idx.append(-1)
+                    axes.append(np.zeros(3))
+                    kinds.append(None)
+                else:
+                    if j.type == "prismatic":
+                        raise URDFError(f"URDF {path}: joint '{j.name}' is prismatic; only revolute joints are modelled")
+                    joint_idx.append(jindex[j.name])
+                    ax = np.array(j.axis if j.axis is not None else [1, 0, 0], dtype=float)
+                    axes.append(ax / np.linalg.norm(ax))
+                    kinds.append(j.type)
+            k += 1
+        self.link_names: list[str] = order
+        self.link_index = {n: i for i, n in enumerate(order)}
+        self._parent = np.array(parent_idx)
+        self._joint_of_link = np.array(joint_idx)
+        self._origin = np.array(origins)  # (L, 4, 4)
+        self._axis = np.array(axes)  # (L, 3)
+        ax = self._axis
+        K = np.zeros((len(order), 3, 3))
+        K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -ax[:, 2], ax[:, 1], -ax[:, 0]
+        K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = ax[:, 2], -ax[:, 1], ax[:, 0]
+        self._K, self._K2 = K, K @ K
+        self._I3 = np.eye(3)
+        self._moving = self._joint_of_link >= 0
+        self._qsel = np.where(self._moving, self._joint_of_link, 0)
+        self._levels = self._tree_levels()
+
+        lower, upper, effort, velocity = (np.zeros(15) for _ in range(4))
+        for name, i in jindex.items():
+            lim = joints[name].limit
+            if joints[name].type == "continuous" or lim is None or lim.lower is None or lim.upper is None:
+                raise URDFError(f"URDF {path}: joint '{name}' needs lower and upper limits")
+            lower[i], upper[i] = lim.lower, lim.upper
+            effort[i], velocity[i] = lim.effort or 0.0, lim.velocity or 0.0
+        self.lower, self.upper, self.effort, self.velocity = lower, upper, effort, velocity
+
+        # ancestors[l, j]: joint j moves link l.
+        anc = np.zeros((len(order), 15), dtype=bool)
+        for i in range(1, len(order)):
+            anc[i] = anc[self._parent[i]]
+            if self._joint_of_link[i] >= 0:
+                anc[i, self._joint_of_link[i]] = True
+        self._ancestors = anc
+
+        self.collision: dict[str, list[Primitive]] = {n: [] for n in order}
+        self.visual: dict[str, list[Primitive]] = {n: [] for n in order}
+        for link in robot.links:
+            for attr, target in (("collisions", self.collision), ("visuals", self.visual)):
+                for elem in getattr(link, attr):
+                    target[link.name].append(self._primitive(link.name, elem, path))
+        self._extract_puma(joints, path)
+        self._extract_fingers(joints, path)
+        self.adjacent_pairs = self._adjacency()
+
+    def _tree_levels(self) -> list[tuple[slice, object]]:
+        """Breadth-first levels of the tree: (children slice, parent index or slice).
+
+        Links of one depth are contiguous in BFS order, so FK composes each level
+        with one matmul; a level whose children share one parent broadcasts it.
+        """
+        depth = np.zeros(len(self._parent), dtype=int)
+        for i in range(1, len(depth)):
+            depth[i] = depth[self._parent[i]] + 1
+        levels = []
+        for d in range(1, depth.max() + 1):
+            idx = np.nonzero(depth == d)[0]
+            children = slice(int(idx[0]), int(idx[-1]) + 1)
+            par = self._parent[idx]
+            if np.all(par == par[0]):
+                parents: object = slice(int(par[0]), int(par[0]) + 1)
+            elif np.all(np.diff(par) == 1):
+                parents = slice(int(par[0]), int(par[-1]) + 1)
+            else:
+                parents = par
+            levels.append((children, parents))
+        return levels
+
+    @staticmethod
+    def _check_files(urdf, path: Path) -> None:
+        """Every mesh a URDF names must exist: an unresolved file is an error, not a warning."""
+        for link in urdf.robot.links:
+            for elem in list(link.visuals) + list(link.collisions):
+                mesh = elem.geometry.mesh if elem.geometry is not None else None
+                if mesh is None:
+                    continue
+                fname = mesh.filename
+                if fname.startswith("package://") or fname.startswith("file://"):
+                    raise URDFError(f"URDF {path}: link '{link.name}': mesh '{fname}' cannot be resolved (no ROS package paths here)")
+                if not (path.parent / fname).is_file():
+                    raise URDFError(f"URDF {path}: link '{link.name}': mesh file '{fname}' not found")
+
+    @staticmethod
+    def _primitive(link: str, elem, path: Path) -> Primitive:
+        g = elem.geometry
+        T = np.array(elem.origin if elem.origin is not None else np.eye(4), dtype=float)
+        if g.box is not None:
+            return Primitive(link, "box", tuple(float(v) for v in g.box.size), T)
+        if g.cylinder is not None:
+            return Primitive(link, "cylinder", (float(g.cylinder.radius), float(g.cylinder.length)), T)
+        if g.sphere is not None:
+            return Primitive(link, "sphere", (float(g.sphere.radius),), T)
+        raise URDFError(f"URDF {path}: link '{link}': only box, cylinder and sphere geometry is supported")
+
+    def _adjacency(self) -> set[frozenset[str]]:
+        """Pairs of links joined by one joint, treating fixed joints as welds."""
+        weld = list(range(len(self.link_names)))
+        for i in range(1, len(self.link_names)):
+            if self._joint_of_link[i] < 0:
+                weld[i] = weld[self._parent[i]]
+        pairs = set()
+        for i in range(1, len(self.link_names)):
+            for j in range(1, len(self.link_names)):
+                gi, gj = weld[i], weld[j]
+                if i != j and (gi == gj or weld[self._parent[gi]] == gj or weld[self._parent[gj]] == gi):
+                    pairs.add(frozenset((self.link_names[i], self.link_names[j])))
+        return pairs
+
+    def _extract_puma(self, joints, path: Path) -> None:
+        """Standard-DH parameters (d, a, alpha) of the arm from the joint origins."""
+        d, a, alpha = np.zeros(6), np.zeros(6), np.zeros(6)
+        names = [f"joint_{k}" for k in range(2, 7)] + ["flange_fixed"]
+        if "flange_fixed" not in joints:
+            raise URDFError(f"URDF {path}: missing fixed joint 'flange_fixed' to link 'flange'")
+        for k, name in enumerate(names):
+            T = np.array(joints[name].origin)
+            a[k], d[k] = T[0, 3], T[2, 3]
+            alpha[k] = math.atan2(T[2, 1], T[1, 1])
+            expected = transform(rot_x(alpha[k]), [a[k], 0.0, d[k]])
+            if not np.allclose(T, expected, atol=1e-9):
+                raise URDFError(f"URDF {path}: joint '{name}' origin is not of the form Tz(d) Tx(a) Rx(alpha)")
+        if not np.allclose(np.array(joints["joint_1"].origin), np.eye(4)):
+            raise URDFError(f"URDF {path}: joint_1 must sit at the base_link origin")
+        if abs(a[3]) + abs(a[4]) + abs(a[5]) + abs(d[4]) > 1e-12:
+            raise URDFError(f"URDF {path}: the analytic IK needs a spherical wrist (a4 = a5 = a6 = d5 = 0)")
+        self.dh_d, self.dh_a, self.dh_alpha = d, a, alpha
+
+    def _extract_fingers(self, joints, path: Path) -> None:
+        self.fingers: dict[str, FingerKinematics] = {}
+        for f in FINGERS:
+            try:
+                j1, j2, j3 = (joints[f"{f}_joint_{k}"] for k in (1, 2, 3))
+                jt = joints[f"{f}_fingertip_fixed"]
+            except KeyError as exc:
+                raise URDFError(f"URDF {path}: finger '{f}' lacks joint {exc}") from exc
+            ok = (
+                j1.parent == HAND_ROOT_LINK
+                and np.allclose(j1.axis, [0, 0, 1]) and np.allclose(j2.axis, [0, 1, 0]) and np.allclose(j3.axis, [0, 1, 0])
+                and np.allclose(np.array(j2.origin)[:3, :3], np.eye(3)) and np.allclose(np.array(j2.origin)[:2, 3], 0)
+                and np.allclose(np.array(j3.origin)[:3, :3], np.eye(3)) and np.allclose(np.array(j3.origin)[:2, 3], 0)
+                and np.allclose(np.array(jt.origin)[:3, :3], np.eye(3)) and np.allclose(np.array(jt.origin)[:2, 3], 0)
+            )
+            if not ok:
+                raise URDFError(f"URDF {path}: finger '{f}' does not have the Salisbury structure finger IK needs")
+            i = self.joint_names.index(f"{f}_joint_1")
+            self.fingers[f] = FingerKinematics(
+                f, np.array(j1.origin, dtype=float), float(np.array(j2.origin)[2, 3]),
+                float(np.array(j3.origin)[2, 3]), float(np.array(jt.origin)[2, 3]),
+                self.lower[i:i + 3].copy(), self.upper[i:i + 3].copy())
+        tips = {f: self.collision.get(f"{f}_fingertip", []) for f in FINGERS}
+        radii = {f: [p.dims[0] for p in prims if p.kind == "sphere"] for f, prims in tips.items()}
+        if any(len(r) != 1 for r in radii.values()) or len({r[0] for r in radii.values()}) != 1:
+            raise URDFError(f"URDF {path}: each <finger>_fingertip needs one sphere collision, of one radius")
+        self.fingertip_radius = radii["left"][0]
+        palm = joints.get("palm_fixed")
+        if palm is None or not np.allclose(np.array(palm.origin), np.eye(4)):
+            raise URDFError(f"URDF {path}: the palm frame must coincide with the flange frame")
+
+    def _load_config(self, path: Path) -> None:
+        try:
+            cfg = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise URDFError(f"robot config {path}: {exc}") from exc
+        try:
+            hand_open = np.array([cfg["hand_poses"]["open"][f] for f in FINGERS], dtype=float).reshape(9)
+            self.hand_poses = {name: np.array([v[f] for f in FINGERS], dtype=float).reshape(9)
+                               for name, v in cfg["hand_poses"].items()}
+            self.arm_poses = {name: np.array(v, dtype=float).reshape(6) for name, v in cfg["arm_poses"].items()}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise URDFError(f"robot config {path}: needs arm_poses and hand_poses.open per finger: {exc}") from exc
+        self.hand_open = hand_open
+        self.named_poses = {n: np.concatenate([q, hand_open]) for n, q in self.arm_poses.items()}
+        for n, q in self.named_poses.items():
+            if not self.within_limits(q):
+                raise URDFError(f"robot config {path}: pose '{n}' is outside the joint limits")
+
+    # ------------------------------------------------------------ kinematics
+    def full_q(self, q_arm, q_hand=None) -> np.ndarray:
+        """All 15 joints (15,) from arm joints (6,) and hand joints (9,) (default: open)."""
+        return np.concatenate([np.asarray(q_arm, dtype=float), self.hand_open if q_hand is None else np.asarray(q_hand, dtype=float)])
+
+    def within_limits(self, q, tol: float = 1e-9) -> bool:
+        """Whether every joint of q (15,) is within its limits."""
+        return _within(np.asarray(q, dtype=float), self.lower, self.upper, tol)
+
+    def fk_batch(self, Q: np.ndarray) -> np.ndarray:
+        """Poses of every link in base_link for a batch of configurations.
+
+        Q: (B, 15) rad.  Returns T_base_link (B, L, 4, 4), L = len(link_names).
+        """
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        angles = Q[:, self._qsel] * self._moving  # (B, L); fixed links turn by 0
+        s = np.sin(angles)[..., None, None]
+        c = np.cos(angles)[..., None, None]
+        R = self._I3 + s * self._K + (1.0 - c) * self._K2  # (B, L, 3, 3), Rodrigues
+        T = np.broadcast_to(self._origin, (Q.shape[0],) + self._origin.shape).copy()
+        np.matmul(self._origin[:, :3, :3], R, out=T[..., :3, :3])
+        for children, parents in self._levels:
+            T[:, children] = T[:, parents] @ T[:, children]
+        return T
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """Poses of every link in base_link, T_base_link (L, 4, 4), for q (15,) rad.
+
+        The same computation as :meth:`fk_batch` without the batch axis, which
+        halves numpy's per-call overhead for the single configuration.
+        """
+        angles = np.asarray(q, dtype=float)[self._qsel] * self._moving
+        s = np.sin(angles)[:, None, None]
+        c = np.cos(angles)[:, None, None]
+        R = self._I3 + s * self._K + (1.0 - c) * self._K2
+        T = self._origin.copy()
+        np.matmul(self._origin[:, :3, :3], R, out=T[:, :3, :3])
+        for children, parents in self._levels:
+            T[children] = T[parents] @ T[children]
+        return T
+
+    def link_pose(self, q: np.ndarray, link: str) -> np.ndarray:
+        """T_base_link (4, 4) of one link."""
+        return self.fk(q)[self.link_index[link]]
+
+    def jacobian(self, q: np.ndarray, link: str, point_in_link=(0.0, 0.0, 0.0), T_all: np.ndarray | None = None) -> np.ndarray:
+        """Geometric Jacobian (6, 15) of a point fixed on ``link``, in base_link.
+
+        Rows 0-2: linear velocity of the point (m/s per rad/s); rows 3-5: angular
+        velocity of the link.  ``point_in_link`` (3,) in the link frame, m.
+        ``T_all`` may pass an FK result already computed for q.
+        """
+        T = self.fk(q) if T_all is None else T_all
+        li = self.link_index[link]
+        p = T[li, :3, :3] @ np.asarray(point_in_link, dtype=float) + T[li, :3, 3]
+        J = np.zeros((6, 15))
+        moving_links = np.nonzero(self._moving)[0]
+        for lj in moving_links:
+            j = self._joint_of_link[lj]
+            if not self._ancestors[li, j]:
+                continue
+            z = T[lj, :3, :3] @ self._axis[lj]
+            J[:3, j] = np.cross(z, p - T[lj, :3, 3])
+            J[3:, j] = z
+        return J
+
+    # -------------------------------------------------------------------- IK
+    def _R03(self, q1: float, q2: float, q3: float) -> np.ndarray:
+        al = self.dh_alpha
+        return rot_z(q1) @ rot_x(al[0]) @ rot_z(q2) @ rot_x(al[1]) @ rot_z(q3) @ rot_x(al[2])
+
+    def arm_fk(self, q_arm) -> np.ndarray:
+        """T_base_flange (4, 4) from the six arm joints by the DH chain (used to verify IK)."""
+        T = np.eye(4)
+        for k in range(6):
+            T = T @ transform(rot_z(q_arm[k])) @ transform(rot_x(self.dh_alpha[k]), [self.dh_a[k], 0, self.dh_d[k]])
+        return T
+
+    def arm_ik(self, T_base_flange: np.ndarray, q_ref=None, tol: float = 1e-6) -> list[np.ndarray]:
+        """Every arm configuration (6,) within limits that puts the flange at a pose.
+
+        Closed form for the Puma's spherical wrist: two shoulder, two elbow and two
+        wrist branches (up to 8).  Each angle is taken modulo 2 pi into its limits,
+        nearest ``q_ref`` (6,) (default zero); solutions are sorted by distance to
+        ``q_ref`` and verified by forward kinematics to ``tol`` (m and rad).
+        """
+        T = np.asarray(T_base_flange, dtype=float)
+        ref = np.zeros(6) if q_ref is None else np.asarray(q_ref, dtype=float)[:6]
+        d, a = self.dh_d, self.dh_a
+        R06 = T[:3, :3]
+        pw = T[:3, 3] - d[5] * R06[:, 2]
+        px, py, pz = pw
+        r = math.hypot(px, py)
+        off = d[1] + d[2]  # lateral offset of the wrist from the joint 1 axis
+        if r < abs(off) - 1e-12:
+            return []
+        L = math.hypot(a[2], d[3])
+        beta = math.atan2(d[3], a[2])
+        sols: list[np.ndarray] = []
+        base = math.asin(max(-1.0, min(1.0, off / r))) if r > 0 else 0.0
+        phi0 = math.atan2(py, px)
+        for q1 in (phi0 + base, phi0 + math.pi - base):
+            c1, s1 = math.cos(q1), math.sin(q1)
+            X = c1 * px + s1 * py - a[0]
+            Y = pz - d[0]
+            D = (X * X + Y * Y - a[1] ** 2 - L * L) / (2 * a[1] * L)
+            if abs(D) > 1.0 + 1e-12:
+                continue
+            D = max(-1.0, min(1.0, D))
+            for sgn in (1.0, -1.0):
+                phi = sgn * math.acos(D)
+                q3 = phi - beta
+                q2 = math.atan2(Y, X) - math.atan2(L * math.sin(phi), a[1] + L * math.cos(phi))
+                M = self._R03(q1, q2, q3).T @ R06  # = Rz(q4) Ry(-q5) Rz(q6)
+                s5 = math.hypot(M[0, 2], M[1, 2])
+                if s5 < 1e-10:  # wrist singular: only q4 + q6 matters; keep q4 at its reference
+                    q4 = ref[3]
+                    q6 = math.atan2(M[1, 0], M[0, 0]) - q4
+                    wrists = [(q4, 0.0 if M[2, 2] > 0 else math.pi, q6)]
+                else:
+                    q5 = math.atan2(s5, M[2, 2])
+                    q4 = math.atan2(M[1, 2], M[0, 2])  # for q5 < 0 branch below
+                    q6 = math.atan2(-M[2, 1], M[2, 0])
+                    # M02 = -c4 s5, M12 = -s4 s5, M20 = s5 c6, M21 = -s5 s6 with s5 = sin(q5)
+                    wrists = [(q4 + math.pi, q5, math.atan2(-M[2, 1], M[2, 0])),
+                              (q4, -q5, q6 + math.pi)]
+                for q4, q5, q6 in wrists:
+                    raw = (q1, q2, q3, q4, q5, q6)
+                    fitted = [_fit_into_limits(v, self.lower[k], self.upper[k], ref[k]) for k, v in enumerate(raw)]
+                    if any(v is None for v in fitted):
+                        continue
+                    qs = np.array(fitted, dtype=float)
+                    Tq = self.arm_fk(qs)
+                    if np.abs(Tq[:3, 3] - T[:3, 3]).max() > tol or np.abs(Tq[:3, :3] - R06).max() > tol:
+                        continue
+                    if not any(np.allclose(qs, s, atol=1e-9) for s in sols):
+                        sols.append(qs)
+        sols.sort(key=lambda s: float(np.linalg.norm(s - ref)))
+        return sols
+
+    def finger_tip_in_palm(self, finger: str, q_finger) -> np.ndarray:
+        """Fingertip centre (3,) in the palm frame for the finger's joints (3,)."""
+        fk = self.fingers[finger]
+        q1, q2, q3 = q_finger
+        rho = fk.l2 * math.sin(q2) + fk.l3 * math.sin(q2 + q3)
+        h = fk.l1 + fk.l2 * math.cos(q2) + fk.l3 * math.cos(q2 + q3)
+        local = np.array([rho * math.cos(q1), rho * math.sin(q1), h])
+        return fk.T_palm_base[:3, :3] @ local + fk.T_palm_base[:3, 3]
+
+    def finger_ik(self, finger: str, p_palm, q_ref=None, tol: float = 1e-9) -> list[np.ndarray]:
+        """Every joint vector (3,) within limits putting ``finger``'s tip centre at p_palm (3,), m.
+
+        Joint 1 sets the plane of the finger (two choices, pi apart), joints 2 and 3
+        solve a planar two-link arm (elbow either way): up to four solutions, sorted
+        by distance to ``q_ref`` (3,) (default zero).
+        """
+        fk = self.fingers[finger]
+        ref = np.zeros(3) if q_ref is None else np.asarray(q_ref, dtype=float)
+        local = fk.T_palm_base[:3, :3].T @ (np.asarray(p_palm, dtype=float) - fk.T_palm_base[:3, 3])
+        x, y, h = local[0], local[1], local[2] - fk.l1
+        rxy = math.hypot(x, y)
+        q1_options = [(math.atan2(y, x), rxy), (math.atan2(y, x) + math.pi, -rxy)] if rxy > 1e-12 else [(ref[0], 0.0)]
+        D = (rxy * rxy + h * h - fk.l2 ** 2 - fk.l3 ** 2) / (2 * fk.l2 * fk.l3)
+        if abs(D) > 1.0 + 1e-12:
+            return []
+        D = max(-1.0, min(1.0, D))
+        sols: list[np.ndarray] = []
+        for q1, rho in q1_options:
+            for sgn in (1.0, -1.0):
+                q3 = sgn * math.acos(D)
+                q2 = math.atan2(rho, h) - math.atan2(fk.l3 * math.sin(q3), fk.l2 + fk.l3 * math.cos(q3))
+                fitted = [_fit_into_limits(v, fk.lower[k], fk.upper[k], ref[k]) for k, v in enumerate((q1, q2, q3))]
+                if any(v is None for v in fitted):
+                    continue
+                qs = np.array(fitted)
+                if np.linalg.norm(self.finger_tip_in_palm(finger, qs) - p_palm) > max(tol, 1e-9):
+                    continue
+                if not any(np.allclose(qs, s, atol=1e-9) for s in sols):
+                    sols.append(qs)
+        sols.sort(key=lambda s: float(np.linalg.norm(s - ref)))
+        return sols
+
+    def hand_ik(self, tips_palm: np.ndarray, q_ref=None) -> np.ndarray:
+        """Hand joints (9,) putting the three fingertip centres (3, 3) (palm frame) in place.
+
+        Each finger takes its solution nearest ``q_ref`` (9,) (default: open hand).
+        Raises NoIKSolutionError naming the finger that cannot reach.
+        """
+        ref = self.hand_open if q_ref is None else np.asarray(q_ref, dtype=float)
+        out = np.empty(9)
+        for i, f in enumerate(FINGERS):
+            sols = self.finger_ik(f, tips_palm[i], ref[3 * i:3 * i + 3])
+            if not sols:
+                raise NoIKSolutionError(f"finger '{f}' cannot reach {np.round(tips_palm[i], 4).tolist()} (palm frame) within its limits")
+            out[3 * i:3 * i + 3] = sols[0]
+        return out

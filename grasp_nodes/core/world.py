@@ -1,0 +1,253 @@
+"""World model: scenes loaded from YAML and validated (layer: core).
+
+A scene holds the friction coefficient, the robot's base pose and start pose, and
+objects that become :class:`~grasp_nodes.core.polyhedron.Polyhedron` solids in the
+world frame ``world``.  Loading either returns a complete :class:`Scene` or raises
+one :class:`~grasp_nodes.core.errors.SceneError` naming the file, the object and the
+field; nothing is half-loaded.  YAML is read with ``yaml.safe_load`` only, and a
+mesh file must lie inside the scene file's folder.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import SceneError
+from .geometry import transform_from_xyz_rpy
+from .polyhedron import Polyhedron, PolyhedronError
+
+SCENE_FIELDS = {"name", "friction", "robot", "objects"}
+ROBOT_FIELDS = {"base", "start"}
+POSE_FIELDS = {"xyz", "rpy"}
+SHAPE_FIELDS = {"box": {"size"}, "polyhedron": {"vertices", "faces"}, "mesh": {"file"}}
+MAX_COORDINATE = 1.0e3  # m; a scene object further away than this is a typo, not a scene
+
+
+@dataclass
+class SceneObject:
+    """One object of a scene.
+
+    ``local`` is the solid in its own frame, ``T_world_object`` (4, 4) places it, and
+    ``solid`` is the same solid in the world frame.  ``size`` (3,) is set for boxes.
+    """
+
+    id: str
+    shape: str
+    local: Polyhedron
+    T_world_object: np.ndarray
+    size: np.ndarray | None = None
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        self.solid = self.local.transformed(self.T_world_object)
+
+
+@dataclass
+class Scene:
+    """A validated scene; ``start_arm`` (6,) rad, ``T_world_base`` (4, 4)."""
+
+    name: str
+    path: Path
+    friction: float
+    T_world_base: np.ndarray
+    start_arm: np.ndarray
+    objects: list[SceneObject]
+
+    def object(self, object_id: str) -> SceneObject:
+        """The object with this id; KeyError names the ids that exist."""
+        for o in self.objects:
+            if o.id == object_id:
+                return o
+        raise KeyError(f"no object '{object_id}' in scene '{self.name}' (objects: {', '.join(o.id for o in self.objects)})")
+
+    @property
+    def object_ids(self) -> list[str]:
+        return [o.id for o in self.objects]
+
+
+class _Reader:
+    """Field access that turns every problem into a SceneError with its location."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, message: str, obj: str | None = None, fld: str | None = None) -> SceneError:
+        return SceneError(str(self.path), message, obj, fld)
+
+    def mapping(self, value, fields: set[str], obj: str | None, where: str | None, optional: set[str] = frozenset()) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(f"must be a mapping with fields {sorted(fields)}", obj, where)
+        for key in value:
+            if key not in fields:
+                hint = _closest(str(key), fields)
+                raise self.fail(f"unknown field '{key}'" + (f" (did you mean '{hint}'?)" if hint else ""), obj,
+                                f"{where}.{key}" if where else str(key))
+        for key in sorted(fields - set(optional)):
+            if key not in value:
+                raise self.fail("missing", obj, f"{where}.{key}" if where else key)
+        return value
+
+    def number(self, value, obj, fld, positive: bool = False, nonnegative: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(f"must be a number, got {type(value).__name__} {value!r}", obj, fld)
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.fail(f"must be finite, got {value!r}", obj, fld)
+        if abs(x) > MAX_COORDINATE * 1e3:
+            raise self.fail(f"is implausibly large ({value!r})", obj, fld)
+        if positive and x <= 0:
+            raise self.fail(f"must be positive, got {value!r}", obj, fld)
+        if nonnegative and x < 0:
+            raise self.fail(f"must not be negative, got {value!r}", obj, fld)
+        return x
+
+    def vector(self, value, n: int, obj, fld, positive: bool = False, limit: float | None = None) -> np.ndarray:
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise self.fail(f"must be a list of {n} numbers, got {value!r}", obj, fld)
+        v = np.array([self.number(x, obj, f"{fld}[{i}]", positive=positive) for i, x in enumerate(value)])
+        if limit is not None and np.abs(v).max() > limit:
+            raise self.fail(f"has a value beyond {limit:g} ({value!r})", obj, fld)
+        return v
+
+    def pose(self, value, obj, fld) -> np.ndarray:
+        p = self.mapping(value, POSE_FIELDS, obj, fld)
+        xyz = self.vector(p["xyz"], 3, obj, f"{fld}.xyz", limit=MAX_COORDINATE)
+        rpy = self.vector(p["rpy"], 3, obj, f"{fld}.rpy", limit=100.0)
+        return transform_from_xyz_rpy(xyz, rpy)
+
+
+def _closest(word: str, options: set[str]) -> str | None:
+    import difflib
+
+    m = difflib.get_close_matches(word, sorted(options), n=1, cutoff=0.6)
+    return m[0] if m else None
+
+
+def load_scene(path: str | Path, lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> Scene:
+    """Load and validate a scene file.
+
+    ``lower``/``upper`` (6,) or (15,) are the joint limits the start pose must lie
+    within (default: the robot model's).  Raises SceneError on any problem.
+    """
+    path = Path(path)
+    r = _Reader(path)
+    if not path.is_file():
+        raise r.fail("file not found")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise r.fail(f"is not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise r.fail(f"cannot be read: {exc}") from None
+    doc = r.mapping(doc, SCENE_FIELDS, None, None, optional={"name"})
+    name = doc.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise r.fail("must be a non-empty string", None, "name")
+    friction = r.number(doc["friction"], None, "friction", nonnegative=True)
+    robot = r.mapping(doc["robot"], ROBOT_FIELDS, None, "robot")
+    T_world_base = r.pose(robot["base"], None, "robot.base")
+    start = r.vector(robot["start"], 6, None, "robot.start")
+    if lower is None or upper is None:
+
+        model = _default_model()
+        lower, upper = model.lower, model.upper
+    for k in range(6):
+        if not (lower[k] - 1e-9 <= start[k] <= upper[k] + 1e-9):
+            raise r.fail(
+                f"joint_{k + 1} = {start[k]:.4f} rad is outside its limits [{lower[k]:.4f}, {upper[k]:.4f}]",
+                None, f"robot.start[{k}]")
+    if not isinstance(doc["objects"], list):
+        raise r.fail("must be a list of objects", None, "objects")
+    objects: list[SceneObject] = []
+    seen: set[str] = set()
+    for i, raw in enumerate(doc["objects"]):
+        oid = raw.get("id") if isinstance(raw, dict) else None
+        label = oid if isinstance(oid, str) and oid else f"#{i}"
+        if not isinstance(raw, dict):
+            raise r.fail("must be a mapping", label, f"objects[{i}]")
+        if not isinstance(oid, str) or not oid.strip():
+            raise r.fail("must be a non-empty string", label, "id")
+        if oid in seen:
+            raise r.fail(f"duplicate id '{oid}'", label, "id")
+        seen.add(oid)
+        shape = raw.get("shape")
+        if shape not in SHAPE_FIELDS:
+            hint = _closest(str(shape), set(SHAPE_FIELDS))
+            raise r.fail(f"unknown shape {shape!r}; one of {sorted(SHAPE_FIELDS)}" + (f" (did you mean '{hint}'?)" if hint else ""),
+                         label, "shape")
+        r.mapping(raw, {"id", "shape", "pose"} | SHAPE_FIELDS[shape], label, None)
+        T = r.pose(raw["pose"], label, "pose")
+        objects.append(_object(r, raw, oid, shape, T, path))
+    return Scene(name, path, friction, T_world_base, start, objects)
+
+
+_MODEL_CACHE: dict = {}
+
+
+def _default_model():
+    from .robot import RobotModel
+
+    if "m" not in _MODEL_CACHE:
+        _MODEL_CACHE["m"] = RobotModel()
+    return _MODEL_CACHE["m"]
+
+
+def _object(r: _Reader, raw: dict, oid: str, shape: str, T: np.ndarray, path: Path) -> SceneObject:
+    try:
+        if shape == "box":
+            size = r.vector(raw["size"], 3, oid, "size", positive=True, limit=MAX_COORDINATE)
+            return SceneObject(oid, shape, Polyhedron.box(size), T, size=size)
+        if shape == "polyhedron":
+            verts = raw["vertices"]
+            if not isinstance(verts, list) or not verts:
+                raise r.fail("must be a list of [x, y, z] vertices", oid, "vertices")
+            V = np.array([r.vector(v, 3, oid, f"vertices[{k}]", limit=MAX_COORDINATE) for k, v in enumerate(verts)])
+            faces = raw["faces"]
+            if not isinstance(faces, list) or not faces:
+                raise r.fail("must be a list of faces (lists of vertex indices)", oid, "faces")
+            F = []
+            for k, f in enumerate(faces):
+                if not isinstance(f, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in f):
+                    raise r.fail("must be a list of integer vertex indices", oid, f"faces[{k}]")
+                F.append(f)
+            return SceneObject(oid, shape, Polyhedron(V, F), T)
+        return SceneObject(oid, shape, _load_mesh(r, raw["file"], oid, path), T, source=str(raw["file"]))
+    except PolyhedronError as exc:
+        raise r.fail(str(exc), oid, exc.field) from None
+
+
+def _load_mesh(r: _Reader, fname, oid: str, scene_path: Path) -> Polyhedron:
+    """A closed, consistently oriented triangle mesh file, its coplanar triangles merged."""
+    if not isinstance(fname, str) or not fname:
+        raise r.fail("must be a file name relative to the scene file", oid, "file")
+    folder = scene_path.resolve().parent
+    if Path(fname).is_absolute():
+        raise r.fail(f"'{fname}' is absolute; mesh files must be given relative to the scene's folder", oid, "file")
+    target = (folder / fname).resolve()  # resolves symlinks too
+    if folder not in target.parents:
+        raise r.fail(f"'{fname}' points outside the scene's folder {folder}", oid, "file")
+    if not target.is_file():
+        raise r.fail(f"mesh file '{fname}' not found", oid, "file")
+    try:
+        import trimesh
+
+        mesh = trimesh.load(str(target), force="mesh", process=True)
+    except Exception as exc:  # trimesh raises a variety of errors for bad files
+        raise r.fail(f"mesh file '{fname}' cannot be read: {exc}", oid, "file") from None
+    if not hasattr(mesh, "faces") or len(mesh.faces) < 4:
+        raise r.fail(f"mesh file '{fname}' has no closed surface", oid, "file")
+    if not mesh.is_winding_consistent:
+        raise r.fail(f"mesh '{fname}' is inconsistently oriented", oid, "file")
+    if not mesh.is_watertight:
+        raise r.fail(f"mesh '{fname}' is open (not watertight)", oid, "file")
+    try:
+        return Polyhedron.from_triangles(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    except PolyhedronError as exc:
+        raise r.fail(f"mesh '{fname}': {exc}", oid, "file") from None

@@ -1,0 +1,77 @@
+"""Every topic and service of the grasp graph, declared once (layer: ROS).
+
+Nodes, the recorder, the replayer and the tests look names, types and QoS up
+here; no other module spells a topic or service name.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+LATCHED = "latched"  # reliable, transient local, depth 1: late joiners get the last plan
+STREAM = "stream"  # reliable, volatile, depth 10
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str  # "pkg/msg/Name"
+    qos: str = LATCHED
+
+
+@dataclass(frozen=True)
+class Service:
+    name: str
+    type: str  # "pkg/srv/Name"
+
+
+ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String")
+JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", STREAM)
+CONTACTS = Topic("/grasp/contacts", "geometry_msgs/msg/PoseArray")
+FINAL_STATE = Topic("/grasp/final_state", "sensor_msgs/msg/JointState")
+APPROACH = Topic("/grasp/approach", "trajectory_msgs/msg/JointTrajectory")
+ARM_PATH = Topic("/grasp/arm_path", "trajectory_msgs/msg/JointTrajectory")
+MARKERS = Topic("/grasp/markers", "visualization_msgs/msg/MarkerArray")
+
+TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS)
+
+CHECK_STATE = Service("/check_state", "grasp_msgs/srv/CheckState")
+PLAN_GRASP = Service("/plan_grasp", "grasp_msgs/srv/PlanGrasp")
+
+SERVICES = (CHECK_STATE, PLAN_GRASP)
+
+
+def interface_class(type_name: str):
+    """The Python class of "pkg/msg/Name" or "pkg/srv/Name"."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def qos_profile(kind: str):
+    """The rclpy QoSProfile for LATCHED or STREAM."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    if kind == LATCHED:
+        return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def publisher(node, topic: Topic):
+    """A publisher on ``topic`` with its declared type and QoS."""
+    return node.create_publisher(interface_class(topic.type), topic.name, qos_profile(topic.qos))
+
+
+def subscription(node, topic: Topic, callback, **kwargs):
+    """A subscription to ``topic`` with its declared type and QoS."""
+    return node.create_subscription(interface_class(topic.type), topic.name, callback, qos_profile(topic.qos), **kwargs)
+
+
+def service(node, srv: Service, callback, **kwargs):
+    return node.create_service(interface_class(srv.type), srv.name, callback, **kwargs)
+
+
+def client(node, srv: Service, **kwargs):
+    return node.create_client(interface_class(srv.type), srv.name, **kwargs)

@@ -1,0 +1,69 @@
+"""world_model node: serves /check_state and latches /robot_description (layer: ROS).
+
+Loads the robot and the scene named by the ``scene`` parameter; converts each
+request, asks the core's collision checker, converts the answer back.
+"""
+
+from __future__ import annotations
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from .. import interfaces as ifc
+from ..convert import point_msg, q_from_joint_state
+from ..core.collision import CollisionChecker
+from ..core.errors import GraspError, InvalidRequestError
+from ..core.paths import DEFAULT_SCENE
+from ..core.robot import RobotModel
+from ..core.world import load_scene
+
+SUCCESS = 1
+
+
+class WorldModelNode(Node):
+    def __init__(self, scene_path: str | None = None):
+        super().__init__("world_model")
+        self.declare_parameter("scene", scene_path or str(DEFAULT_SCENE),
+                               ParameterDescriptor(description="scene YAML file (config/scenes schema)", read_only=True))
+        self.robot = RobotModel()
+        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        self.checker = CollisionChecker(self.robot, self.scene)
+        self._description = ifc.publisher(self, ifc.ROBOT_DESCRIPTION)
+        self._description.publish(String(data=self.robot.urdf_text))
+        self._service = ifc.service(self, ifc.CHECK_STATE, self.on_check_state)
+        self.get_logger().info(f"world model of scene '{self.scene.name}' ready: {len(self.scene.objects)} objects")
+
+    def on_check_state(self, request, response):
+        try:
+            q = q_from_joint_state(request.state, self.robot.joint_names)
+            target = request.target_id or None
+            if target is not None and target not in self.scene.object_ids:
+                raise InvalidRequestError(f"unknown target_id '{target}' (objects: {', '.join(self.scene.object_ids)})")
+        except GraspError as exc:
+            response.error_code, response.message, response.valid = exc.code, exc.message, False
+            return response
+        contacts = self.checker.contacts(q, target=target)
+        response.error_code = SUCCESS
+        response.within_limits = self.robot.within_limits(q)
+        response.valid = response.within_limits and not contacts
+        response.links = [c.link for c in contacts]
+        response.others = [c.other for c in contacts]
+        response.depths = [c.depth for c in contacts]
+        response.points = [point_msg(c.point) for c in contacts]
+        response.message = "valid" if response.valid else (
+            f"{len(contacts)} contacts" + ("" if response.within_limits else ", outside joint limits"))
+        return response
+
+
+def main(scene_path: str | None = None) -> None:
+    rclpy.init()
+    try:
+        node = WorldModelNode(scene_path)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()

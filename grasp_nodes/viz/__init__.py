@@ -1,0 +1,1 @@
+"""Pictures (layer: presentation; matplotlib, no ROS)."""

@@ -1,0 +1,134 @@
+"""FK, Jacobians and IK of the robot model against independent computations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from grasp_nodes.core.errors import NoIKSolutionError
+from grasp_nodes.core.robot import FINGERS
+
+
+def _random_q(robot, rng, n=None):
+    return rng.uniform(robot.lower, robot.upper, None if n is None else (n, 15))
+
+
+def test_fk_all_links_matches_yourdfpy(robot, rng):
+    import yourdfpy
+
+    ref = yourdfpy.URDF.load(str(robot.urdf_path))
+    for _ in range(20):
+        q = _random_q(robot, rng)
+        ref.update_cfg(dict(zip(robot.joint_names, q)))
+        T = robot.fk(q)
+        for i, link in enumerate(robot.link_names):
+            assert np.abs(ref.get_transform(link, "base_link") - T[i]).max() < 1e-10, link
+
+
+def test_batch_fk_equals_single_fk(robot, rng):
+    Q = _random_q(robot, rng, 64)
+    TB = robot.fk_batch(Q)
+    for b in range(0, 64, 7):
+        assert np.allclose(TB[b], robot.fk(Q[b]), atol=1e-12)
+
+
+@pytest.mark.parametrize("link,point", [("flange", (0, 0, 0)), ("link_3", (0.02, 0.3, 0.15)),
+                                        ("left_fingertip", (0, 0, 0)), ("thumb_link_2", (0.0, 0.01, 0.03))])
+def test_jacobian_matches_finite_differences(robot, rng, link, point):
+    h = 1e-6
+    for _ in range(10):
+        q = _random_q(robot, rng)
+        J = robot.jacobian(q, link, point)
+        T0 = robot.link_pose(q, link)
+        p0 = T0[:3, :3] @ point + T0[:3, 3]
+        for j in range(15):
+            dq = np.zeros(15)
+            dq[j] = h
+            T1 = robot.link_pose(q + dq, link)
+            p1 = T1[:3, :3] @ point + T1[:3, 3]
+            dR = T1[:3, :3] @ T0[:3, :3].T  # small rotation ~ I + [w]x h
+            w = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) / (2 * h)
+            assert np.allclose(J[:3, j], (p1 - p0) / h, atol=1e-5), (link, j)
+            assert np.allclose(J[3:, j], w, atol=1e-5), (link, j)
+
+
+def test_arm_ik_round_trips(robot, rng):
+    counts = []
+    for _ in range(300):
+        q = robot.full_q(rng.uniform(robot.lower[:6], robot.upper[:6]))
+        T = robot.link_pose(q, "flange")
+        sols = robot.arm_ik(T, q[:6])
+        assert 1 <= len(sols) <= 8
+        assert np.allclose(sols[0], q[:6], atol=1e-6), "the original configuration is the nearest solution"
+        for s in sols:
+            assert robot.within_limits(robot.full_q(s))
+            assert np.abs(robot.link_pose(robot.full_q(s), "flange") - T).max() < 1e-6
+        counts.append(len(sols))
+    assert max(counts) >= 4  # several branches show up on random poses
+
+
+def test_arm_ik_finds_every_roboticstoolbox_branch(robot, rng):
+    rtb = pytest.importorskip("roboticstoolbox")
+    puma = rtb.models.DH.Puma560()
+    checked = 0
+    for _ in range(40):
+        q_arm = rng.uniform(robot.lower[:6], robot.upper[:6])
+        T = puma.fkine(q_arm)
+        ours = robot.arm_ik(T.A)
+        for cfg in ("lun", "luf", "ldn", "ldf", "run", "ruf", "rdn", "rdf"):
+            sol = puma.ikine_a(T, config=cfg)
+            if not sol.success:
+                continue
+            # Bring each of the peer's angles into our limits modulo 2 pi, if it fits.
+            fitted = []
+            for k, v in enumerate(sol.q):
+                reps = [v + 2 * math.pi * m for m in range(-2, 3) if robot.lower[k] <= v + 2 * math.pi * m <= robot.upper[k]]
+                fitted.append(reps)
+            if any(not r for r in fitted):
+                continue
+            match = any(all(any(abs(s[k] - r) < 1e-6 for r in fitted[k]) for k in range(6)) for s in ours)
+            assert match, (cfg, sol.q, ours)
+            checked += 1
+    assert checked > 100
+
+
+def test_arm_ik_unreachable_pose_has_no_solution(robot):
+    T = np.eye(4)
+    T[:3, 3] = [2.0, 0.0, 0.7]  # 2 m out: beyond the 0.86 m arm
+    assert robot.arm_ik(T) == []
+
+
+def test_finger_ik_round_trips(robot, rng):
+    for f in FINGERS:
+        i = 6 + 3 * FINGERS.index(f)
+        for _ in range(200):
+            qf = rng.uniform(robot.lower[i:i + 3], robot.upper[i:i + 3])
+            q = robot.full_q(np.zeros(6), np.zeros(9))
+            q[i:i + 3] = qf
+            T = robot.fk(q)
+            T_palm = T[robot.link_index["palm"]]
+            T_tip = T[robot.link_index[f"{f}_fingertip"]]
+            p_palm = np.linalg.solve(T_palm, np.append(T_tip[:3, 3], 1.0))[:3]
+            assert np.allclose(robot.finger_tip_in_palm(f, qf), p_palm, atol=1e-12)
+            sols = robot.finger_ik(f, p_palm, qf)
+            assert sols and np.allclose(sols[0], qf, atol=1e-7)
+            for s in sols:
+                assert np.all(s >= robot.lower[i:i + 3] - 1e-9) and np.all(s <= robot.upper[i:i + 3] + 1e-9)
+                assert np.linalg.norm(robot.finger_tip_in_palm(f, s) - p_palm) < 1e-9
+
+
+def test_hand_ik_names_the_finger_that_cannot_reach(robot):
+    tips = np.array([robot.finger_tip_in_palm(f, robot.hand_open[3 * k:3 * k + 3]) for k, f in enumerate(FINGERS)])
+    q_hand = robot.hand_ik(tips)
+    assert np.allclose(q_hand, robot.hand_open, atol=1e-9)
+    tips[2] = [0.0, 0.0, 0.5]
+    with pytest.raises(NoIKSolutionError, match="thumb"):
+        robot.hand_ik(tips)
+
+
+def test_named_poses_include_corke_poses_with_open_hand(robot):
+    assert set(robot.named_poses) >= {"qz", "qr", "qs", "qn"}
+    for q in robot.named_poses.values():
+        assert q.shape == (15,) and np.allclose(q[6:], robot.hand_open)

@@ -1,0 +1,227 @@
+"""Scene loading: valid scenes of every shape, and each bad input refused with one clear message."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import grasp_cmd, write_scene
+
+from grasp_nodes.core.errors import SceneError
+from grasp_nodes.core.polyhedron import Polyhedron
+from grasp_nodes.core.world import load_scene
+
+BASE = """
+name: t
+friction: 0.5
+robot:
+  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+"""
+BOX = """  - id: table
+    shape: box
+    size: [0.8, 1.2, 0.05]
+    pose: {xyz: [0.7, 0, 0.375], rpy: [0, 0, 0]}
+"""
+WEDGE = """  - id: wedge
+    shape: polyhedron
+    vertices: [[0, 0, 0], [0.06, 0, 0], [0, 0, 0.04], [0, 0.05, 0], [0.06, 0.05, 0], [0, 0.05, 0.04]]
+    faces: [[0, 1, 2], [3, 5, 4], [0, 3, 4, 1], [1, 4, 5, 2], [0, 2, 5, 3]]
+    pose: {xyz: [0.6, 0, 0.4], rpy: [0, 0, 0]}
+"""
+
+
+def _ell_prism_triangles():
+    """An L-shaped prism (non-convex solid with two non-convex faces) as 12 + 16 triangles."""
+    outline = [(0, 0), (0.06, 0), (0.06, 0.02), (0.02, 0.02), (0.02, 0.06), (0, 0.06)]
+    n = len(outline)
+    V = [(x, y, 0.0) for x, y in outline] + [(x, y, 0.03) for x, y in outline]
+    tris = []
+    # Bottom (normal -z) and top (+z) fanned from the reflex corner 3, which sees every vertex.
+    for a in range(n):
+        b = (a + 1) % n
+        if 3 in (a, b):
+            continue
+        tris.append((3, b, a))
+        tris.append((n + 3, n + a, n + b))
+    for a in range(n):
+        b = (a + 1) % n
+        tris.append((a, b, n + b))
+        tris.append((a, n + b, n + a))
+    return np.array(V), np.array(tris)
+
+
+def _write_stl(path, V, tris):
+    import trimesh
+
+    trimesh.Trimesh(V, tris, process=False).export(str(path))
+
+
+def test_default_scene_loads(default_scene):
+    assert default_scene.name == "default"
+    assert default_scene.friction == 0.5
+    assert {"table", "block_a"} <= set(default_scene.object_ids)
+    for o in default_scene.objects:
+        assert o.solid.volume() > 0
+        n = o.solid.normals
+        assert np.allclose(np.linalg.norm(n, axis=1), 1)
+
+
+def test_box_and_polyhedron_faces_and_outward_normals(tmp_path, robot):
+    scene = load_scene(write_scene(tmp_path, BASE + BOX + WEDGE), robot.lower, robot.upper)
+    table, wedge = scene.object("table"), scene.object("wedge")
+    assert math.isclose(table.solid.volume(), 0.8 * 1.2 * 0.05, rel_tol=1e-12)
+    assert math.isclose(wedge.solid.volume(), 0.5 * 0.06 * 0.04 * 0.05, rel_tol=1e-12)
+    top = np.argmax(table.solid.normals[:, 2])
+    assert np.allclose(table.solid.normals[top], [0, 0, 1]) and math.isclose(table.solid.offsets[top], 0.4)
+    # Every face normal points away from the solid's centre (both shapes are convex).
+    for o in (table, wedge):
+        c = o.solid.centroid()
+        assert np.all(o.solid.offsets - o.solid.normals @ c > 0)
+
+
+def test_mesh_coplanar_triangles_merge_into_faces(tmp_path, robot):
+    V, tris = _ell_prism_triangles()
+    (tmp_path / "meshes").mkdir()
+    _write_stl(tmp_path / "meshes" / "ell.stl", V, tris)
+    text = BASE + """  - id: ell
+    shape: mesh
+    file: meshes/ell.stl
+    pose: {xyz: [0.6, 0, 0.4], rpy: [0, 0, 0.3]}
+"""
+    ell = load_scene(write_scene(tmp_path, text), robot.lower, robot.upper).object("ell")
+    assert len(ell.solid.faces) == 8  # 2 L-shaped caps + 6 walls
+    assert sorted(len(f) for f in ell.solid.faces) == [4] * 6 + [6] * 2
+    assert not ell.local.is_convex()
+    assert math.isclose(ell.solid.volume(), (0.06 * 0.02 + 0.02 * 0.04) * 0.03, rel_tol=1e-6)  # STL is float32
+    # The inside test agrees with the outline: the notch is outside, the arm of the L inside.
+    T = ell.T_world_object
+    pts = np.array([[0.04, 0.04, 0.015], [0.01, 0.05, 0.015], [0.05, 0.01, 0.015]])
+    world = pts @ T[:3, :3].T + T[:3, 3]
+    assert ell.solid.contains(world).tolist() == [False, True, True]
+
+
+def test_polyhedron_from_box_triangles_merges_to_six_faces():
+    import trimesh
+
+    box = trimesh.creation.box((0.1, 0.2, 0.3))
+    poly = Polyhedron.from_triangles(box.vertices, box.faces)
+    assert len(poly.faces) == 6 and all(len(f) == 4 for f in poly.faces)
+    assert math.isclose(poly.volume(), 0.006, rel_tol=1e-9)
+
+
+BAD = {
+    "missing field": (BASE.replace("friction: 0.5\n", "") + BOX, None, "friction"),
+    "misspelt field": (BASE + BOX.replace("size:", "sise:"), "table", "sise"),
+    "unknown shape": (BASE + BOX.replace("shape: box", "shape: cone"), "table", "shape"),
+    "duplicate id": (BASE + BOX + BOX, "table", "id"),
+    "non-finite size": (BASE + BOX.replace("[0.8, 1.2, 0.05]", "[0.8, .nan, 0.05]"), "table", "size[1]"),
+    "non-positive size": (BASE + BOX.replace("[0.8, 1.2, 0.05]", "[0.8, 0, 0.05]"), "table", "size[1]"),
+    "string size": (BASE + BOX.replace("[0.8, 1.2, 0.05]", "[0.8, big, 0.05]"), "table", "size[1]"),
+    "short size": (BASE + BOX.replace("[0.8, 1.2, 0.05]", "[0.8, 1.2]"), "table", "size"),
+    "missing pose": (BASE + BOX.replace("    pose: {xyz: [0.7, 0, 0.375], rpy: [0, 0, 0]}\n", ""), "table", "pose"),
+    "non-planar face": (BASE + WEDGE.replace("[0.06, 0.05, 0]", "[0.06, 0.05, 0.01]"), "wedge", "faces["),
+    "face with two vertices": (BASE + WEDGE.replace("[0, 1, 2], ", "[0, 2], "), "wedge", "faces[0]"),
+    "index out of range": (BASE + WEDGE.replace("[0, 1, 2]", "[0, 1, 9]"), "wedge", "faces[0]"),
+    "open polyhedron": (BASE + WEDGE.replace(", [0, 2, 5, 3]]", "]"), "wedge", "faces["),
+    "flipped face": (BASE + WEDGE.replace("[0, 1, 2]", "[0, 2, 1]"), "wedge", "faces["),
+    "start outside limits": (BASE.replace("[0, 1.5708, -1.5708, 0, 0, 0]", "[0, 1.5708, -1.5708, 0, 2.0, 0]") + BOX,
+                             None, "robot.start[4]"),
+    "start too short": (BASE.replace("[0, 1.5708, -1.5708, 0, 0, 0]", "[0, 1.5708]") + BOX, None, "robot.start"),
+    "objects not a list": (BASE + "  {}\n", None, "objects"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scene_is_refused_naming_file_object_and_field(tmp_path, robot, case):
+    text, obj, field = BAD[case]
+    path = write_scene(tmp_path, text)
+    with pytest.raises(SceneError) as info:
+        load_scene(path, robot.lower, robot.upper)
+    msg = str(info.value)
+    assert str(path) in msg
+    if obj is not None:
+        assert f"object '{obj}'" in msg
+    assert f"field '{field}" in msg
+
+
+def test_missing_file_and_not_yaml(tmp_path, robot):
+    with pytest.raises(SceneError, match="file not found"):
+        load_scene(tmp_path / "nope.yaml", robot.lower, robot.upper)
+    with pytest.raises(SceneError, match="not valid YAML"):
+        load_scene(write_scene(tmp_path, "friction: [0.5\nrobot: {"), robot.lower, robot.upper)
+    with pytest.raises(SceneError, match="mapping"):
+        load_scene(write_scene(tmp_path, "- just\n- a list\n"), robot.lower, robot.upper)
+
+
+def _mesh_scene(tmp_path, V, tris, fname="m.stl"):
+    _write_stl(tmp_path / fname, V, tris)
+    return write_scene(tmp_path, BASE + f"""  - id: m
+    shape: mesh
+    file: {fname}
+    pose: {{xyz: [0.6, 0, 0.4], rpy: [0, 0, 0]}}
+""")
+
+
+def test_open_and_inconsistent_meshes_are_refused(tmp_path, robot):
+    V, tris = _ell_prism_triangles()
+    with pytest.raises(SceneError, match="open"):
+        load_scene(_mesh_scene(tmp_path, V, tris[:-2]), robot.lower, robot.upper)
+    flipped = tris.copy()
+    flipped[0] = flipped[0][::-1]
+    with pytest.raises(SceneError, match="inconsistently oriented"):
+        load_scene(_mesh_scene(tmp_path, V, flipped, "f.stl"), robot.lower, robot.upper)
+
+
+def test_mesh_paths_may_not_leave_the_scene_folder(tmp_path, robot):
+    V, tris = _ell_prism_triangles()
+    outside = tmp_path / "outside.stl"
+    _write_stl(outside, V, tris)
+    inner = tmp_path / "scenes"
+    inner.mkdir()
+    (inner / "link.stl").symlink_to(outside)
+    for fname, why in (("../outside.stl", "outside"), (str(outside), "absolute"), ("link.stl", "outside"),
+                       ("../../../../etc/passwd", "outside")):
+        path = write_scene(inner, BASE + f"""  - id: m
+    shape: mesh
+    file: {fname}
+    pose: {{xyz: [0, 0, 0], rpy: [0, 0, 0]}}
+""")
+        with pytest.raises(SceneError, match=why):
+            load_scene(path, robot.lower, robot.upper)
+
+
+def test_yaml_tags_do_not_run(tmp_path, robot):
+    text = BASE.replace("name: t", "name: !!python/object/apply:os.system ['touch pwned']") + BOX
+    with pytest.raises(SceneError):
+        load_scene(write_scene(tmp_path, text), robot.lower, robot.upper)
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_cli_exits_2_with_one_message_on_a_bad_scene(tmp_path):
+    path = write_scene(tmp_path, BASE + BOX.replace("shape: box", "shape: cone"))
+    result = grasp_cmd("plan", "--scene", str(path))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and "object 'table'" in lines[0] and "'shape'" in lines[0]
+    assert "Traceback" not in result.stderr
+
+
+def test_cli_plan_summarises_the_default_scene():
+    result = grasp_cmd("plan")
+    assert result.returncode == 0, result.stderr
+    assert "block_a" in result.stdout and "<- target" in result.stdout and "collision-free" in result.stdout
+
+
+def test_closest_points_match_the_analytic_box_distance(rng):
+    half = np.array([0.05, 0.1, 0.15])
+    box = Polyhedron.box(2 * half)
+    pts = rng.uniform(-0.3, 0.3, (300, 3))
+    _, dist = box.closest_points(pts)
+    outside = np.linalg.norm(np.maximum(np.abs(pts) - half, 0), axis=1)
+    inside = np.min(half - np.abs(pts), axis=1)
+    truth = np.where(np.all(np.abs(pts) <= half, axis=1), inside, outside)
+    assert np.allclose(dist, truth, atol=1e-12)
+    assert np.array_equal(box.contains(pts), np.all(np.abs(pts) < half, axis=1))
