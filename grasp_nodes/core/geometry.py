@@ -124,6 +124,11 @@ def quat_wxyz_from_xyzw(q) -> np.ndarray:
     return np.array([q[3], q[0], q[1], q[2]])
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors; np.cross costs ten times as much at this size."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def wrap_angle(a):
     """Angle(s) wrapped into [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi

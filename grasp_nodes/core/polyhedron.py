@@ -35,9 +35,9 @@ def newell_normal(points: np.ndarray) -> np.ndarray:
 def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (3,) spanning the plane with normal n, with u x v = n."""
     a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(n, a)
+    u = np.array([n[1] * a[2] - n[2] * a[1], n[2] * a[0] - n[0] * a[2], n[0] * a[1] - n[1] * a[0]])
     u /= np.linalg.norm(u)
-    return u, np.cross(n, u)
+    return u, np.array([n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0]])
 
 
 def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:

@@ -1,0 +1,68 @@
+"""Exact solution of tiny linear programs by vertex enumeration (layer: core; numpy only).
+
+The contact-point problems of chapter 2 are LPs in three variables with a dozen or
+two constraints.  A general LP solver spends most of its time in set-up at that
+size; enumerating every triple of constraints, solving the 3x3 systems in one
+batched call and keeping the best feasible vertex is exact (the optimum of a
+bounded LP over a pointed polyhedron is attained at a vertex) and fast.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+_TRIPLES: dict[int, np.ndarray] = {}
+
+
+def _triples(m: int) -> np.ndarray:
+    if m not in _TRIPLES:
+        _TRIPLES[m] = np.array(list(combinations(range(m), 3)), dtype=int).reshape(-1, 3)
+    return _TRIPLES[m]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (..., 3) arrays (np.cross has a large fixed cost)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def maximize_3d(c: np.ndarray, A: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> tuple[float, np.ndarray] | None:
+    """Maximise c . z subject to A z <= b for z in R^3.
+
+    c: (3,), A: (m, 3), b: (m,).  The feasible set must be bounded in the direction
+    of c and have a vertex (the callers' constraint sets do).  Returns (value, z)
+    or None when no vertex is feasible.
+    """
+    vals, Z = maximize_3d_batch(c, np.asarray(A, dtype=float)[None], np.asarray(b, dtype=float)[None], tol)
+    if not np.isfinite(vals[0]):
+        return None
+    return float(vals[0]), Z[0]
+
+
+def maximize_3d_batch(c: np.ndarray, A: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Solve L programs of the same size at once: A (L, m, 3), b (L, m).
+
+    Returns values (L,) (-inf where infeasible) and maximisers (L, 3).
+    """
+    L, m, _ = A.shape
+    T = _triples(m)
+    r1, r2, r3 = A[:, T[:, 0]], A[:, T[:, 1]], A[:, T[:, 2]]  # (L, K, 3) rows of each 3x3 system
+    b1, b2, b3 = b[:, T[:, 0]], b[:, T[:, 1]], b[:, T[:, 2]]
+    # Cramer's rule through cross products: far cheaper than LAPACK per tiny system.
+    c23, c31, c12 = _cross(r2, r3), _cross(r3, r1), _cross(r1, r2)
+    det = np.einsum("lkj,lkj->lk", r1, c23)
+    ok = np.abs(det) > 1e-12
+    safe = np.where(ok, det, 1.0)
+    Z = (b1[..., None] * c23 + b2[..., None] * c31 + b3[..., None] * c12) / safe[..., None]  # (L, K, 3)
+    scale = 1.0 + np.abs(b).max(axis=1)  # (L,)
+    slack = np.einsum("lkj,lmj->lkm", Z, A) - b[:, None, :]
+    feasible = ok & np.all(slack <= tol * scale[:, None, None], axis=2)
+    vals = np.where(feasible, Z @ c, -np.inf)  # (L, K)
+    k = np.argmax(vals, axis=1)
+    rows = np.arange(L)
+    return vals[rows, k], Z[rows, k]

@@ -1,0 +1,291 @@
+"""Contact synthesis (report chapter 2, 6.2.1) on the report's representative cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from shapes import box, face_with_normal, prism, scene_of
+
+from grasp_nodes.core.errors import InvalidRequestError
+from grasp_nodes.core.polyhedron import Polyhedron
+from grasp_nodes.core.stability import SynthesisConfig, synthesize
+from grasp_nodes.core.stability.grasp_plane import effective_friction, leeway, natural_orientation
+from grasp_nodes.core.stability.synthesizer import _contact_edge, _PlaneFrame
+
+R = 0.01  # fingertip radius of our hand, m
+
+
+def equilibrium_by_linprog(points, normals_in, mu, margin=0.9, sides=12):
+    """Independent check: an LP (HiGHS) over finer friction pyramids than the certificate's.
+
+    Find forces f_i = sum_j w_ij g_ij, w >= 0, each finger's weights summing to >= 1,
+    with zero total force and zero total torque about the origin.
+    """
+    cols, rows_sum = [], []
+    for i, (p, n) in enumerate(zip(points, normals_in)):
+        a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
+        u = np.cross(n, a)
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        for k in range(sides):
+            ang = 2 * math.pi * k / sides
+            # inscribed pyramid: scale so the polygon lies inside the cone of margin*mu
+            g = n + margin * mu * math.cos(math.pi / sides) * (math.cos(ang) * u + math.sin(ang) * v)
+            cols.append(np.r_[g, np.cross(p, g)])
+            rows_sum.append(i)
+    G = np.array(cols).T  # (6, K)
+    A_ub = np.zeros((3, G.shape[1]))
+    for j, i in enumerate(rows_sum):
+        A_ub[i, j] = -1.0
+    res = linprog(np.zeros(G.shape[1]), A_ub=A_ub, b_ub=-np.ones(3), A_eq=G, b_eq=np.zeros(6), bounds=(0, None),
+                  method="highs")
+    return res.status == 0
+
+
+def _best(result, faces=None, cls=None, orientation=None):
+    cands = [c for c in result.candidates if (faces is None or c.faces == faces) and (cls is None or c.cls == cls)
+             and (orientation is None or c.orientation == orientation)]
+    assert cands, f"no candidate with faces={faces} cls={cls}; reason: {result.reason}"
+    return cands[0]
+
+
+def _chord(poly: Polyhedron, face: int, a: np.ndarray, offset: float, r: float) -> float:
+    """Length of the grown face's cut by the plane a.x = offset: clip the line against
+    the face polygon's edges (independent of the synthesizer's cut)."""
+    n = poly.normals[face]
+    V = poly.vertices[poly.faces[face]] + r * n
+    t = np.cross(a, n)
+    t /= np.linalg.norm(t)
+    # a point on both planes
+    x0 = np.linalg.lstsq(np.array([a, n]), np.array([offset, poly.offsets[face] + r]), rcond=None)[0]
+    lo, hi = -np.inf, np.inf
+    k = len(V)
+    centre = V.mean(axis=0)
+    for i in range(k):
+        p, q = V[i], V[(i + 1) % k]
+        inward = np.cross(n, q - p)
+        if inward @ (centre - p) < 0:
+            inward = -inward
+        den = inward @ t
+        num = inward @ (p - x0)
+        if abs(den) < 1e-15:
+            assert num <= 1e-12
+            continue
+        s = num / den
+        if den > 0:
+            lo = max(lo, s)
+        else:
+            hi = min(hi, s)
+    return max(0.0, hi - lo)
+
+
+def test_effective_friction_matches_equation_2_1():
+    mu = 0.6
+    for theta in np.radians([0, 5, 15, 25, 30]):
+        n = np.array([[math.cos(theta), 0, math.sin(theta)]] * 3)
+        mu_eff = effective_friction(mu, n, np.array([0, 0, 1.0]))[0]
+        report = math.sqrt(max(mu * mu - math.tan(theta) ** 2, 0)) / (1 / math.cos(theta))  # eq. 2.1
+        assert math.isclose(mu_eff, report, abs_tol=1e-12)
+
+
+def test_natural_orientation_rank_3_gives_equal_angles():
+    rng = np.random.default_rng(1)
+    N = rng.normal(size=(3, 3))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    rank, a = natural_orientation(N)
+    assert rank == 3
+    d = N @ a
+    assert np.allclose(d, d[0])  # eq. 2.3: equal angles, so equal effective friction
+
+
+def test_two_parallel_faces_fig_2_1():
+    poly = box((0.04, 0.04, 0.04))
+    up, down = face_with_normal(poly, [0, 1, 0]), face_with_normal(poly, [0, -1, 0])
+    result = synthesize(scene_of({"b": poly}), "b", R, faces=(up, up, down))
+    assert result.candidates
+    for c in result.candidates:
+        assert c.cls == "parallel" and c.method == "infinity" and c.focus is None
+        assert abs(c.plane_normal @ [0, 1, 0]) < 1e-9  # the family of planes containing the normal
+        assert abs(abs(c.force_direction @ [0, 1, 0]) - 1) < 1e-9
+        chord = _chord(poly, up, c.plane_normal, c.plane_offset, R)
+        assert np.allclose(c.region_sizes, chord / 3, atol=1e-7)  # three equal thirds of the chords
+        across = np.cross(c.plane_normal, c.force_direction)
+        w = c.centres @ across
+        assert min(w[0], w[1]) < w[2] < max(w[0], w[1])  # the upper fingers either side of the thumb
+        assert np.allclose(c.centres, c.points + R * poly.normals[[up, up, down]])
+        assert equilibrium_by_linprog(c.points, c.normals, 0.5)
+    # Leeway of 90 degrees about the common normal: the family has the report's 4-8 members.
+    assert len({c.orientation for c in result.candidates}) >= 4
+    assert math.isclose(result.candidates[0].leeway, math.pi / 2)
+    assert abs(abs(result.candidates[0].leeway_axis @ [0, 1, 0]) - 1) < 0.02
+
+
+def test_thumb_and_left_finger_on_one_face_fig_2_26():
+    poly = box((0.04, 0.05, 0.04))
+    up, down = face_with_normal(poly, [0, 1, 0]), face_with_normal(poly, [0, -1, 0])
+    c = _best(synthesize(scene_of({"b": poly}), "b", R, faces=(up, down, up)))
+    assert c.cls == "parallel"
+    across = np.cross(c.plane_normal, c.force_direction)
+    w = c.centres @ across
+    assert min(w[0], w[2]) < w[1] < max(w[0], w[2])  # right finger between left and thumb
+    lo = np.sort(c.regions[[0, 2]] @ across, axis=1)
+    assert lo[0, 1] <= lo[1, 0] + 1e-9 or lo[1, 1] <= lo[0, 0] + 1e-9  # disjoint regions on the shared face
+
+
+def test_three_nearly_parallel_faces_fig_2_2():
+    tilt = math.radians(6)
+    w, h = 0.04, 0.03
+    # A low roof: two faces tilted 6 degrees either way over a flat bottom.
+    outline = [(-w, 0), (w, 0), (w, h), (0, h + w * math.tan(tilt)), (-w, h)]
+    poly = prism(outline, 0.05)
+    roof_l = face_with_normal(poly, [-math.sin(tilt), 0, math.cos(tilt)])
+    roof_r = face_with_normal(poly, [math.sin(tilt), 0, math.cos(tilt)])
+    bottom = face_with_normal(poly, [0, 0, -1])
+    result = synthesize(scene_of({"p": poly}), "p", R, faces=(roof_l, roof_r, bottom))
+    c = _best(result, orientation="natural")
+    assert c.cls == "nearly_parallel" and c.method == "infinity"
+    assert abs(c.plane_normal @ [0, 1, 0]) > 1 - 1e-9  # the plane of the three normals
+    assert abs(c.force_direction @ [0, 0, 1]) > math.cos(math.radians(1))  # best fit of the normals: vertical
+    x = c.centres[:, 0]
+    assert x[0] < x[2] < x[1]  # left on the left roof, right on the right roof, thumb between
+    assert equilibrium_by_linprog(c.points, c.normals, 0.5)
+
+
+def test_three_faces_of_a_convex_object_fig_2_3():
+    s = 0.06
+    hgt = s * math.sqrt(3) / 2
+    poly = prism([(-s / 2, 0), (s / 2, 0), (0, hgt)], 0.08)  # equilateral triangle cross-section
+    faces = (face_with_normal(poly, [-math.sqrt(3) / 2, 0, 0.5]), face_with_normal(poly, [math.sqrt(3) / 2, 0, 0.5]),
+             face_with_normal(poly, [0, 0, -1]))
+    mu = 0.5
+    result = synthesize(scene_of({"t": poly}, friction=mu), "t", R, faces=faces)
+    c = _best(result, orientation="natural")
+    assert c.cls == "convex" and c.method == "exact"
+    assert abs(abs(c.plane_normal @ [0, 1, 0]) - 1) < 1e-9
+    # Hand computation: the focus is the incentre of the grown triangle; each region is the
+    # friction cone 2 mu (d + r) wide about the middle of its edge (inradius d = s / (2 sqrt 3)).
+    incentre = np.array([0.0, 0.0, s / (2 * math.sqrt(3))])
+    assert np.allclose(c.focus[[0, 2]], incentre[[0, 2]], atol=1e-6)
+    expected = 2 * mu * (s / (2 * math.sqrt(3)) + R)
+    assert np.allclose(c.region_sizes, expected, atol=1e-6)
+    mids = np.array([[-s / 4, hgt / 2], [s / 4, hgt / 2], [0, 0]])
+    grown = mids + R * poly.normals[list(faces)][:, [0, 2]]
+    assert np.allclose(c.centres[:, [0, 2]], grown, atol=1e-6)
+    assert c.exact_smallest >= c.approx_smallest - 1e-9
+    assert math.isclose(c.approx_smallest, expected, rel_tol=1e-6)
+    assert equilibrium_by_linprog(c.points, c.normals, mu)
+
+
+def test_three_faces_of_a_concave_object_fig_2_4():
+    # A block with a V notch in its top; the walls of the notch and the bottom.
+    outline = [(-0.05, 0), (0.05, 0), (0.05, 0.06), (0.03, 0.06), (0, 0.02), (-0.03, 0.06), (-0.05, 0.06)]
+    poly = prism(outline, 0.05)
+    n_left = np.array([0.04, 0, 0.03]) / 0.05  # outward normal of the left wall of the notch
+    wall_l = face_with_normal(poly, n_left)
+    wall_r = face_with_normal(poly, [-n_left[0], 0, n_left[2]])
+    bottom = face_with_normal(poly, [0, 0, -1])
+    result = synthesize(scene_of({"v": poly}), "v", R, faces=(wall_l, wall_r, bottom))
+    c = _best(result, orientation="natural")
+    assert c.cls == "concave"
+    assert abs(c.focus[0]) < 1e-6 and c.focus[2] > 0.02  # on the bisector, outside the object
+    assert c.exact_smallest >= c.approx_smallest - 1e-9
+    assert c.centres[0, 0] < 0 < c.centres[1, 0]
+    assert equilibrium_by_linprog(c.points, c.normals, 0.5)
+
+
+def test_non_convex_face_gives_disjoint_segments():
+    u_shape = [(-0.04, 0), (0.04, 0), (0.04, 0.06), (0.02, 0.06), (0.02, 0.02), (-0.02, 0.02), (-0.02, 0.06), (-0.04, 0.06)]
+    poly = prism(u_shape, 0.05)
+    cap = face_with_normal(poly, [0, 1, 0])
+    other = face_with_normal(poly, [0, -1, 0])
+    result = synthesize(scene_of({"u": poly}), "u", R, faces=(cap, cap, other))
+    assert result.candidates
+    a = np.array([0.0, 0.0, 1.0])
+    frame = _PlaneFrame(a, 0.04, poly.centroid())
+    edge = _contact_edge(result.exposures[cap], frame, R, 0.5)
+    assert len(edge.segs) == 2  # both arms of the U, at x in [-0.04, -0.02] and [0.02, 0.04]
+    assert np.allclose(edge.segs[:, 1] - edge.segs[:, 0], 0.02, atol=1e-9)
+    for c in result.candidates:
+        # every region lies inside the U (no region spans the gap between the arms)
+        for seg in c.regions[[0, 1]]:
+            z = seg[:, 2]
+            x = seg[:, 0]
+            if abs(z[0] - z[1]) < 1e-9 and z[0] > 0.02:
+                assert (x.min() >= -0.04 - 1e-9 and x.max() <= -0.02 + 1e-9) or (x.min() >= 0.02 - 1e-9 and x.max() <= 0.04 + 1e-9)
+
+
+def test_face_partly_covered_by_a_neighbouring_block():
+    target = box((0.06, 0.06, 0.06))
+    # A neighbour pressed against the +x face, covering its lower half.
+    T = np.eye(4)
+    T[:3, 3] = [0.06, 0, -0.015]
+    scene = scene_of({"t": target, "n": box((0.06, 0.1, 0.03))}, poses={"n": T})
+    fx = face_with_normal(target, [1, 0, 0])
+    result = synthesize(scene, "t", R)
+    exp = result.exposures[fx]
+    # Upper half free, less the fingertip radius kept from the neighbour: 0.06 x (0.03 - R).
+    assert math.isclose(exp.exposed_area, 0.06 * (0.03 - R), rel_tol=1e-3)
+    for c in result.candidates:
+        for i, f in enumerate(c.faces):
+            if f == fx:
+                assert c.regions[i][:, 2].min() >= R - 1e-9  # stays on the free part, r above the block
+    assert any(fx in c.faces for c in result.candidates)
+
+
+def test_resting_face_is_not_used(default_scene):
+    result = synthesize(default_scene, "block_a", R)
+    bottom = face_with_normal(default_scene.object("block_a").solid, [0, 0, -1])
+    assert result.exposures[bottom].exposed_area < 1e-9
+    assert result.candidates and all(bottom not in c.faces for c in result.candidates)
+    ranks = [c.rank_key() for c in result.candidates]
+    assert ranks == sorted(ranks)
+
+
+def test_property_random_convex_polyhedra():
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(20261213)
+    checked = gains = 0
+    for trial in range(12):
+        pts = rng.normal(size=(12, 3)) * rng.uniform(0.02, 0.05, 3)
+        hull = ConvexHull(pts)
+        tris = [s if np.dot(np.cross(pts[s[1]] - pts[s[0]], pts[s[2]] - pts[s[0]]), pts[s[0]] - pts.mean(0)) > 0 else s[::-1]
+                for s in hull.simplices]
+        poly = Polyhedron.from_triangles(pts, np.array(tris))
+        mu = float(rng.uniform(0.2, 1.0))
+        result = synthesize(scene_of({"p": poly}, friction=mu), "p", R, config=SynthesisConfig(max_candidates=8))
+        for c in result.candidates:
+            assert equilibrium_by_linprog(c.points, c.normals, mu), (trial, c.faces)
+            if c.method == "exact":
+                assert c.exact_smallest >= c.approx_smallest - 1e-9
+                gains += 1
+            checked += 1
+    assert checked > 40 and gains > 0
+
+
+def test_leeway_is_ninety_degrees_about_parallel_normals():
+    N = np.array([[0, 1.0, 0], [0, 1.0, 0], [0, -1.0, 0]])
+    lw = leeway(0.5, N, np.array([0, 0, 1.0]))
+    alpha, best = lw.best
+    assert math.isclose(best, math.pi / 2)
+    assert abs(abs(lw.axis(alpha) @ [0, 1, 0]) - 1) < 1e-9
+    # About the perpendicular axis the plane can tilt only to the friction angle.
+    k = int(np.argmin(np.abs(lw.alphas - (alpha + math.pi / 2) % math.pi)))
+    assert math.isclose(lw.values[k], math.atan(0.5), abs_tol=0.02)
+
+
+def test_bad_requests(default_scene):
+    with pytest.raises(InvalidRequestError, match="no object 'nope'"):
+        synthesize(default_scene, "nope", R)
+    with pytest.raises(InvalidRequestError, match="out of range"):
+        synthesize(default_scene, "block_a", R, faces=(0, 1, 17))
+    solid = default_scene.object("block_a").solid
+    same_side = tuple(int(np.argmax(solid.normals @ v)) for v in ([1, 0.3, 0], [0, 0, 1], [-0.3, 1, 0]))
+    result = synthesize(default_scene, "block_a", R, faces=same_side)
+    assert result.candidates == [] and "cannot oppose" in result.reason
+    frictionless = scene_of({"b": box((0.04, 0.04, 0.04))}, friction=0.0)
+    result = synthesize(frictionless, "b", R)
+    assert result.candidates == [] and "friction" in result.reason
