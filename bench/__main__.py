@@ -10,7 +10,7 @@ from pathlib import Path
 
 from bench.common import format_table
 
-MODULES = ["bench.bench_platform"]
+MODULES = ["bench.bench_platform", "bench.bench_stability"]
 
 
 def main() -> int:

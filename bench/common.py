@@ -18,12 +18,15 @@ class Row:
     peer: str
     peer_value: float | None
     target: str
+    higher_is_better: bool = False
 
     @property
     def ratio(self) -> str:
-        if self.peer_value is None or self.ours == 0:
+        """How many times better ours is than the peer or reference (> 1 is better)."""
+        if self.peer_value is None or self.ours == 0 or self.peer_value == 0:
             return ""
-        return f"{self.peer_value / self.ours:.1f}x"
+        r = self.ours / self.peer_value if self.higher_is_better else self.peer_value / self.ours
+        return f"{r:.2f}x"
 
 
 def median_time(fn, repeat: int = 7, number: int = 1) -> float:
@@ -39,7 +42,7 @@ def median_time(fn, repeat: int = 7, number: int = 1) -> float:
 
 
 def format_table(rows: list[Row]) -> str:
-    head = "| issue | figure | ours | peer / reference | peer value | ratio | target |\n|---|---|---|---|---|---|---|\n"
+    head = "| issue | figure | ours | peer / reference | peer value | better by | target |\n|---|---|---|---|---|---|---|\n"
     body = "".join(
         f"| {r.issue} | {r.figure} | {r.ours:.4g} {r.unit} | {r.peer} | "
         f"{'' if r.peer_value is None else f'{r.peer_value:.4g} {r.unit}'} | {r.ratio} | {r.target} |\n" for r in rows)

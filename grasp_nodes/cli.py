@@ -106,12 +106,76 @@ def cmd_scene(args) -> int:
     return EXIT_OK
 
 
-def cmd_world(args) -> int:
-    """Run the world_model node (serves /check_state) until Ctrl-C."""
-    from .nodes import world_model
+def _parse_faces(text: str | None):
+    if text is None:
+        return None
+    try:
+        faces = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise InvalidRequestError(f"--faces: expected three integers L,R,T, got '{text}'") from None
+    if len(faces) != 3:
+        raise InvalidRequestError(f"--faces: expected three face indices L,R,T, got {len(faces)}")
+    return faces
+
+
+def _write_json(path: str, data: dict) -> None:
+    import json
+
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(out)  # never a half-written file under the final name
+
+
+def cmd_contacts(args) -> int:
+    """Rank stable fingertip contacts on an object (report chapter 2)."""
+    from .core.selection import default_target
+    from .core.stability import synthesize
+    from .core.stability.report import format_table, result_to_dict
+
+    robot, scene = _load(args.scene)
+    target = args.object or default_target(robot, scene)
+    result = synthesize(scene, target, robot.fingertip_radius, _parse_faces(args.faces))
+    print(f"object '{target}' in scene '{scene.name}', friction {scene.friction:g}, fingertip radius "
+          f"{robot.fingertip_radius * 1000:.1f} mm")
+    exposed = ", ".join(f"{e.index}:{e.exposed_area * 1e4:.1f}/{e.area * 1e4:.1f}" for e in result.exposures)
+    print(f"faces (exposed/total cm^2): {exposed}")
+    print(f"{result.mappings_considered} finger-to-face mappings; weeded: "
+          + (", ".join(f"{v} {k}" for k, v in result.weeded.items() if v) or "none")
+          + f"; dropped by the equilibrium certificate: {result.dropped_by_certificate}; {result.seconds * 1000:.1f} ms")
+    if result.candidates:
+        print(format_table(result))
+        gains = [(c.exact_smallest, c.approx_smallest) for c in result.candidates if c.exact_smallest is not None]
+        if gains:
+            ex, ap = sum(g[0] for g in gains) / len(gains), sum(g[1] for g in gains) / len(gains)
+            print(f"exact focus vs the report's approximation (finite-focus candidates): smallest region "
+                  f"{ex * 1000:.1f} mm vs {ap * 1000:.1f} mm on average")
+    else:
+        print(f"no candidate: {result.reason}")
+    if args.json:
+        _write_json(args.json, result_to_dict(result, scene.name, scene.friction, robot.fingertip_radius))
+        print(f"wrote {args.json}")
+    if args.png and result.candidates:
+        from .viz.contacts_plot import draw_candidate
+
+        best = result.candidates[0]
+        others = [o.solid for o in scene.objects if o.id != target]
+        draw_candidate(scene.object(target).solid, best, scene.friction, args.png,
+                       f"'{target}': best of {len(result.candidates)} candidates, faces {best.faces}", others)
+        print(f"wrote {args.png}")
+    return EXIT_OK if result.candidates else EXIT_NO_PLAN
+
+
+NODES = ("world_model", "contact_synthesizer")
+
+
+def cmd_node(args) -> int:
+    """Run one node of the graph in this process until Ctrl-C."""
+    import importlib
 
     _load(args.scene)  # refuse a bad scene with exit 2 before starting ROS
-    world_model.main(args.scene)
+    importlib.import_module(f".nodes.{args.name}", __package__).main(args.scene)
     return EXIT_OK
 
 
@@ -136,9 +200,18 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--png", required=True)
     sv.set_defaults(func=cmd_scene)
 
-    sw = sub.add_parser("world", help="run the world_model node (/check_state, /robot_description)")
-    sw.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sw.set_defaults(func=cmd_world)
+    sk = sub.add_parser("contacts", help="rank stable fingertip contacts on an object (report ch. 2)")
+    sk.add_argument("--scene", default=str(DEFAULT_SCENE))
+    sk.add_argument("--object", help="target object id (default: the scene's default target)")
+    sk.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
+    sk.add_argument("--json", help="write the ranked candidates as JSON")
+    sk.add_argument("--png", help="draw the best candidate")
+    sk.set_defaults(func=cmd_contacts)
+
+    sn = sub.add_parser("node", help="run one node of the graph: " + ", ".join(NODES))
+    sn.add_argument("name", choices=NODES)
+    sn.add_argument("--scene", default=str(DEFAULT_SCENE))
+    sn.set_defaults(func=cmd_node)
     return p
 
 

@@ -9,10 +9,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion, Vector3
 from sensor_msgs.msg import JointState
 
 from .core.errors import InvalidRequestError
+from .core.geometry import quat_xyzw_from_matrix
 
 
 def q_from_joint_state(msg: JointState, joint_names: list[str]) -> np.ndarray:
@@ -49,3 +50,56 @@ def joint_state_from_q(q: np.ndarray, joint_names: list[str], stamp=None, frame_
 
 def point_msg(p) -> Point:
     return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+
+
+def vector_msg(v) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def contact_pose(point, normal_in, along) -> Pose:
+    """A contact as a pose: position the surface point, z axis the inward normal,
+    x axis ``along`` (the contact region's direction) made perpendicular to it."""
+    z = np.asarray(normal_in, float) / np.linalg.norm(normal_in)
+    x = np.asarray(along, float) - (np.asarray(along, float) @ z) * z
+    if np.linalg.norm(x) < 1e-9:
+        x = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
+    x /= np.linalg.norm(x)
+    R = np.column_stack([x, np.cross(z, x), z])
+    q = quat_xyzw_from_matrix(R)
+    return Pose(position=point_msg(point), orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
+
+
+def contacts_pose_array(candidate, stamp=None) -> PoseArray:
+    """The three contacts of a candidate (left, right, thumb) as a PoseArray in 'world'."""
+    msg = PoseArray()
+    msg.header.frame_id = "world"
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.poses = [contact_pose(candidate.points[i], candidate.normals[i], candidate.regions[i][1] - candidate.regions[i][0])
+                 for i in range(3)]
+    return msg
+
+
+def candidate_msg(c):
+    """grasp_msgs/ContactCandidate from a core ContactCandidate."""
+    from grasp_msgs.msg import ContactCandidate
+
+    m = ContactCandidate()
+    m.faces = [int(f) for f in c.faces]
+    m.grasp_class, m.method = c.cls, c.method
+    m.points = [point_msg(p) for p in c.points]
+    m.centres = [point_msg(p) for p in c.centres]
+    m.normals = [vector_msg(n) for n in c.normals]
+    m.region_starts = [point_msg(r[0]) for r in c.regions]
+    m.region_ends = [point_msg(r[1]) for r in c.regions]
+    m.region_sizes = [float(v) for v in c.region_sizes]
+    m.effective_friction = [float(v) for v in c.eff_friction]
+    m.plane_normal, m.plane_offset = vector_msg(c.plane_normal), float(c.plane_offset)
+    m.approach_from = vector_msg(c.approach_from)
+    m.focus_at_infinity = c.focus is None
+    if c.focus is not None:
+        m.focus = point_msg(c.focus)
+    if c.force_direction is not None:
+        m.force_direction = vector_msg(c.force_direction)
+    m.leeway, m.leeway_axis, m.epsilon = float(c.leeway), vector_msg(c.leeway_axis), float(c.epsilon)
+    return m

@@ -37,9 +37,10 @@ MARKERS = Topic("/grasp/markers", "visualization_msgs/msg/MarkerArray")
 TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS)
 
 CHECK_STATE = Service("/check_state", "grasp_msgs/srv/CheckState")
+SYNTHESIZE_CONTACTS = Service("/contact_synthesizer/synthesize", "grasp_msgs/srv/SynthesizeContacts")
 PLAN_GRASP = Service("/plan_grasp", "grasp_msgs/srv/PlanGrasp")
 
-SERVICES = (CHECK_STATE, PLAN_GRASP)
+SERVICES = (CHECK_STATE, SYNTHESIZE_CONTACTS, PLAN_GRASP)
 
 
 def interface_class(type_name: str):

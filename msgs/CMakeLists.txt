@@ -20,9 +20,11 @@ foreach(dep ${GRASP_MSGS_DEPS} service_msgs type_description_interfaces)
 endforeach()
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ContactCandidate.msg"
   "msg/StageRejection.msg"
   "srv/CheckState.srv"
   "srv/PlanGrasp.srv"
+  "srv/SynthesizeContacts.srv"
   DEPENDENCIES ${GRASP_MSGS_DEPS}
 )
 

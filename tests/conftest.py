@@ -71,3 +71,99 @@ def grasp_cmd(*args: str, env=None, timeout: float = 60.0) -> subprocess.Complet
     """Run the installed ``grasp`` console script."""
     exe = Path(sys.executable).parent / "grasp"
     return subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout, env=env, cwd=REPO)
+
+
+class NodeProcess:
+    """A node of the graph started as its own process with ``grasp node NAME``."""
+
+    def __init__(self, name: str, env: dict, *args: str):
+        import subprocess as sp
+
+        exe = Path(sys.executable).parent / "grasp"
+        self.proc = sp.Popen([str(exe), "node", name, *args], env=env, cwd=REPO, stdout=sp.PIPE, stderr=sp.STDOUT,
+                             text=True)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+class GraphClient:
+    """A test-side rclpy node with helpers that always time out."""
+
+    def __init__(self, name: str = "test_client"):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        rclpy.init()
+        self.node = rclpy.create_node(name)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+
+    def client(self, srv, process: NodeProcess, timeout: float = 30.0):
+        import time
+
+        from grasp_nodes import interfaces as ifc
+
+        cli = ifc.client(self.node, srv)
+        deadline = time.monotonic() + timeout
+        while not cli.wait_for_service(timeout_sec=0.5):
+            assert process.alive(), process.proc.stdout.read()
+            assert time.monotonic() < deadline, f"{srv.name} never appeared"
+        return cli
+
+    def call(self, cli, request, timeout: float = 10.0):
+        future = cli.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
+        assert future.done(), "no answer within the timeout"
+        return future.result()
+
+    def latest(self, topic, timeout: float = 10.0):
+        """The latched message on ``topic``."""
+        import time
+
+        from grasp_nodes import interfaces as ifc
+
+        got = []
+        sub = ifc.subscription(self.node, topic, got.append)
+        deadline = time.monotonic() + timeout
+        while not got and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.1)
+        self.node.destroy_subscription(sub)
+        return got[-1] if got else None
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+@pytest.fixture
+def graph(ros_env):
+    """Start nodes with graph.start(name); a client; everything stopped afterwards."""
+
+    class Graph:
+        def __init__(self):
+            self.processes: list[NodeProcess] = []
+            self.client = GraphClient()
+
+        def start(self, name: str, *args: str) -> NodeProcess:
+            p = NodeProcess(name, ros_env, *args)
+            self.processes.append(p)
+            return p
+
+    g = Graph()
+    try:
+        yield g
+    finally:
+        for p in g.processes:
+            p.stop()
+        g.client.close()

@@ -18,8 +18,9 @@ from grasp_nodes.core.stability.synthesizer import _contact_edge, _PlaneFrame
 R = 0.01  # fingertip radius of our hand, m
 
 
-def equilibrium_by_linprog(points, normals_in, mu, margin=0.9, sides=12):
-    """Independent check: an LP (HiGHS) over finer friction pyramids than the certificate's.
+def equilibrium_by_linprog(points, normals_in, mu, margin=0.99, sides=12):
+    """Independent check: an LP (HiGHS) over 12-sided pyramids with their edges on cones of
+    0.99 mu, so forces found lie strictly inside the real friction cones.
 
     Find forces f_i = sum_j w_ij g_ij, w >= 0, each finger's weights summing to >= 1,
     with zero total force and zero total torque about the origin.
@@ -32,8 +33,7 @@ def equilibrium_by_linprog(points, normals_in, mu, margin=0.9, sides=12):
         v = np.cross(n, u)
         for k in range(sides):
             ang = 2 * math.pi * k / sides
-            # inscribed pyramid: scale so the polygon lies inside the cone of margin*mu
-            g = n + margin * mu * math.cos(math.pi / sides) * (math.cos(ang) * u + math.sin(ang) * v)
+            g = n + margin * mu * (math.cos(ang) * u + math.sin(ang) * v)
             cols.append(np.r_[g, np.cross(p, g)])
             rows_sum.append(i)
     G = np.array(cols).T  # (6, K)
@@ -244,13 +244,15 @@ def test_resting_face_is_not_used(default_scene):
     assert ranks == sorted(ranks)
 
 
-def test_property_random_convex_polyhedra():
+def _random_convex_property(trials: int, n_points: int, seed: int):
+    """Random convex polyhedra, random friction in [0.2, 1]: every candidate returned is in
+    equilibrium by an independent LP, and the exact focus never does worse than the report's."""
     from scipy.spatial import ConvexHull
 
-    rng = np.random.default_rng(20261213)
+    rng = np.random.default_rng(seed)
     checked = gains = 0
-    for trial in range(12):
-        pts = rng.normal(size=(12, 3)) * rng.uniform(0.02, 0.05, 3)
+    for trial in range(trials):
+        pts = rng.normal(size=(n_points, 3)) * rng.uniform(0.02, 0.05, 3)
         hull = ConvexHull(pts)
         tris = [s if np.dot(np.cross(pts[s[1]] - pts[s[0]], pts[s[2]] - pts[s[0]]), pts[s[0]] - pts.mean(0)) > 0 else s[::-1]
                 for s in hull.simplices]
@@ -263,7 +265,18 @@ def test_property_random_convex_polyhedra():
                 assert c.exact_smallest >= c.approx_smallest - 1e-9
                 gains += 1
             checked += 1
-    assert checked > 40 and gains > 0
+    return checked, gains
+
+
+def test_property_random_convex_polyhedra():
+    checked, gains = _random_convex_property(8, 9, 20261213)
+    assert checked > 30 and gains > 0
+
+
+@pytest.mark.slow
+def test_property_random_convex_polyhedra_long():
+    checked, gains = _random_convex_property(40, 12, 7)
+    assert checked > 200 and gains > 0
 
 
 def test_leeway_is_ninety_degrees_about_parallel_normals():

@@ -6,9 +6,6 @@ request, asks the core's collision checker, converts the answer back.
 
 from __future__ import annotations
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -19,6 +16,7 @@ from ..core.errors import GraspError, InvalidRequestError
 from ..core.paths import DEFAULT_SCENE
 from ..core.robot import RobotModel
 from ..core.world import load_scene
+from .common import declare_string, run
 
 SUCCESS = 1
 
@@ -26,8 +24,7 @@ SUCCESS = 1
 class WorldModelNode(Node):
     def __init__(self, scene_path: str | None = None):
         super().__init__("world_model")
-        self.declare_parameter("scene", scene_path or str(DEFAULT_SCENE),
-                               ParameterDescriptor(description="scene YAML file (config/scenes schema)", read_only=True))
+        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file (config/scenes schema)")
         self.robot = RobotModel()
         self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
         self.checker = CollisionChecker(self.robot, self.scene)
@@ -59,11 +56,4 @@ class WorldModelNode(Node):
 
 
 def main(scene_path: str | None = None) -> None:
-    rclpy.init()
-    try:
-        node = WorldModelNode(scene_path)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        rclpy.try_shutdown()
+    run(WorldModelNode, scene_path)

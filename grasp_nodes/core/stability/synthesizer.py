@@ -10,6 +10,7 @@ equilibrium certificate.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -296,6 +297,30 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list) -> boo
     return found
 
 
+def _relabelled_candidates(mapping, priority: int, ctx: _Context, out: list, solved: dict) -> bool:
+    """Candidates of ``mapping``, solving each set of faces once.
+
+    Stability depends on where the contacts are, not on which finger makes them, so
+    the mappings (A, A, B), (A, B, A) and (B, A, A) share one solution with its rows
+    relabelled.
+    """
+    order = sorted(range(3), key=lambda i: (mapping[i], i))
+    canonical = tuple(mapping[i] for i in order)
+    if canonical not in solved:
+        found: list[ContactCandidate] = []
+        _mapping_candidates(canonical, priority, ctx, found)
+        solved[canonical] = found
+    # row i of the relabelled candidate is row slot[i] of the canonical one
+    slot = [0] * 3
+    for k, i in enumerate(order):
+        slot[i] = k
+    for c in solved[canonical]:
+        out.append(dataclasses.replace(
+            c, faces=tuple(mapping), points=c.points[slot], centres=c.centres[slot], normals=c.normals[slot],
+            regions=c.regions[slot], region_sizes=c.region_sizes[slot], eff_friction=c.eff_friction[slot]))
+    return bool(solved[canonical])
+
+
 def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
                config: SynthesisConfig | None = None) -> SynthesisResult:
     """Ranked stable contact candidates for ``object_id``.
@@ -373,6 +398,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         return cand.certified
 
     kept: list[ContactCandidate] = []
+    solved: dict = {}
     for group, priority in ((preferred, 0), (others_m, 1)):
         need = cfg.max_candidates - len(kept)
         if need <= 0:
@@ -388,7 +414,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                     if bound[todo[0]] < pool[need - 1].smallest_region - 1e-12:
                         break
                 mapping = todo.pop(0)
-                if not _mapping_candidates(mapping, priority, ctx, pool):
+                if not _relabelled_candidates(mapping, priority, ctx, pool, solved):
                     result.weed("no grasp plane cuts all three faces with contact segments")
             pool.sort(key=ContactCandidate.rank_key)
             # Certify in rank order; a refusal frees a place, which may need more solving.

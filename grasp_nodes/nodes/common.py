@@ -1,0 +1,39 @@
+"""What every node shares: parameters with descriptors and ranges, and the spin loop (layer: ROS)."""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+
+
+def declare_int(node, name: str, default: int, lo: int, hi: int, description: str, read_only: bool = False):
+    desc = ParameterDescriptor(description=description, read_only=read_only,
+                               integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
+    return node.declare_parameter(name, default, desc)
+
+
+def declare_float(node, name: str, default: float, lo: float, hi: float, description: str, read_only: bool = False):
+    desc = ParameterDescriptor(description=description, read_only=read_only,
+                               floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
+    return node.declare_parameter(name, float(default), desc)
+
+
+def declare_string(node, name: str, default: str, description: str, read_only: bool = True):
+    return node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=read_only))
+
+
+def accept(ok: bool = True, reason: str = "") -> SetParametersResult:
+    return SetParametersResult(successful=ok, reason=reason)
+
+
+def run(factory, *args) -> None:
+    """Init ROS, spin the node ``factory(*args)`` until Ctrl-C or shutdown, clean up."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init()
+    try:
+        rclpy.spin(factory(*args))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()

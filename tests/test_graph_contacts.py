@@ -1,0 +1,60 @@
+"""The contact_synthesizer node in its own process, and the `grasp contacts` command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from conftest import grasp_cmd
+
+from grasp_nodes import interfaces as ifc
+from grasp_nodes.core.geometry import matrix_from_quat_xyzw
+from grasp_nodes.core.stability import synthesize
+
+
+def test_synthesize_service_and_latched_contacts(graph, robot, default_scene):
+    node = graph.start("contact_synthesizer")
+    g = graph.client
+    client = g.client(ifc.SYNTHESIZE_CONTACTS, node)
+    cls = ifc.interface_class(ifc.SYNTHESIZE_CONTACTS.type)
+    ans = g.call(client, cls.Request(object_id="block_a", max_candidates=5))
+    assert ans.error_code == 1 and len(ans.candidates) == 5
+    local = synthesize(default_scene, "block_a", robot.fingertip_radius)
+    best = ans.candidates[0]
+    assert list(best.faces) == list(local.candidates[0].faces)
+    assert np.allclose([[p.x, p.y, p.z] for p in best.points], local.candidates[0].points, atol=1e-9)
+
+    poses = g.latest(ifc.CONTACTS)
+    assert poses is not None and poses.header.frame_id == "world" and len(poses.poses) == 3
+    for pose, p, n in zip(poses.poses, local.candidates[0].points, local.candidates[0].normals):
+        q = pose.orientation
+        z = matrix_from_quat_xyzw([q.x, q.y, q.z, q.w])[:, 2]
+        assert np.allclose([pose.position.x, pose.position.y, pose.position.z], p, atol=1e-9)
+        assert np.allclose(z, n, atol=1e-9)  # z axis = inward normal
+
+    bad = g.call(client, cls.Request(object_id="nope"))
+    assert bad.error_code == -4 and "nope" in bad.message
+    bad = g.call(client, cls.Request(object_id="block_a", faces=[0, 1, 99]))
+    assert bad.error_code == -4 and "out of range" in bad.message
+    again = g.call(client, cls.Request(object_id="wedge", max_candidates=2))
+    assert again.error_code == 1 and len(again.candidates) == 2
+    assert node.alive()
+
+
+def test_cli_contacts_writes_json_and_png(tmp_path):
+    out, png = tmp_path / "c.json", tmp_path / "c.png"
+    result = grasp_cmd("contacts", "--object", "block_a", "--json", str(out), "--png", str(png))
+    assert result.returncode == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["object"] == "block_a" and data["candidates"]
+    c = data["candidates"][0]
+    assert c["fingers"] == ["left", "right", "thumb"] and len(c["points"]) == 3
+    assert png.stat().st_size > 10000
+    assert "faces L,R,T" in result.stdout
+
+
+def test_cli_contacts_bad_input():
+    result = grasp_cmd("contacts", "--object", "block_a", "--faces", "1,2")
+    assert result.returncode == 2 and "three face indices" in result.stderr
+    result = grasp_cmd("contacts", "--object", "nope")
+    assert result.returncode == 2 and "no object 'nope'" in result.stderr and "Traceback" not in result.stderr
