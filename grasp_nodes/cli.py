@@ -167,7 +167,45 @@ def cmd_contacts(args) -> int:
     return EXIT_OK if result.candidates else EXIT_NO_PLAN
 
 
-NODES = ("world_model", "contact_synthesizer")
+def cmd_wrist(args) -> int:
+    """Contacts, then a feasible wrist and hand configuration (report chapter 3)."""
+    from .core.feasibility import wrist_stage
+    from .core.feasibility.report import wrist_to_dict
+    from .core.selection import default_target
+    from .core.stability import synthesize
+
+    robot, scene = _load(args.scene)
+    target = args.object or default_target(robot, scene)
+    contacts = synthesize(scene, target, robot.fingertip_radius, _parse_faces(args.faces))
+    if not contacts.candidates:
+        print(f"no contact candidate: {contacts.reason}")
+        return EXIT_NO_PLAN
+    result = wrist_stage(robot, scene, target, contacts.candidates)
+    for rej in result.rejections:
+        print(f"candidate {rej.candidate:2d} rejected: {rej.reason}")
+    g = result.grasp
+    if g is not None:
+        print(f"candidate {result.index} feasible: {g.iterations} push-out iterations, {g.adjusted} grasp-plane "
+              f"adjustments, fingertip error {g.tip_error * 1000:.3f} mm, {result.seconds * 1000:.0f} ms")
+        print("q = " + ", ".join(f"{v:.4f}" for v in g.q))
+        for k, h in enumerate(h for p in g.pushes for h in p.history):
+            print(f"  iteration {k:2d}: arm {h.arm_contacts:2d}  " + "  ".join(f"{f} {n:2d}" for f, n in h.finger_contacts.items())
+                  + f"  tip error {h.tip_error * 1000:6.3f} mm  wrist ({h.wrist_position[0]:+.3f}, {h.wrist_position[1]:+.3f}, "
+                  f"{h.wrist_position[2]:+.3f})")
+    else:
+        print(f"no feasible grasp among {len(contacts.candidates)} candidates ({result.seconds * 1000:.0f} ms)")
+    if args.json:
+        _write_json(args.json, wrist_to_dict(robot, scene.name, target, result))
+        print(f"wrote {args.json}")
+    if args.png and g is not None:
+        from .viz.wrist_plot import draw_wrist
+
+        draw_wrist(robot, scene, target, g, args.png)
+        print(f"wrote {args.png}")
+    return EXIT_OK if g is not None else EXIT_NO_PLAN
+
+
+NODES = ("world_model", "contact_synthesizer", "wrist_feasibility")
 
 
 def cmd_node(args) -> int:
@@ -207,6 +245,14 @@ def build_parser() -> argparse.ArgumentParser:
     sk.add_argument("--json", help="write the ranked candidates as JSON")
     sk.add_argument("--png", help="draw the best candidate")
     sk.set_defaults(func=cmd_contacts)
+
+    sr = sub.add_parser("wrist", help="a feasible wrist and hand configuration for the best contacts (report ch. 3)")
+    sr.add_argument("--scene", default=str(DEFAULT_SCENE))
+    sr.add_argument("--object", help="target object id (default: the scene's default target)")
+    sr.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
+    sr.add_argument("--json", help="write the result as JSON")
+    sr.add_argument("--png", help="draw the start and final configurations and the wrist by iteration")
+    sr.set_defaults(func=cmd_wrist)
 
     sn = sub.add_parser("node", help="run one node of the graph: " + ", ".join(NODES))
     sn.add_argument("name", choices=NODES)

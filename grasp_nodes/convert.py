@@ -103,3 +103,31 @@ def candidate_msg(c):
         m.force_direction = vector_msg(c.force_direction)
     m.leeway, m.leeway_axis, m.epsilon = float(c.leeway), vector_msg(c.leeway_axis), float(c.epsilon)
     return m
+
+
+def _xyz(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def candidate_from_msg(m, object_id: str):
+    """A core ContactCandidate from grasp_msgs/ContactCandidate; InvalidRequestError if malformed."""
+    from .core.stability.synthesizer import ContactCandidate
+
+    lists = (m.faces, m.points, m.centres, m.normals, m.region_starts, m.region_ends, m.region_sizes, m.effective_friction)
+    if any(len(x) != 3 for x in lists):
+        raise InvalidRequestError("a contact candidate needs three entries (left, right, thumb) in every list")
+    arrays = [np.array([_xyz(p) for p in pts]) for pts in (m.points, m.centres, m.normals, m.region_starts, m.region_ends)]
+    numbers = np.concatenate([a.ravel() for a in arrays] + [np.array(m.region_sizes), np.array(m.effective_friction),
+                                                             _xyz(m.plane_normal), _xyz(m.approach_from)])
+    if not np.all(np.isfinite(numbers)) or not math.isfinite(m.plane_offset) or not math.isfinite(m.leeway):
+        raise InvalidRequestError("the contact candidate has non-finite numbers")
+    if np.linalg.norm(_xyz(m.plane_normal)) < 1e-9 or np.linalg.norm(_xyz(m.approach_from)) < 1e-9:
+        raise InvalidRequestError("the contact candidate's plane normal and approach direction must be non-zero")
+    points, centres, normals, starts, ends = arrays
+    return ContactCandidate(
+        object_id, tuple(int(f) for f in m.faces), m.grasp_class, m.method, "from message",
+        _xyz(m.plane_normal) / np.linalg.norm(_xyz(m.plane_normal)), float(m.plane_offset),
+        _xyz(m.approach_from) / np.linalg.norm(_xyz(m.approach_from)),
+        None if m.focus_at_infinity else _xyz(m.focus), _xyz(m.force_direction) if m.focus_at_infinity else None,
+        points, centres, normals, np.stack([starts, ends], axis=1), np.array(m.region_sizes, float),
+        np.array(m.effective_friction, float), float(m.leeway), _xyz(m.leeway_axis), epsilon=float(m.epsilon))

@@ -33,14 +33,16 @@ FINAL_STATE = Topic("/grasp/final_state", "sensor_msgs/msg/JointState")
 APPROACH = Topic("/grasp/approach", "trajectory_msgs/msg/JointTrajectory")
 ARM_PATH = Topic("/grasp/arm_path", "trajectory_msgs/msg/JointTrajectory")
 MARKERS = Topic("/grasp/markers", "visualization_msgs/msg/MarkerArray")
+WRIST_GRASP = Topic("/wrist_feasibility/grasp", "sensor_msgs/msg/JointState")  # the last feasible grasp
 
-TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS)
+TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS, WRIST_GRASP)
 
 CHECK_STATE = Service("/check_state", "grasp_msgs/srv/CheckState")
 SYNTHESIZE_CONTACTS = Service("/contact_synthesizer/synthesize", "grasp_msgs/srv/SynthesizeContacts")
+WRIST_FEASIBILITY = Service("/wrist_feasibility/solve", "grasp_msgs/srv/WristFeasibility")
 PLAN_GRASP = Service("/plan_grasp", "grasp_msgs/srv/PlanGrasp")
 
-SERVICES = (CHECK_STATE, SYNTHESIZE_CONTACTS, PLAN_GRASP)
+SERVICES = (CHECK_STATE, SYNTHESIZE_CONTACTS, WRIST_FEASIBILITY, PLAN_GRASP)
 
 
 def interface_class(type_name: str):

@@ -25,6 +25,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/CheckState.srv"
   "srv/PlanGrasp.srv"
   "srv/SynthesizeContacts.srv"
+  "srv/WristFeasibility.srv"
   DEPENDENCIES ${GRASP_MSGS_DEPS}
 )
 

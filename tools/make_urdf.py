@@ -29,10 +29,10 @@ ARM_MASS = [13.0, 17.4, 4.8, 0.82, 0.34, 0.09]  # kg, Armstrong et al.; link 1 e
 # --- Hand ----------------------------------------------------------------------------
 HAND_MOUNT_LENGTH = 0.060  # wrist centre (DH frame 6) to palm base: Puma tool flange + adapter
 HAND_MOUNT_RADIUS = 0.035
-PALM_RADIUS = 0.045
+PALM_RADIUS = 0.050
 PALM_LENGTH = 0.050
-KNUCKLE_CIRCLE_RADIUS = 0.035  # first joints of the fingers lie on this circle
-FINGER_AZIMUTH_DEG = {"left": 45.0, "right": -45.0, "thumb": 180.0}
+KNUCKLE_CIRCLE_RADIUS = 0.040  # first joints of the fingers lie on this circle
+FINGER_AZIMUTH_DEG = {"left": 30.0, "right": -30.0, "thumb": 180.0}
 LINK_1_LENGTH = 0.012  # joint 1 to joint 2, along joint 1's axis (palm z)
 LINK_2_LENGTH = 0.055  # joint 2 to joint 3 (proximal phalanx)
 LINK_3_LENGTH = 0.039  # joint 3 to fingertip centre; 0.039 / 0.055 = 0.709 ~ 1/sqrt(2)

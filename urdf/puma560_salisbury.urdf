@@ -194,9 +194,9 @@
   </joint>
   <link name="palm">
     <inertial>
-      <origin xyz="0 0 0.06186695279" rpy="0 0 0"/>
+      <origin xyz="0 0 0.06463476071" rpy="0 0 0"/>
       <mass value="0.8"/>
-      <inertia ixx="0.0005716666667" ixy="0" ixz="0" iyy="0.0005716666667" iyz="0" izz="0.00081"/>
+      <inertia ixx="0.0006666666667" ixy="0" ixz="0" iyy="0.0006666666667" iyz="0" izz="0.001"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0.03" rpy="0 0 0"/>
@@ -205,7 +205,7 @@
     </visual>
     <visual>
       <origin xyz="0 0 0.085" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.043" length="0.046"/></geometry>
+      <geometry><cylinder radius="0.048" length="0.046"/></geometry>
       <material name="dark"/>
     </visual>
     <collision>
@@ -214,7 +214,7 @@
     </collision>
     <collision>
       <origin xyz="0 0 0.085" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.05"/></geometry>
+      <geometry><cylinder radius="0.05" length="0.05"/></geometry>
     </collision>
   </link>
   <joint name="palm_fixed" type="fixed">
@@ -241,7 +241,7 @@
   <joint name="left_joint_1" type="revolute">
     <parent link="palm"/>
     <child link="left_link_1"/>
-    <origin xyz="0.02474873734 0.02474873734 0.11" rpy="0 0 3.926990817"/>
+    <origin xyz="0.03464101615 0.02 0.11" rpy="0 0 3.665191429"/>
     <axis xyz="0 0 1"/>
     <limit lower="-1.570796327" upper="1.570796327" effort="5" velocity="3"/>
   </joint>
@@ -331,7 +331,7 @@
   <joint name="right_joint_1" type="revolute">
     <parent link="palm"/>
     <child link="right_link_1"/>
-    <origin xyz="0.02474873734 -0.02474873734 0.11" rpy="0 0 2.35619449"/>
+    <origin xyz="0.03464101615 -0.02 0.11" rpy="0 0 2.617993878"/>
     <axis xyz="0 0 1"/>
     <limit lower="-1.570796327" upper="1.570796327" effort="5" velocity="3"/>
   </joint>
@@ -421,7 +421,7 @@
   <joint name="thumb_joint_1" type="revolute">
     <parent link="palm"/>
     <child link="thumb_link_1"/>
-    <origin xyz="-0.035 4.286263797e-18 0.11" rpy="0 0 6.283185307"/>
+    <origin xyz="-0.04 4.898587197e-18 0.11" rpy="0 0 6.283185307"/>
     <axis xyz="0 0 1"/>
     <limit lower="-1.570796327" upper="1.570796327" effort="5" velocity="3"/>
   </joint>

@@ -251,11 +251,16 @@ def _preferred_mapping(N: np.ndarray, cfg: SynthesisConfig) -> bool:
     return bool(np.max(np.degrees(np.arccos(np.clip(signed @ g, -1, 1)))) <= cfg.nearly_parallel_deg)
 
 
-def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list) -> bool:
-    """Append the candidates of one finger-to-face mapping to ``out``; whether there were any."""
+def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes=None, sides=(1.0, -1.0)) -> bool:
+    """Append the candidates of one finger-to-face mapping to ``out``; whether there were any.
+
+    ``planes`` replaces the candidate orientations by the given (normal, label) pairs.
+    """
     solid, exposures, r, mu, cfg = ctx.solid, ctx.exposures, ctx.r, ctx.mu, ctx.cfg
     N = solid.normals[list(mapping)]
     rank, orientations, lw = candidate_orientations(mu, N, cfg.per_family)
+    if planes is not None:
+        orientations = planes
     alpha_best, leeway_best = lw.best
     found = False
     for a, label in orientations:
@@ -270,7 +275,7 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list) -> boo
         lo, hi = max(x for x, _ in ranges), min(y for _, y in ranges)
         if hi - lo < 1e-4:
             continue
-        for side in (1.0, -1.0):
+        for side in sides:
             depth = min(cfg.nominal_depth, (hi - lo) / 2)
             offset = hi - depth if side > 0 else lo + depth
             frame = _PlaneFrame(a, offset, ctx.centroid)
@@ -319,6 +324,27 @@ def _relabelled_candidates(mapping, priority: int, ctx: _Context, out: list, sol
             c, faces=tuple(mapping), points=c.points[slot], centres=c.centres[slot], normals=c.normals[slot],
             regions=c.regions[slot], region_sizes=c.region_sizes[slot], eff_friction=c.eff_friction[slot]))
     return bool(solved[canonical])
+
+
+def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, faces, plane_normal: np.ndarray,
+                      approach_from: np.ndarray, config: SynthesisConfig | None = None) -> ContactCandidate | None:
+    """The certified candidate of one mapping in one given plane orientation, approached from
+    the side of ``approach_from``, or None (report 3.4: contacts in an adjusted grasp plane)."""
+    cfg = config or SynthesisConfig()
+    target = scene.object(object_id)
+    others = [o.solid for o in scene.objects if o.id != object_id]
+    exposures = face_exposures(target.solid, others, fingertip_radius)
+    ctx = _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id)
+    a = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
+    side = 1.0 if a @ approach_from >= 0 else -1.0
+    found: list[ContactCandidate] = []
+    _mapping_candidates(tuple(faces), 1, ctx, found, planes=[(a, "adjusted")], sides=(side,))
+    for cand in found:
+        cert = certify(cand.points, cand.normals, scene.friction, ctx.centroid, ctx.radius, cfg.certificate_margin)
+        cand.epsilon, cand.residual, cand.certified = cert.epsilon, cert.residual, cert.equilibrium
+        if cert.equilibrium:
+            return cand
+    return None
 
 
 def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,

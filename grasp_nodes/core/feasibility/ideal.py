@@ -1,0 +1,165 @@
+"""The ideal grasp (report 3.1, 3.2): pruning and the starting wrist configuration (layer: core).
+
+The palm frame is the flange frame: its z axis points from the palm towards the
+fingertips, and the first joints of the fingers lie on a circle about that axis
+in the palm's top plane.  A starting wrist configuration puts that plane parallel
+to the grasp plane, its circle concentric with the circle through the fingertip
+centres, turns it so the signed angles between the rays to the contacts and the
+rays to the projected first joints sum to zero, and backs it off as far as the
+fingers reach.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import invert_transform, transform
+from ..robot import FINGERS, RobotModel
+from ..stability.synthesizer import ContactCandidate
+from ..world import SceneObject
+
+REACH_FRACTION = 0.95  # of l2 + l3: a fully stretched finger is singular for the push-out
+
+
+@dataclass
+class HandGeometry:
+    """What the wrist placement needs of the hand, read from the robot model.
+
+    knuckles (3, 3): first joints of left, right, thumb in the palm frame;
+    l1, reach (m): joint 1 to joint 2 along the palm axis, and the usable reach of links 2 and 3.
+    """
+
+    knuckles: np.ndarray
+    l1: float
+    reach: float
+
+    @classmethod
+    def of(cls, robot: RobotModel) -> HandGeometry:
+        f = robot.fingers
+        return cls(np.array([f[n].T_palm_base[:3, 3] for n in FINGERS]), f["left"].l1,
+                   REACH_FRACTION * (f["left"].l2 + f["left"].l3))
+
+    @property
+    def knuckle_height(self) -> float:
+        """Height of the first-joint plane above the palm origin, m."""
+        return float(self.knuckles[:, 2].mean())
+
+    @property
+    def palm_to_tip(self) -> float:
+        """How far beyond the first-joint plane the fingertip centres reach, m."""
+        return self.l1 + self.reach
+
+
+def circle_through(points: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre (3,) and radius of the circle through three points (3, 3) in a plane with ``normal``."""
+    a, b, c = points
+    ab, ac = b - a, c - a
+    n = np.cross(ab, ac)
+    if np.linalg.norm(n) < 1e-12:  # collinear: the centre of the longest chord
+        pairs = [(a, b), (a, c), (b, c)]
+        p, q = max(pairs, key=lambda pq: np.linalg.norm(pq[0] - pq[1]))
+        return (p + q) / 2, float(np.linalg.norm(p - q) / 2)
+    centre = a + (np.cross(n, ab) * (ac @ ac) + np.cross(ac, n) * (ab @ ab)) / (2 * (n @ n))
+    return centre, float(np.linalg.norm(centre - a))
+
+
+def object_extent_towards_palm(obj: SceneObject, cand: ContactCandidate) -> float:
+    """How far the object reaches beyond the fingertip centres' plane towards the palm, m (3.1)."""
+    h0 = float(np.mean(cand.points @ cand.approach_from))
+    return float((obj.solid.vertices @ cand.approach_from).max() - h0)
+
+
+def prune_reason(obj: SceneObject, cand: ContactCandidate, hand: HandGeometry, radius: float) -> str | None:
+    """Why the candidate cannot be enclosed by the hand (fig. 3.1), or None."""
+    extent = object_extent_towards_palm(obj, cand)
+    room = hand.palm_to_tip - radius
+    if extent > room:
+        return (f"pruned: the object reaches {extent * 1000:.0f} mm beyond the contacts towards the palm, "
+                f"more than the {room * 1000:.0f} mm from palm to fingertips")
+    return None
+
+
+def _turn(cand_centres: np.ndarray, approach_from: np.ndarray, hand: HandGeometry):
+    """Palm axes (e1, e2, z), circle centre and the turn theta of step 3, with the residual angles."""
+    a = approach_from / np.linalg.norm(approach_from)
+    z = -a
+    centre, _ = circle_through(cand_centres, a)
+    e1 = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(z, e1)
+    d = cand_centres - centre
+    phi = np.arctan2(d @ e2, d @ e1)
+    psi0 = np.arctan2(hand.knuckles[:, 1], hand.knuckles[:, 0])
+    diff = phi - psi0
+    theta = float(np.angle(np.exp(1j * diff).sum()))
+    theta += float(np.mean((diff - theta + math.pi) % (2 * math.pi) - math.pi))
+    residual = (diff - theta + math.pi) % (2 * math.pi) - math.pi
+    return e1, e2, z, centre, theta, residual
+
+
+def uncrossed(cand: ContactCandidate, hand: HandGeometry) -> ContactCandidate:
+    """The candidate with fingers that share a face swapped when that brings each contact
+    closer to its finger's ray (stability does not care which finger is which)."""
+    import dataclasses
+
+    best, best_cost = cand, float(np.sum(_turn(cand.centres, cand.approach_from, hand)[5] ** 2))
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        if cand.faces[i] != cand.faces[j]:
+            continue
+        perm = [0, 1, 2]
+        perm[i], perm[j] = j, i
+        swapped = dataclasses.replace(cand, points=cand.points[perm], centres=cand.centres[perm],
+                                      normals=cand.normals[perm], regions=cand.regions[perm],
+                                      region_sizes=cand.region_sizes[perm], eff_friction=cand.eff_friction[perm])
+        cost = float(np.sum(_turn(swapped.centres, swapped.approach_from, hand)[5] ** 2))
+        if cost < best_cost - 1e-12:
+            best, best_cost = swapped, cost
+    return best
+
+
+def starting_palm_pose(cand: ContactCandidate, hand: HandGeometry, height: float | None = None) -> tuple[np.ndarray, float]:
+    """T_world_palm (4, 4) of the ideal grasp for the candidate's fingertip centres, and the
+    height (m) of the first-joint plane above the grasp plane (step 4: as far as the fingers reach)."""
+    a = cand.approach_from / np.linalg.norm(cand.approach_from)
+    # Steps 1-3: palm axis along the grasp plane normal through the contact circle's centre,
+    # turned so the signed angles between the rays to contacts and to knuckles sum to zero.
+    e1, e2, z, centre, theta, _ = _turn(cand.centres, a, hand)
+    d = cand.centres - centre
+    x = math.cos(theta) * e1 + math.sin(theta) * e2
+    y = np.cross(z, x)
+    R = np.column_stack([x, y, z])
+    if height is None:
+        # Step 4: the largest height at which every finger reaches its contact.
+        kn = (R @ hand.knuckles.T).T  # knuckle offsets in world, about the palm origin
+        lateral = []
+        for i in range(3):
+            k_plane = kn[i] - (kn[i] @ z) * z
+            c_plane = d[i] - (d[i] @ z) * z
+            lateral.append(np.linalg.norm(c_plane - k_plane))
+        lat = max(lateral)
+        if lat >= hand.reach:
+            height = hand.l1
+        else:
+            height = hand.l1 + math.sqrt(hand.reach ** 2 - lat ** 2)
+    origin = centre + (height + hand.knuckle_height) * a
+    return transform(R, origin), float(height)
+
+
+def ik_for_palm(robot: RobotModel, T_world_base: np.ndarray, T_world_palm: np.ndarray, centres: np.ndarray,
+                q_ref: np.ndarray) -> tuple[np.ndarray | None, str]:
+    """All 15 joints putting the palm at T_world_palm and the fingertip centres (3, 3) on their
+    contacts: Puma IK nearest ``q_ref`` (15,), finger IK nearest the open hand.  (q, "") or (None, why)."""
+    T_base_palm = invert_transform(T_world_base) @ T_world_palm
+    arms = robot.arm_ik(T_base_palm, q_ref[:6])
+    if not arms:
+        return None, "no IK: the arm cannot put the wrist there within its joint limits"
+    T_palm_world = invert_transform(T_world_palm)
+    tips = (T_palm_world[:3, :3] @ centres.T).T + T_palm_world[:3, 3]
+    try:
+        hand = robot.hand_ik(tips, q_ref[6:])
+    except Exception as exc:  # NoIKSolutionError names the finger
+        return None, f"no IK: {exc}"
+    return np.concatenate([arms[0], hand]), ""

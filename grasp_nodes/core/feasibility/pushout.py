@@ -1,0 +1,146 @@
+"""Pushing the robot out of collision with its fingertips held (report 3.3, eq. 3.12) (layer: core).
+
+Joints are springs of stiffness K about the current configuration; each contact
+point pushes its link with a force of constant magnitude along the contact normal
+(the object's face normal for a contact on an object face, the negated robot face
+normal for one on a robot face: FCL's normal from the other body to the link is
+both); joints within ``cutoff`` of a limit feel c (d_o / d_j)^2 away from it.  One
+step moves all 15 joints by
+
+    dtheta = K^-1 tau_ext + K^-1 J^T (J K^-1 J^T)^-1 (dx_tips - J K^-1 tau_ext)
+
+with J the (9, 15) Jacobian of the three fingertip centres and dx_tips the
+correction of the fingertip drift left by earlier steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..collision import CollisionChecker
+from ..geometry import invert_transform, rpy_from_matrix
+from ..robot import FINGERS, RobotModel
+
+TIP_LINKS = tuple(f"{f}_fingertip" for f in FINGERS)
+
+
+@dataclass
+class PushConfig:
+    """Tunables of the push-out, SI units."""
+
+    stiffness: float = 2.5  # the report's stiffness factor; K = stiffness * base_stiffness * I
+    base_stiffness: float = 1.0  # N m / rad per unit stiffness factor
+    force: float = 1.0  # N per contact point
+    limit_weight: float = 0.5  # c_j, N m
+    limit_cutoff: float = 0.1  # d_o, rad
+    max_iterations: int = 60
+    damping: float = 1e-6  # added to J K^-1 J^T only when it is nearly singular (a stretched finger)
+    max_step: float = 0.1  # rad: a step larger than this is scaled down (eq. 3.12 assumes small motions)
+
+
+@dataclass
+class Iteration:
+    """What one step saw before it moved: contacts on the arm and on each finger, the
+    fingertip error (root sum of squares, m), the palm position (3,) and its yaw, pitch, roll (rad)."""
+
+    arm_contacts: int
+    finger_contacts: dict[str, int]
+    tip_error: float
+    wrist_position: np.ndarray
+    wrist_ypr: np.ndarray
+
+
+@dataclass
+class PushResult:
+    q: np.ndarray
+    free: bool
+    history: list[Iteration] = field(default_factory=list)
+
+    @property
+    def iterations(self) -> int:
+        return len(self.history)
+
+
+def fingertip_centres(robot: RobotModel, T_world_base: np.ndarray, T_links: np.ndarray) -> np.ndarray:
+    """World positions (3, 3) of the fingertip centres from an FK result."""
+    idx = [robot.link_index[t] for t in TIP_LINKS]
+    return (T_world_base @ T_links[idx])[:, :3, 3]
+
+
+def _finger_of(link: str) -> str | None:
+    for f in FINGERS:
+        if link.startswith(f + "_"):
+            return f
+    return None
+
+
+def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_centres: np.ndarray, target: str,
+         cfg: PushConfig) -> tuple[np.ndarray, Iteration, bool]:
+    """One iteration of eq. 3.12 from q (15,); returns (new q, what it saw, whether it was free)."""
+    T_world_base = checker.T_world_base
+    R_base_world = invert_transform(T_world_base)
+    T = robot.fk(q)
+    contacts = checker.contacts(q, target=target)
+    tips = fingertip_centres(robot, T_world_base, T)
+    dx = (target_centres - tips).ravel()
+    T_palm = T_world_base @ T[robot.link_index["palm"]]
+    counts = {f: 0 for f in FINGERS}
+    arm = 0
+    for c in contacts:
+        f = _finger_of(c.link)
+        if f is None:
+            arm += 1
+        else:
+            counts[f] += 1
+    record = Iteration(arm, counts, float(np.linalg.norm(dx)), T_palm[:3, 3].copy(), rpy_from_matrix(T_palm[:3, :3])[::-1])
+    if not contacts:
+        return q, record, True
+    # External torques: contact forces through the link Jacobians (eq. 3.2) ...
+    tau = np.zeros(15)
+    Rb = R_base_world[:3, :3]
+    for c in contacts:
+        pairs = [(c.link, c.normal)] + ([(c.other, -c.normal)] if c.self_collision else [])
+        for link, direction in pairs:
+            T_link = T[robot.link_index[link]]
+            p_base = Rb @ c.point + R_base_world[:3, 3]
+            p_link = T_link[:3, :3].T @ (p_base - T_link[:3, 3])
+            J = robot.jacobian(q, link, p_link, T_all=T)[:3]
+            tau += J.T @ (Rb @ (cfg.force * direction))
+    # ... and the joint-limit torques of eq. 3.3, inside the cutoff d_o.
+    d_lo, d_hi = q - robot.lower, robot.upper - q
+    near_lo = d_lo < cfg.limit_cutoff
+    near_hi = d_hi < cfg.limit_cutoff
+    tau[near_lo] += cfg.limit_weight * (cfg.limit_cutoff / np.maximum(d_lo[near_lo], 1e-3)) ** 2
+    tau[near_hi] -= cfg.limit_weight * (cfg.limit_cutoff / np.maximum(d_hi[near_hi], 1e-3)) ** 2
+    Kinv = np.full(15, 1.0 / (cfg.stiffness * cfg.base_stiffness))
+    Jt = np.vstack([robot.jacobian(q, t, T_all=T)[:3] for t in TIP_LINKS])  # (9, 15), base frame
+    Jt = np.kron(np.eye(3), Rb.T) @ Jt  # fingertip velocities in the world frame
+    JKJ = (Jt * Kinv) @ Jt.T
+    if np.linalg.cond(JKJ) > 1e8:
+        # Damping biases the fingertip motion, so it is used only where the exact
+        # solve would blow up; elsewhere the drift falls as 1/K^2 as in fig. 3.7.
+        JKJ = JKJ + cfg.damping * np.eye(9)
+    free_motion = Kinv * tau
+    dtheta = free_motion + (Kinv[:, None] * Jt.T) @ np.linalg.solve(JKJ, dx - Jt @ free_motion)
+    biggest = float(np.abs(dtheta).max())
+    if biggest > cfg.max_step:
+        dtheta *= cfg.max_step / biggest
+    q_new = np.clip(q + dtheta, robot.lower, robot.upper)
+    return q_new, record, False
+
+
+def push_out(robot: RobotModel, checker: CollisionChecker, q0: np.ndarray, target_centres: np.ndarray, target: str,
+             cfg: PushConfig | None = None) -> PushResult:
+    """Iterate eq. 3.12 from q0 until the robot is free of collision or the iteration limit."""
+    cfg = cfg or PushConfig()
+    q = q0.copy()
+    history: list[Iteration] = []
+    for _ in range(cfg.max_iterations + 1):
+        q_next, rec, free = step(robot, checker, q, target_centres, target, cfg)
+        history.append(rec)
+        if free:
+            return PushResult(q, True, history)
+        q = q_next
+    return PushResult(q, False, history)

@@ -1,0 +1,200 @@
+"""Wrist feasibility (report chapter 3), checked by code that shares nothing with the stage:
+forward kinematics by yourdfpy, collisions by sampling the URDF's primitives against the
+objects' face planes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yourdfpy
+from conftest import REPO
+
+from grasp_nodes.core.collision import CollisionChecker
+from grasp_nodes.core.feasibility import PushConfig, WristGrasp, feasible_grasp, push_out, wrist_stage
+from grasp_nodes.core.feasibility.ideal import HandGeometry, ik_for_palm, starting_palm_pose, uncrossed
+from grasp_nodes.core.feasibility.pushout import fingertip_centres, step
+from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.world import load_scene
+
+FIG_3_5 = REPO / "tests" / "scenes" / "fig_3_5.yaml"
+
+
+@pytest.fixture(scope="module")
+def urdf():
+    return yourdfpy.URDF.load(str(REPO / "urdf" / "puma560_salisbury.urdf"))
+
+
+def _surface_points(geom, rng, n=200):
+    if geom.box is not None:
+        size = np.array(geom.box.size)
+        p = rng.uniform(-0.5, 0.5, (n, 3)) * size
+        k = rng.integers(0, 3, n)
+        p[np.arange(n), k] = np.sign(rng.uniform(-1, 1, n)) * size[k] / 2
+        return p
+    if geom.cylinder is not None:
+        r, length = geom.cylinder.radius, geom.cylinder.length
+        t = rng.uniform(0, 2 * np.pi, n)
+        return np.stack([r * np.cos(t), r * np.sin(t), rng.uniform(-length / 2, length / 2, n)], axis=1)
+    v = rng.normal(size=(n, 3))
+    return geom.sphere.radius * v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def independent_check(urdf, scene, q, target, centres, rng, tol=5e-4):
+    """Joint limits, fingertips on their contacts and no link inside any object, by yourdfpy FK
+    and point sampling of the URDF's own collision primitives against the objects' face planes."""
+    names = urdf.actuated_joint_names
+    lims = np.array([[urdf.joint_map[n].limit.lower, urdf.joint_map[n].limit.upper] for n in names])
+    assert np.all(q >= lims[:, 0] - 1e-9) and np.all(q <= lims[:, 1] + 1e-9), "outside the joint limits"
+    urdf.update_cfg(q)
+    T_wb = scene.T_world_base
+    for k, f in enumerate(("left", "right", "thumb")):
+        tip = (T_wb @ urdf.get_transform(f"{f}_fingertip", "base_link"))[:3, 3]
+        assert np.linalg.norm(tip - centres[k]) < 1e-3, f"{f} fingertip {np.linalg.norm(tip - centres[k]) * 1000:.2f} mm off"
+    for link in urdf.robot.links:
+        T_wl = T_wb @ urdf.get_transform(link.name, "base_link")
+        for col in link.collisions:
+            P = _surface_points(col.geometry, rng) @ col.origin[:3, :3].T + col.origin[:3, 3]
+            W = P @ T_wl[:3, :3].T + T_wl[:3, 3]
+            for obj in scene.objects:
+                inside = np.all(W @ obj.solid.normals.T - obj.solid.offsets < -tol, axis=1)
+                assert not inside.any(), f"{link.name} inside {obj.id}"
+
+
+def _fig_candidate(robot):
+    scene = load_scene(FIG_3_5, robot.lower, robot.upper)
+    t = scene.object("target").solid
+    py, my = (int(np.argmax(t.normals @ v)) for v in ([0, 1, 0], [0, -1, 0]))
+    result = synthesize(scene, "target", robot.fingertip_radius, faces=(py, py, my))
+    side = [c for c in result.candidates if c.approach_from @ [-1, 0, 0] > 0.99]  # from the robot's side
+    assert side
+    return scene, uncrossed(side[0], HandGeometry.of(robot))
+
+
+def test_fig_3_5_push_out_leaves_table_and_block(robot, urdf, rng):
+    scene, cand = _fig_candidate(robot)
+    checker = CollisionChecker(robot, scene)
+    T0, _ = starting_palm_pose(cand, HandGeometry.of(robot))
+    q0, why = ik_for_palm(robot, scene.T_world_base, T0, cand.centres, robot.full_q(scene.start_arm))
+    assert q0 is not None, why
+    start = checker.contacts(q0, target="target")
+    assert ("palm", "table") in {(c.link, c.other) for c in start}  # the wrist meets the table
+    assert any(c.other == "block" and c.link.startswith(("left", "right")) for c in start)  # upper fingers meet the block
+    out = feasible_grasp(robot, scene, checker, "target", cand)
+    assert isinstance(out, WristGrasp), out
+    independent_check(urdf, scene, out.q, "target", out.candidate.centres, rng)
+    hist = [h for p in out.pushes for h in p.history]
+    assert hist[-1].wrist_position[2] > hist[0].wrist_position[2] + 0.01  # up from the table
+    assert hist[-1].wrist_position[1] < hist[0].wrist_position[1] - 0.005  # away from the block (at +y)
+    assert hist[0].arm_contacts > 0 and hist[-1].arm_contacts == 0
+
+
+def test_fingertip_error_falls_with_the_square_of_stiffness_fig_3_7(robot):
+    scene, cand = _fig_candidate(robot)
+    checker = CollisionChecker(robot, scene)
+    T0, _ = starting_palm_pose(cand, HandGeometry.of(robot))
+    q0, _ = ik_for_palm(robot, scene.T_world_base, T0, cand.centres, robot.full_q(scene.start_arm))
+    errors = []
+    for k in (2.5, 5.0, 10.0, 20.0):
+        q1, _, _ = step(robot, checker, q0, cand.centres, "target", PushConfig(stiffness=k, max_step=10.0))
+        errors.append(np.linalg.norm(fingertip_centres(robot, scene.T_world_base, robot.fk(q1)) - cand.centres))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 3.0) & (ratios < 5.5)), ratios  # doubling K quarters the drift
+    iterations = [push_out(robot, checker, q0, cand.centres, "target", PushConfig(stiffness=k, max_iterations=400)).iterations
+                  for k in (2.5, 10.0)]
+    assert iterations[0] < iterations[1]  # lower stiffness, fewer iterations
+
+
+def test_default_scene_stage_returns_a_checked_grasp(robot, urdf, default_scene, rng):
+    contacts = synthesize(default_scene, "block_a", robot.fingertip_radius)
+    result = wrist_stage(robot, default_scene, "block_a", contacts.candidates)
+    assert result.grasp is not None
+    assert len(result.rejections) == result.index  # every earlier candidate has its reason
+    assert all(r.reason for r in result.rejections)
+    independent_check(urdf, default_scene, result.grasp.q, "block_a", result.grasp.candidate.centres, rng)
+
+
+def _single_box_scene(tmp_path, robot, xyz, extra=""):
+    text = f"""
+friction: 0.5
+robot:
+  base: {{xyz: [0, 0, 0], rpy: [0, 0, 0]}}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: target
+    shape: box
+    size: [0.04, 0.04, 0.05]
+    pose: {{xyz: {list(xyz)}, rpy: [0, 0, 0]}}
+{extra}"""
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    return load_scene(path, robot.lower, robot.upper)
+
+
+def test_target_out_of_reach_is_rejected(tmp_path, robot):
+    scene = _single_box_scene(tmp_path, robot, [2.0, 0.0, 0.5])
+    contacts = synthesize(scene, "target", robot.fingertip_radius)
+    result = wrist_stage(robot, scene, "target", contacts.candidates)
+    assert result.grasp is None and result.rejections
+    assert all("no IK" in r.reason for r in result.rejections)
+
+
+def test_candidate_that_only_fits_past_a_joint_limit(robot, default_scene):
+    # The best-ranked candidates of block_a put the palm on the far side of the block; the
+    # arm reaches there only with joints past their limits.
+    import copy
+
+    contacts = synthesize(default_scene, "block_a", robot.fingertip_radius)
+    result = wrist_stage(robot, default_scene, "block_a", contacts.candidates)
+    limited = [r for r in result.rejections if "joint limits" in r.reason]
+    assert limited
+    cand = uncrossed(contacts.candidates[limited[0].candidate], HandGeometry.of(robot))
+    T0, _ = starting_palm_pose(cand, HandGeometry.of(robot))
+    T_base_palm = np.linalg.inv(default_scene.T_world_base) @ T0
+    assert robot.arm_ik(T_base_palm) == []
+    unlimited = copy.copy(robot)
+    unlimited.lower, unlimited.upper = np.full(15, -2 * np.pi), np.full(15, 2 * np.pi)
+    sols = unlimited.arm_ik(T_base_palm)
+    assert sols  # reachable by the geometry: only the limits stop it
+    assert all(not robot.within_limits(robot.full_q(q)) for q in sols)
+
+
+def test_enclosed_object_ends_in_rejection(tmp_path, robot):
+    walls = ""
+    for k, (x, y, sx, sy) in enumerate([(0.6 + 0.045, 0, 0.01, 0.1), (0.6 - 0.045, 0, 0.01, 0.1),
+                                        (0.6, 0.045, 0.1, 0.01), (0.6, -0.045, 0.1, 0.01)]):
+        walls += f"""  - id: wall_{k}
+    shape: box
+    size: [{sx}, {sy}, 0.12]
+    pose: {{xyz: [{x}, {y}, 0.46], rpy: [0, 0, 0]}}
+"""
+    scene = _single_box_scene(tmp_path, robot, [0.6, 0.0, 0.425], walls)
+    contacts = synthesize(scene, "target", robot.fingertip_radius)
+    result = wrist_stage(robot, scene, "target", contacts.candidates[:6])
+    assert result.grasp is None and len(result.rejections) == min(6, len(contacts.candidates))
+    for r in result.rejections:
+        assert r.reason  # every candidate says why
+    assert any("colliding" in r.reason or "pruned" in r.reason or "no IK" in r.reason for r in result.rejections)
+
+
+def test_pruning_when_the_object_is_taller_than_the_fingers(tmp_path, robot):
+    # Gripped from above, 1.5 cm below its top: a 5 cm block fits in the hand, a 30 cm
+    # post (same contacts) would run into the palm (fig. 3.1).
+    from grasp_nodes.core.feasibility.ideal import prune_reason
+    from grasp_nodes.core.stability.synthesizer import contacts_in_plane
+
+    scene = _single_box_scene(tmp_path, robot, [0.6, 0.0, 0.55])
+    t = scene.objects[0].solid
+    px, mx = (int(np.argmax(t.normals @ v)) for v in ([1, 0, 0], [-1, 0, 0]))
+    up = np.array([0.0, 0.0, 1.0])
+    cand = contacts_in_plane(scene, "target", robot.fingertip_radius, (px, px, mx), up, up)
+    assert cand is not None
+    hand = HandGeometry.of(robot)
+    assert prune_reason(scene.objects[0], cand, hand, robot.fingertip_radius) is None
+    tall = scene.objects[0]
+    tall.solid.vertices[:, 2] += np.where(tall.solid.vertices[:, 2] > 0.55, 0.25, 0.0)
+    reason = prune_reason(tall, cand, hand, robot.fingertip_radius)
+    assert reason is not None and reason.startswith("pruned")
+    extent = float(reason.split("reaches ")[1].split(" mm")[0])
+    assert abs(extent - 265) <= 1  # 1.5 cm above the contacts plus the 25 cm added
