@@ -238,21 +238,19 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--png", required=True)
     sv.set_defaults(func=cmd_scene)
 
-    sk = sub.add_parser("contacts", help="rank stable fingertip contacts on an object (report ch. 2)")
-    sk.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sk.add_argument("--object", help="target object id (default: the scene's default target)")
-    sk.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
-    sk.add_argument("--json", help="write the ranked candidates as JSON")
-    sk.add_argument("--png", help="draw the best candidate")
-    sk.set_defaults(func=cmd_contacts)
+    def target_job(name: str, help_text: str, json_help: str, png_help: str, func) -> None:
+        sp = sub.add_parser(name, help=help_text)
+        sp.add_argument("--scene", default=str(DEFAULT_SCENE))
+        sp.add_argument("--object", help="target object id (default: the scene's default target)")
+        sp.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
+        sp.add_argument("--json", help=json_help)
+        sp.add_argument("--png", help=png_help)
+        sp.set_defaults(func=func)
 
-    sr = sub.add_parser("wrist", help="a feasible wrist and hand configuration for the best contacts (report ch. 3)")
-    sr.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sr.add_argument("--object", help="target object id (default: the scene's default target)")
-    sr.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
-    sr.add_argument("--json", help="write the result as JSON")
-    sr.add_argument("--png", help="draw the start and final configurations and the wrist by iteration")
-    sr.set_defaults(func=cmd_wrist)
+    target_job("contacts", "rank stable fingertip contacts on an object (report ch. 2)",
+               "write the ranked candidates as JSON", "draw the best candidate", cmd_contacts)
+    target_job("wrist", "a feasible wrist and hand configuration for the best contacts (report ch. 3)",
+               "write the result as JSON", "draw the start and final configurations and the wrist by iteration", cmd_wrist)
 
     sn = sub.add_parser("node", help="run one node of the graph: " + ", ".join(NODES))
     sn.add_argument("name", choices=NODES)

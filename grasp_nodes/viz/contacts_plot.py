@@ -14,6 +14,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noq
 
 from ..core.polyhedron import Polyhedron  # noqa: E402
 from ..core.stability.synthesizer import FINGER_ORDER, ContactCandidate  # noqa: E402
+from . import save_figure  # noqa: E402
 
 FINGER_COLOURS = {"left": "#1f77b4", "right": "#2ca02c", "thumb": "#d62728"}
 
@@ -129,9 +130,4 @@ def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | 
     ax3.set_title(f"leeway (fig. 2.10), mu = {mu:g}")
     ax3.grid(alpha=0.3)
     fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, png, dpi=90)

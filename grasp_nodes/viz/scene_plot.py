@@ -17,6 +17,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from ..core.robot import Primitive, RobotModel  # noqa: E402
 from ..core.world import Scene  # noqa: E402
+from . import save_figure  # noqa: E402
 
 VIEWS = (("perspective", 25, -60), ("top (x right, y up)", 90, -90), ("side (x right, z up)", 0, -90))
 
@@ -92,9 +93,4 @@ def draw_scene(robot: RobotModel, scene: Scene, q: np.ndarray, png: str | Path, 
         ax.set_zlabel("z (m)")
         ax.set_title(name)
     fig.suptitle(title or f"scene '{scene.name}'" + (f", target {target}" if target else ""))
-    fig.tight_layout()
-    out = Path(png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, png, dpi=90)

@@ -15,6 +15,7 @@ from ..core.collision import CollisionChecker  # noqa: E402
 from ..core.feasibility.stage import WristGrasp  # noqa: E402
 from ..core.robot import RobotModel  # noqa: E402
 from ..core.world import Scene  # noqa: E402
+from . import save_figure  # noqa: E402
 from .scene_plot import _link_colour, robot_polygons  # noqa: E402
 
 
@@ -76,9 +77,4 @@ def draw_wrist(robot: RobotModel, scene: Scene, target: str, grasp: WristGrasp, 
     ax3.legend(fontsize=8, loc="upper right")
     ax2.grid(alpha=0.3)
     ax2.set_title("wrist orientation by iteration")
-    fig.tight_layout()
-    out = Path(png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    return save_figure(fig, png, dpi=80)
