@@ -205,6 +205,24 @@ def cmd_wrist(args) -> int:
     return EXIT_OK if g is not None else EXIT_NO_PLAN
 
 
+def cmd_cspace_demo(args) -> int:
+    """The two-dimensional example of fig. 5.4: map, both C-space methods, seeded search, picture."""
+    from .core.cspace.planar_demo import run_demo
+    from .viz.cspace_plot import draw_demo
+
+    r = run_demo()
+    if r.seeded.path is None:
+        print("no path between the start and goal configurations")
+        return EXIT_NO_PLAN
+    print(f"free configuration cells: {int(r.free.sum())} of {r.free.size}; seeds: {len(r.seeded.seeds)}; "
+          f"path through {len(r.seeded.seed_path)} seeds, {len(r.seeded.path)} cells")
+    print(f"parallel steps: seeded {r.seeded.steps}, plain wavefront {r.wavefront_steps} "
+          f"(speed-up {r.wavefront_steps / max(1, r.seeded.steps):.1f}x)")
+    if args.png:
+        print(f"wrote {draw_demo(r, args.png)}")
+    return EXIT_OK
+
+
 NODES = ("world_model", "contact_synthesizer", "wrist_feasibility")
 
 
@@ -251,6 +269,10 @@ def build_parser() -> argparse.ArgumentParser:
                "write the ranked candidates as JSON", "draw the best candidate", cmd_contacts)
     target_job("wrist", "a feasible wrist and hand configuration for the best contacts (report ch. 3)",
                "write the result as JSON", "draw the start and final configurations and the wrist by iteration", cmd_wrist)
+
+    sd = sub.add_parser("cspace-demo", help="the two-link example of fig. 5.4 (report ch. 5)")
+    sd.add_argument("--png", help="draw the six panes of fig. 5.4")
+    sd.set_defaults(func=cmd_cspace_demo)
 
     sn = sub.add_parser("node", help="run one node of the graph: " + ", ".join(NODES))
     sn.add_argument("name", choices=NODES)

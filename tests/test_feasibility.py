@@ -4,8 +4,6 @@ objects' face planes."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import yourdfpy

@@ -1,0 +1,237 @@
+"""Searching a tessellated configuration space (report 5.3) (layer: core; numpy only).
+
+Grids are boolean arrays of any dimension, True where free; neighbours share a
+face (4-connected in 2-D, 6-connected in 3-D).  Each expansion step below is one
+"parallel step" of the report's Connection Machine: every frontier cell at once,
+done here as whole-array numpy operations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+UNSEEN = -1
+
+
+def _neighbours(shape: tuple[int, ...]):
+    """Offsets of the face neighbours, (2n, n)."""
+    n = len(shape)
+    out = []
+    for axis in range(n):
+        for s in (-1, 1):
+            d = [0] * n
+            d[axis] = s
+            out.append(tuple(d))
+    return out
+
+
+def _shift(a: np.ndarray, d: tuple[int, ...], fill):
+    """b[x] = a[x - d] (cells shifted by d), with ``fill`` where it comes from outside."""
+    b = np.full_like(a, fill)
+    src, dst = [], []
+    for k in d:
+        if k > 0:
+            src.append(slice(0, -k))
+            dst.append(slice(k, None))
+        elif k < 0:
+            src.append(slice(-k, None))
+            dst.append(slice(0, k))
+        else:
+            src.append(slice(None))
+            dst.append(slice(None))
+    b[tuple(dst)] = a[tuple(src)]
+    return b
+
+
+@dataclass
+class WavefrontResult:
+    distance: np.ndarray  # steps from the start, UNSEEN where unreached
+    path: list[tuple[int, ...]] | None
+    steps: int  # parallel expansion steps taken
+
+
+def wavefront(free: np.ndarray, start: tuple[int, ...], goal: tuple[int, ...]) -> WavefrontResult:
+    """Count distances outwards from the start until the goal is reached, then trace the
+    path back from the goal down the distances (fig. 5.3)."""
+    dist = np.full(free.shape, UNSEEN, dtype=np.int64)
+    if not free[start] or not free[goal]:
+        return WavefrontResult(dist, None, 0)
+    dist[start] = 0
+    frontier = np.zeros(free.shape, dtype=bool)
+    frontier[start] = True
+    offsets = _neighbours(free.shape)
+    step = 0
+    while frontier.any() and dist[goal] == UNSEEN:
+        step += 1
+        grown = np.zeros_like(frontier)
+        for d in offsets:
+            grown |= _shift(frontier, d, False)
+        frontier = grown & free & (dist == UNSEEN)
+        dist[frontier] = step
+    if dist[goal] == UNSEEN:
+        return WavefrontResult(dist, None, step)
+    return WavefrontResult(dist, _descend(dist, goal, offsets)[::-1], step)
+
+
+def _descend(dist: np.ndarray, cell: tuple[int, ...], offsets) -> list[tuple[int, ...]]:
+    """From ``cell`` down the distance field to its 0, cell by cell."""
+    path = [cell]
+    while dist[cell] > 0:
+        for d in offsets:
+            nxt = tuple(c + k for c, k in zip(cell, d))
+            if all(0 <= c < s for c, s in zip(nxt, dist.shape)) and dist[nxt] == dist[cell] - 1:
+                cell = nxt
+                break
+        path.append(cell)
+    return path
+
+
+@dataclass
+class SeededResult:
+    labels: np.ndarray  # seed index owning each cell, UNSEEN where no growth reached
+    seeds: list[tuple[int, ...]]
+    edges: dict[tuple[int, int], tuple[tuple[int, ...], tuple[int, ...]]]  # seed pair -> meeting cells
+    seed_path: list[int] | None  # seeds from the start's to the goal's
+    path: list[tuple[int, ...]] | None  # the complete path at the fine resolution
+    steps: int  # parallel steps: growth plus the search over the seed graph
+    grown_fully: bool  # growth had to run past the radius threshold to connect
+
+
+def seeded_search(free: np.ndarray, start: tuple[int, ...], goal: tuple[int, ...], spacing: int = 10,
+                  radius: int = 8) -> SeededResult:
+    """The seeded search of 5.3: seeds every ``spacing`` cells (and at start and goal), grown
+    from all seeds at once to ``radius``; a connection wherever two growths meet; the graph
+    of seeds searched for a path; the complete path recovered from the growth's distances.
+
+    If the growth stopped at ``radius`` leaves start and goal unconnected, it resumes until
+    every reachable cell belongs to a seed, so a path is found exactly when one exists.
+    """
+    shape = free.shape
+    labels = np.full(shape, UNSEEN, dtype=np.int64)
+    dist = np.full(shape, UNSEEN, dtype=np.int64)
+    empty = SeededResult(labels, [], {}, None, None, 0, False)
+    if not free[start] or not free[goal]:
+        return empty
+    grid = np.stack(np.meshgrid(*[np.arange(0, s, spacing) for s in shape], indexing="ij"), -1).reshape(-1, len(shape))
+    seeds = [tuple(int(v) for v in c) for c in grid if free[tuple(c)]]
+    for special in (start, goal):
+        if special not in seeds:
+            seeds.append(special)
+    for k, s in enumerate(seeds):
+        labels[s], dist[s] = k, 0
+    offsets = _neighbours(shape)
+    edges: dict[tuple[int, int], tuple[tuple[int, ...], tuple[int, ...]]] = {}
+    steps = 0
+    grown_fully = False
+
+    def connect():
+        for d in offsets:
+            other = _shift(labels, d, UNSEEN)
+            meet = (labels != UNSEEN) & (other != UNSEEN) & (labels != other)
+            for cell in map(tuple, np.argwhere(meet)):
+                a, b = int(labels[cell]), int(other[cell])
+                key = (min(a, b), max(a, b))
+                if key not in edges:
+                    src = tuple(c - k for c, k in zip(cell, d))
+                    edges[key] = (cell, src) if a == key[0] else (src, cell)
+
+    def grow(limit: int | None):
+        nonlocal steps
+        frontier = dist == dist.max()
+        while True:
+            level = int(dist.max())
+            if limit is not None and level >= limit:
+                return
+            new_labels = np.full(shape, UNSEEN, dtype=np.int64)
+            for d in offsets:
+                moved = _shift(np.where(frontier, labels, UNSEEN), d, UNSEEN)
+                take = (moved != UNSEEN) & (new_labels == UNSEEN)
+                new_labels[take] = moved[take]
+            fresh = (new_labels != UNSEEN) & free & (labels == UNSEEN)
+            if not fresh.any():
+                return
+            labels[fresh] = new_labels[fresh]
+            dist[fresh] = level + 1
+            frontier = fresh
+            steps += 1
+
+    s_idx, g_idx = seeds.index(start), seeds.index(goal)
+    for limit in (radius, None):
+        grow(limit)
+        connect()
+        seed_path = _graph_path(len(seeds), edges, s_idx, g_idx)
+        if seed_path is not None:
+            break
+        grown_fully = True
+    else:
+        return SeededResult(labels, seeds, edges, None, None, steps, grown_fully)
+    steps += len(seed_path)  # the search over the seed graph, one step per hop
+    path = _recover(seed_path, edges, labels, dist, offsets) if len(seed_path) > 1 else [start]
+    return SeededResult(labels, seeds, edges, seed_path, path, steps,
+                        grown_fully)
+
+
+def _graph_path(n: int, edges, start: int, goal: int) -> list[int] | None:
+    """Breadth-first search over the seed graph."""
+    adj: dict[int, list[int]] = {k: [] for k in range(n)}
+    for a, b in edges:
+        adj[a].append(b)
+        adj[b].append(a)
+    prev = {start: start}
+    queue = [start]
+    for node in queue:
+        if node == goal:
+            break
+        for nb in sorted(adj[node]):
+            if nb not in prev:
+                prev[nb] = node
+                queue.append(nb)
+    if goal not in prev:
+        return None
+    path = [goal]
+    while path[-1] != start:
+        path.append(prev[path[-1]])
+    return path[::-1]
+
+
+def _to_seed(cell, labels, dist, offsets) -> list[tuple[int, ...]]:
+    """From a cell down its own seed's growth distances to the seed."""
+    path = [cell]
+    lab = labels[cell]
+    while dist[cell] > 0:
+        for d in offsets:
+            nxt = tuple(c + k for c, k in zip(cell, d))
+            if all(0 <= c < s for c, s in zip(nxt, dist.shape)) and labels[nxt] == lab and dist[nxt] == dist[cell] - 1:
+                cell = nxt
+                break
+        path.append(cell)
+    return path
+
+
+def _recover(seed_path, edges, labels, dist, offsets) -> list[tuple[int, ...]]:
+    """The complete fine path: through each connection's meeting cells, back to the seeds."""
+    cells: list[tuple[int, ...]] = []
+    for a, b in zip(seed_path[:-1], seed_path[1:]):
+        ca, cb = edges[(min(a, b), max(a, b))]
+        if a > b:
+            ca, cb = cb, ca
+        leg = _to_seed(ca, labels, dist, offsets)[::-1] + _to_seed(cb, labels, dist, offsets)
+        cells.extend(leg if not cells else leg[1:])
+    return cells
+
+
+def repulsion(free: np.ndarray, steps: int = 2) -> np.ndarray:
+    """A potential field from occupied cells, propagated ``steps`` cells outwards (5.3):
+    1 on occupied cells, halving with each step of propagation, 0 beyond."""
+    field = (~free).astype(float)
+    level = ~free
+    for k in range(1, steps + 1):
+        grown = level.copy()
+        for d in _neighbours(free.shape):
+            grown |= _shift(level, d, False)
+        ring = grown & ~level
+        field[ring] = 0.5 ** k
+        level = grown
+    return field
