@@ -1,29 +1,124 @@
-"""C-space search figures (issue 6, partial): the two-link example of fig. 5.4 and a long
-3-D corridor, seeded search against the plain wavefront in parallel steps and wall time."""
+"""C-space figures (issue 6): free C-space from the cached map and the search against exact
+per-cell checking; the seeded search against the plain wavefront; our verified path against
+OMPL's RRTConnect on the same collision model; the fig. 5.4 example."""
 
 from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
 
 import numpy as np
 
 from bench.common import Row, median_time
 
+ROOT = Path(__file__).resolve().parents[1]
+GOAL = [1.0, 0.4, -2.6, 0.0, 0.0, 0.0]
+
+
+def _rrtconnect(robot, scene, q0, q1, runs: int, timeout: float = 5.0):
+    """RRTConnect on joints 1-3 with the exact payload model; (times, successes, lengths)."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    from grasp_nodes.core.cspace.exact import PayloadChecker
+
+    ou.setLogLevel(ou.LOG_NONE)
+    exact = PayloadChecker(robot, scene)
+    space = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    for k in range(3):
+        bounds.setLow(k, float(robot.lower[k]))
+        bounds.setHigh(k, float(robot.upper[k]))
+    space.setBounds(bounds)
+    times, ok, lengths = [], 0, []
+    for seed in range(runs):
+        ou.RNG.setSeed(seed + 1)
+        ss = og.SimpleSetup(space)
+        ss.setStateValidityChecker(lambda s: not exact.in_collision([s[0], s[1], s[2]]))
+        ss.getSpaceInformation().setStateValidityCheckingResolution(0.005)
+        a, b = space.allocState(), space.allocState()
+        for k in range(3):
+            a[k], b[k] = float(q0[k]), float(q1[k])
+        ss.setStartAndGoalStates(a, b)
+        ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+        t0 = time.perf_counter()
+        solved = ss.solve(timeout)
+        t = time.perf_counter() - t0
+        if solved and ss.haveExactSolutionPath():
+            ok += 1
+            times.append(t)
+            lengths.append(ss.getSolutionPath().length())
+    return times, ok, lengths
+
 
 def run() -> list[Row]:
+    from grasp_nodes.core.collision import CollisionChecker
+    from grasp_nodes.core.cspace.exact import PayloadChecker
     from grasp_nodes.core.cspace.planar_demo import run_demo
+    from grasp_nodes.core.cspace.planner import plan_arm_path
+    from grasp_nodes.core.cspace.puma_map import build_map, load_or_build
     from grasp_nodes.core.cspace.search import seeded_search, wavefront
+    from grasp_nodes.core.robot import RobotModel
+    from grasp_nodes.core.world import load_scene
 
-    demo = run_demo()
-    rows = [Row("6", "fig. 5.4 two-link example: parallel steps, seeded (r=10, g=8)", float(demo.seeded.steps), "steps",
-                "plain wavefront", float(demo.wavefront_steps), "report: ~4x here")]
+    robot = RobotModel()
+    t0 = time.perf_counter()
+    build_map(robot, progress=lambda s: None)
+    build_t = time.perf_counter() - t0
+    cmap = load_or_build(robot, ROOT / "build" / "cache")
+    default = load_scene(ROOT / "config/scenes/default.yaml", robot.lower, robot.upper)
+    q0 = robot.full_q(default.start_arm)
+    s_cell, g_cell = cmap.cell_of(q0), cmap.cell_of(GOAL)
+
+    def from_map():
+        free = cmap.free_method_1(cmap.occupancy(default))
+        return seeded_search(free, s_cell, g_cell)
+
+    t_map = median_time(from_map, repeat=7)
+    occ = cmap.occupancy(default)
+    t_m1 = median_time(lambda: cmap.free_method_1(occ), repeat=5)
+    cmap.free_method_2(occ)  # builds the transposed lists once
+    t_m2 = median_time(lambda: cmap.free_method_2(occ), repeat=5)
+    exact = PayloadChecker(robot, default)
+    t0 = time.perf_counter()
+    for idx in np.ndindex(*cmap.shape):
+        exact.in_collision(cmap.centre_of(idx))
+    t_exact = time.perf_counter() - t0
+    rows = [
+        Row("6", "build the 64x32x32 map (numpy, 2 cores)", build_t, "s", "report: hours on a Connection Machine", None,
+            "< 60 s"),
+        Row("6", "free C-space from the cached map + occupancy + seeded search, default scene", t_map * 1e3, "ms",
+            "exact checker once per cell (65536 FCL queries)", t_exact * 1e3, ">= 20x, < 50 ms"),
+        Row("6", "free C-space, method 1 (cells ask voxels)", t_m1 * 1e3, "ms", "method 2 (voxels mark cells)", t_m2 * 1e3,
+            "which is faster"),
+    ]
     free = np.ones((64, 32, 32), dtype=bool)
     free[20, :, :28] = False
     free[40, :, 4:] = False
-    s, g = (0, 0, 0), (60, 30, 30)
-    sd, wf = seeded_search(free, s, g), wavefront(free, s, g)
-    rows.append(Row("6", "64x32x32 grid with two walls: parallel steps, seeded", float(sd.steps), "steps",
-                    "plain wavefront", float(wf.steps), "report: almost r = 10x for long paths"))
-    t_sd = median_time(lambda: seeded_search(free, s, g), repeat=3)
-    t_wf = median_time(lambda: wavefront(free, s, g), repeat=3)
-    rows.append(Row("6", "64x32x32 grid with two walls: wall time, seeded search", t_sd * 1e3, "ms", "plain wavefront",
-                    t_wf * 1e3, "(numpy on 2 cores)"))
+    sd, wf = seeded_search(free, (0, 0, 0), (60, 30, 30)), wavefront(free, (0, 0, 0), (60, 30, 30))
+    rows.append(Row("6", "64x32x32 grid with two walls: parallel steps, seeded (r=10, g=8)", float(sd.steps), "steps",
+                    "plain wavefront", float(wf.steps), "report: almost r = 10x"))
+    demo = run_demo()
+    rows.append(Row("6", "fig. 5.4 two-link example: parallel steps, seeded", float(demo.seeded.steps), "steps",
+                    "plain wavefront", float(demo.wavefront_steps), "report: ~4x"))
+    for name in ("wall", "narrow"):
+        scene = load_scene(ROOT / "tests" / "scenes" / f"{name}.yaml", robot.lower, robot.upper)
+        checker = CollisionChecker(robot, scene)
+        qs, qg = robot.full_q(scene.start_arm), robot.full_q(GOAL)
+        ours = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            p = plan_arm_path(robot, scene, cmap, checker, qs, qg)
+            ours.append(time.perf_counter() - t0)
+        our_len = float(np.linalg.norm(np.diff(p.q[:, :3], axis=0), axis=1).sum())
+        times, ok, lengths = _rrtconnect(robot, scene, qs, qg, 50)
+        med = statistics.median(times) if times else float("nan")
+        rows.append(Row("6", f"{name} scene: time to a verified 15-joint path (ours, median of 5)",
+                        statistics.median(ours) * 1e3, "ms", f"OMPL RRTConnect median first path ({ok}/50 solved)",
+                        med * 1e3, "faster than RRTConnect"))
+        rows.append(Row("6", f"{name} scene: joint-space length of joints 1-3 (ours, shortcut grid path)", our_len, "rad",
+                        "OMPL RRTConnect median (unsimplified)",
+                        statistics.median(lengths) if lengths else None, "", higher_is_better=False))
     return rows

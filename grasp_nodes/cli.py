@@ -223,7 +223,46 @@ def cmd_cspace_demo(args) -> int:
     return EXIT_OK
 
 
-NODES = ("world_model", "contact_synthesizer", "wrist_feasibility")
+def cmd_path(args) -> int:
+    """A verified arm path from the scene's start pose to a goal (report chapter 5)."""
+    from .core.collision import CollisionChecker
+    from .core.cspace.planner import PathError, plan_arm_path
+    from .core.cspace.puma_map import load_or_build
+    from .core.paths import REPO_ROOT
+
+    robot, scene = _load(args.scene)
+    goal = _parse_floats(args.goal, "--goal")
+    if len(goal) not in (6, 15):
+        raise InvalidRequestError(f"--goal: give 6 arm joints or all 15 joints, got {len(goal)} values")
+    q_goal = robot.full_q(goal) if len(goal) == 6 else goal
+    q_start = robot.full_q(scene.start_arm)
+    cmap = load_or_build(robot, REPO_ROOT / "build" / "cache")
+    checker = CollisionChecker(robot, scene)
+    free = cmap.free_method_1(cmap.occupancy(scene))
+    try:
+        path = plan_arm_path(robot, scene, cmap, checker, q_start, q_goal, free=free, compare_wavefront=True)
+    except PathError as exc:
+        print(f"no path ({exc.which}): {exc.message}")
+        if exc.which in ("start", "goal"):
+            raise InvalidRequestError(exc.message) from None
+        return EXIT_NO_PLAN
+    t = path.timings
+    print(f"path of {len(path.q)} points through {len(path.cells)} grid cells; {path.free_fraction:.0%} of C-space free")
+    print(f"parallel steps: seeded {path.seeded_steps}, plain wavefront {path.wavefront_steps}")
+    print("times (ms): " + ", ".join(f"{k} {v * 1000:.1f}" for k, v in t.items()))
+    if args.json:
+        _write_json(args.json, {"scene": scene.name, "joint_names": robot.joint_names,
+                                "path": np.round(path.q, 9).tolist(), "cells": [list(c) for c in path.cells],
+                                "timings": t})
+        print(f"wrote {args.json}")
+    if args.png:
+        from .viz.path_plot import draw_path
+
+        print(f"wrote {draw_path(robot, scene, cmap, free, path, args.png)}")
+    return EXIT_OK
+
+
+NODES = ("world_model", "contact_synthesizer", "wrist_feasibility", "cspace_planner")
 
 
 def cmd_node(args) -> int:
@@ -269,6 +308,13 @@ def build_parser() -> argparse.ArgumentParser:
                "write the ranked candidates as JSON", "draw the best candidate", cmd_contacts)
     target_job("wrist", "a feasible wrist and hand configuration for the best contacts (report ch. 3)",
                "write the result as JSON", "draw the start and final configurations and the wrist by iteration", cmd_wrist)
+
+    sq = sub.add_parser("path", help="an arm path from the scene's start pose to a goal (report ch. 5)")
+    sq.add_argument("--scene", default=str(DEFAULT_SCENE))
+    sq.add_argument("--goal", required=True, help="q1,...,q6 (hand open) or all 15 joints, rad")
+    sq.add_argument("--json", help="write the path as JSON")
+    sq.add_argument("--png", help="draw C-space slices with the path and the arm along it")
+    sq.set_defaults(func=cmd_path)
 
     sd = sub.add_parser("cspace-demo", help="the two-link example of fig. 5.4 (report ch. 5)")
     sd.add_argument("--png", help="draw the six panes of fig. 5.4")

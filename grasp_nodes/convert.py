@@ -131,3 +131,23 @@ def candidate_from_msg(m, object_id: str):
         None if m.focus_at_infinity else _xyz(m.focus), _xyz(m.force_direction) if m.focus_at_infinity else None,
         points, centres, normals, np.stack([starts, ends], axis=1), np.array(m.region_sizes, float),
         np.array(m.effective_friction, float), float(m.leeway), _xyz(m.leeway_axis), epsilon=float(m.epsilon))
+
+
+def trajectory_msg(Q: np.ndarray, joint_names: list[str], stamp=None, max_velocity: float = 0.5):
+    """trajectory_msgs/JointTrajectory through the rows of Q (N, 15); times from a joint-speed limit (rad/s)."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    msg = JointTrajectory()
+    msg.header.frame_id = "world"
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.joint_names = list(joint_names)
+    t = 0.0
+    for k, q in enumerate(Q):
+        if k:
+            t += float(np.abs(Q[k] - Q[k - 1]).max()) / max_velocity
+        sec = int(t)
+        msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in q],
+                                               time_from_start=Duration(sec=sec, nanosec=int((t - sec) * 1e9))))
+    return msg

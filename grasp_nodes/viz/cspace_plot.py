@@ -30,7 +30,8 @@ def _world(ax, r: DemoResult):
 
 
 def _cspace(ax, r: DemoResult, image, cmap="gray"):
-    ax.imshow(image.T, origin="lower", cmap=cmap, extent=(-np.pi, np.pi, -np.pi, np.pi), interpolation="nearest")
+    ax.imshow(image.T, origin="lower", cmap=cmap, extent=(-np.pi, np.pi, -np.pi, np.pi), interpolation="nearest",
+              vmin=0, vmax=max(1.0, float(image.max())))
     ax.set_xlabel("theta 1 (rad)")
     ax.set_ylabel("theta 2 (rad)")
 

@@ -1,0 +1,305 @@
+"""Cartesian free space and the precomputed configuration-space map of the Puma (report 5.1, 5.2)
+(layer: core; numpy and scipy only).
+
+Configuration space is joints 1-3 over their limits (default 64 x 32 x 32 cells).
+Links 1-3 are enclosed in capsules (segment plus radius), and the wrist with the
+whole hand is a payload sphere about the wrist centre that encloses it in every
+orientation of joints 4-6 and every finger configuration, so one map serves every
+plan.  The map lists, for every configuration cell and every capsule, the voxels
+its axis passes through at sampled configurations inside the cell; the obstacles
+are grown instead (as 5.1 grows them so voxel centres can be tested), by the
+capsule's radius, the motion possible between samples and the voxel quantisation,
+so a cell marked free is free everywhere inside its joint ranges.
+
+Cartesian space is voxels in the base_link frame (scene independent), covering the
+reach of the arm with its payload.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from ..geometry import invert_transform
+from ..robot import RobotModel
+from ..world import Scene
+
+ARM_LINKS = ("link_1", "link_2", "link_3")
+PAYLOAD_LINKS_FROM = "link_4"  # this link and everything after it is the payload
+MAP_VERSION = 2
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A segment from ``a`` to ``b`` (3,) in ``link``'s frame, grown by ``radius`` (m)."""
+
+    link: str
+    a: tuple
+    b: tuple
+    radius: float
+
+
+def capsules_of(robot: RobotModel) -> list[Capsule]:
+    """Capsules enclosing links 1-3 (one per primitive), and the payload sphere.
+
+    A cylinder becomes its axis with its radius grown to cover the end discs'
+    corners; a box its longest axis with the half-diagonal of its cross-section.
+    """
+    out = []
+    for link in ARM_LINKS:
+        for p in robot.collision[link]:
+            T = p.T_link_shape
+            if p.kind == "cylinder":
+                r, length = p.dims
+                axis, half, radius = T[:3, 2], length / 2, r
+            elif p.kind == "box":
+                k = int(np.argmax(p.dims))
+                others = [d for i, d in enumerate(p.dims) if i != k]
+                axis, half, radius = T[:3, k], p.dims[k] / 2, 0.5 * math.hypot(*others)
+            else:
+                axis, half, radius = T[:3, 2], 0.0, p.dims[0]
+            c = T[:3, 3]
+            out.append(Capsule(link, tuple(c - half * axis), tuple(c + half * axis), float(radius)))
+    out.append(Capsule("link_5", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), payload_radius(robot)))
+    return out
+
+
+def payload_radius(robot: RobotModel, samples: int = 4000, seed: int = 0) -> float:
+    """Radius (m) of the sphere about the wrist centre enclosing links 4 onwards in every
+    configuration of joints 4-15 (sampled, plus each primitive's bounding radius, +2 %)."""
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(robot.lower, robot.upper, (samples, 15))
+    Q[:, :3] = 0.0
+    T = robot.fk_batch(Q)
+    wrist = T[:, robot.link_index["link_5"], :3, 3]  # (S, 3)
+    first = robot.link_names.index(PAYLOAD_LINKS_FROM)
+    best = 0.0
+    for link in robot.link_names[first:]:
+        for p in robot.collision[link]:
+            centre = (T[:, robot.link_index[link]] @ p.T_link_shape)[:, :3, 3]
+            best = max(best, float(np.linalg.norm(centre - wrist, axis=1).max()) + p.bounding_radius())
+    return best * 1.02
+
+
+@dataclass
+class MapSpec:
+    cells: tuple[int, int, int] = (64, 32, 32)
+    voxels: int = 64  # per axis
+    sub: int = 2  # sampled configurations per joint inside a cell
+    point_spacing: float = 0.5  # along a capsule axis, in voxels
+
+
+class CSpaceMap:
+    """The precomputed map (CSR per capsule) with its grids.
+
+    ``lo``, ``hi`` (3,) joint ranges (rad); ``origin`` (3,) and ``voxel`` (m) the
+    Cartesian grid in base_link; ``indptr[k]`` (C+1,), ``indices[k]`` (nnz,) the voxels
+    (flat index) capsule k's axis covers for each flat C-cell; ``threshold[k]`` (m)
+    how close an obstacle may come to a listed voxel's centre before the cell is blocked.
+    """
+
+    def __init__(self, spec, lo, hi, origin, voxel, capsules, indptr, indices, threshold, key):
+        self.spec, self.lo, self.hi, self.origin, self.voxel = spec, lo, hi, origin, voxel
+        self.capsules, self.indptr, self.indices, self.threshold, self.key = capsules, indptr, indices, threshold, key
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.spec.cells
+
+    @property
+    def cell_size(self) -> np.ndarray:
+        return (self.hi - self.lo) / np.array(self.spec.cells)
+
+    def cell_of(self, q3) -> tuple[int, int, int]:
+        k = np.floor((np.asarray(q3[:3], float) - self.lo) / self.cell_size).astype(int)
+        return tuple(int(v) for v in np.clip(k, 0, np.array(self.spec.cells) - 1))
+
+    def centre_of(self, cell) -> np.ndarray:
+        return self.lo + (np.asarray(cell, float) + 0.5) * self.cell_size
+
+    # ----------------------------------------------------------- free space
+    def voxel_centres(self) -> np.ndarray:
+        n = self.spec.voxels
+        g = (np.arange(n) + 0.5) * self.voxel
+        X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
+        return self.origin + np.stack([X, Y, Z], -1).reshape(-1, 3)
+
+    def occupancy(self, scene: Scene, exclude: tuple[str, ...] = ()) -> np.ndarray:
+        """Voxels (n, n, n) whose centre lies in an object grown by half a voxel diagonal (5.1):
+        one vectorised pass per object, in the base_link frame."""
+        n = self.spec.voxels
+        occ = np.zeros(n ** 3, dtype=bool)
+        centres = self.voxel_centres()
+        T_base_world = invert_transform(scene.T_world_base)
+        h = self.voxel * math.sqrt(3) / 2
+        for obj in scene.objects:
+            if obj.id in exclude:
+                continue
+            V = obj.solid.vertices @ T_base_world[:3, :3].T + T_base_world[:3, 3]
+            near = np.all((centres >= V.min(0) - h) & (centres <= V.max(0) + h), axis=1)
+            if not near.any():
+                continue
+            P = centres[near]
+            N = obj.solid.normals @ T_base_world[:3, :3].T
+            off = obj.solid.offsets + N @ T_base_world[:3, 3]
+            if obj.solid.is_convex():
+                inside = np.all(P @ N.T - off <= h, axis=1)
+            else:
+                solid = obj.solid.transformed(T_base_world)
+                _, dist = solid.closest_points(P)
+                inside = solid.contains(P) | (dist <= h)
+            idx = np.nonzero(near)[0]
+            occ[idx[inside]] = True
+        return occ.reshape(n, n, n)
+
+    def clearance(self, occupied: np.ndarray) -> np.ndarray:
+        """Distance (m, flat) from each voxel centre to the nearest occupied voxel centre."""
+        if not occupied.any():
+            return np.full(occupied.size, np.inf)
+        return ndimage.distance_transform_edt(~occupied).ravel() * self.voxel
+
+    def free_method_1(self, occupied: np.ndarray) -> np.ndarray:
+        """Each configuration cell asks the voxels on its lists (method 1)."""
+        dist = self.clearance(occupied)
+        blocked = np.zeros(len(self.indptr[0]) - 1, dtype=bool)
+        for k in range(len(self.capsules)):
+            bad = (dist[self.indices[k]] <= self.threshold[k]).astype(np.int64)
+            counts = np.add.reduceat(np.append(bad, 0), self.indptr[k][:-1])
+            blocked |= (np.diff(self.indptr[k]) > 0) & (counts > 0)
+        return ~blocked.reshape(self.shape)
+
+    def free_method_2(self, occupied: np.ndarray) -> np.ndarray:
+        """Each voxel too close to an obstacle marks the configurations on its list (method 2)."""
+        dist = self.clearance(occupied)
+        blocked = np.zeros(len(self.indptr[0]) - 1, dtype=bool)
+        for k in range(len(self.capsules)):
+            t_indptr, t_indices = self.transposed(k)
+            for v in np.nonzero(dist <= self.threshold[k])[0]:
+                blocked[t_indices[t_indptr[v]:t_indptr[v + 1]]] = True
+        return ~blocked.reshape(self.shape)
+
+    def transposed(self, k: int):
+        """Voxel -> configuration cells lists of capsule k (CSR), built once."""
+        if not hasattr(self, "_transposed"):
+            self._transposed = {}
+        if k not in self._transposed:
+            rows = np.repeat(np.arange(len(self.indptr[k]) - 1), np.diff(self.indptr[k]))
+            order = np.argsort(self.indices[k], kind="stable")
+            t_indptr = np.searchsorted(self.indices[k][order], np.arange(self.spec.voxels ** 3 + 1))
+            self._transposed[k] = (t_indptr, rows[order].astype(np.int32))
+        return self._transposed[k]
+
+    # ------------------------------------------------------------- storage
+    def save(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        arrays = {f"indptr_{k}": v for k, v in enumerate(self.indptr)}
+        arrays.update({f"indices_{k}": v for k, v in enumerate(self.indices)})
+        np.savez(tmp, lo=self.lo, hi=self.hi, origin=self.origin, voxel=self.voxel, threshold=self.threshold,
+                 key=np.array(self.key), **arrays)
+        tmp.replace(path)  # complete or absent, never half-written
+
+
+def map_key(robot: RobotModel, spec: MapSpec, capsules: list[Capsule]) -> str:
+    h = hashlib.sha256()
+    h.update(robot.urdf_text.encode())
+    h.update(repr((MAP_VERSION, spec, [(c.link, c.a, c.b, round(c.radius, 9)) for c in capsules])).encode())
+    return h.hexdigest()[:16]
+
+
+def build_map(robot: RobotModel, spec: MapSpec | None = None, progress=None) -> CSpaceMap:
+    """Compute the map: for every configuration cell, the voxels every capsule's axis meets."""
+    spec = spec or MapSpec()
+    caps = capsules_of(robot)
+    lo, hi = robot.lower[:3].copy(), robot.upper[:3].copy()
+    n1, n2, n3 = spec.cells
+    cell = (hi - lo) / np.array(spec.cells)
+    shoulder = np.array([0.0, 0.0, robot.dh_d[0]])
+    reach = robot.dh_a[1] + math.hypot(robot.dh_a[2], robot.dh_d[3]) + abs(robot.dh_d[2]) + caps[-1].radius + 0.05
+    origin = shoulder - reach
+    voxel = 2 * reach / spec.voxels
+    nv = spec.voxels
+    # Points along each capsule axis, every point_spacing voxels.
+    pts_per = [max(2, int(math.ceil(np.linalg.norm(np.subtract(c.b, c.a)) / (spec.point_spacing * voxel))) + 1)
+               for c in caps]
+    link_of = [robot.link_index[c.link] for c in caps]
+    offs = (np.arange(spec.sub) + 0.5) / spec.sub - 0.5
+    subs = np.stack(np.meshgrid(offs, offs, offs, indexing="ij"), -1).reshape(-1, 3)  # (S, 3)
+    rows = [[] for _ in caps]
+    total = n1 * n2 * n3
+    t0 = time.perf_counter()
+    chunk = n2 * n3  # one joint-1 slice at a time
+    for i1 in range(n1):
+        ii = np.stack(np.meshgrid([i1], np.arange(n2), np.arange(n3), indexing="ij"), -1).reshape(-1, 3)
+        q3 = lo + (ii[:, None, :] + 0.5 + subs[None]) * cell  # (chunk, S, 3)
+        Q = np.zeros((q3.shape[0] * q3.shape[1], 15))
+        Q[:, :3] = q3.reshape(-1, 3)
+        T = robot.fk_batch(Q)
+        for k, c in enumerate(caps):
+            t = np.linspace(0.0, 1.0, pts_per[k])[:, None]
+            local = np.asarray(c.a) + t * (np.asarray(c.b) - np.asarray(c.a))  # (P, 3)
+            Tl = T[:, link_of[k]]
+            W = np.einsum("bij,pj->bpi", Tl[:, :3, :3], local) + Tl[:, None, :3, 3]  # (chunk*S, P, 3)
+            v = np.floor((W - origin) / voxel).astype(np.int64)
+            inside = np.all((v >= 0) & (v < nv), axis=-1)
+            flat = np.where(inside, (v[..., 0] * nv + v[..., 1]) * nv + v[..., 2], -1)
+            flat = flat.reshape(chunk, -1)
+            cells = np.repeat(np.arange(chunk)[:, None] + i1 * chunk, flat.shape[1], axis=1)
+            keys = np.unique(cells[flat >= 0] * (nv ** 3) + flat[flat >= 0])
+            rows[k].append(keys)
+        if progress is not None and (i1 % 8 == 7 or i1 == n1 - 1):
+            progress(f"cspace map: {(i1 + 1) * chunk}/{total} cells, {time.perf_counter() - t0:.1f} s")
+    indptr, indices, threshold = [], [], []
+    # Motion possible between samples: each joint at most half a sample step from one.
+    Qr = np.random.default_rng(1).uniform(robot.lower, robot.upper, (2000, 15))
+    Qr[:, 3:] = 0.0
+    Tr = robot.fk_batch(Qr)
+    for k, c in enumerate(caps):
+        keys = np.concatenate(rows[k])
+        cells_k, vox_k = keys // (nv ** 3), keys % (nv ** 3)
+        indptr.append(np.searchsorted(cells_k, np.arange(total + 1)).astype(np.int64))
+        indices.append(vox_k.astype(np.int32))
+        # rho_j: largest distance of the capsule's points from joint j's axis line.
+        ends = np.stack([np.asarray(c.a), np.asarray(c.b)])
+        W = np.einsum("bij,pj->bpi", Tr[:, link_of[k], :3, :3], ends) + Tr[:, link_of[k], None, :3, 3]
+        motion = 0.0
+        for j in range(3):
+            Tj = Tr[:, robot.link_index[f"link_{j + 1}"]]
+            z, o = Tj[:, :3, 2], Tj[:, :3, 3]
+            rel = W - o[:, None, :]
+            along = np.einsum("bpi,bi->bp", rel, z)
+            rho = np.linalg.norm(rel - along[..., None] * z[:, None, :], axis=-1).max()
+            motion += rho * cell[j] / (2 * spec.sub)
+        spacing = np.linalg.norm(np.subtract(c.b, c.a)) / max(1, pts_per[k] - 1)
+        threshold.append(c.radius + motion + spacing / 2 + voxel * math.sqrt(3))
+    key = map_key(robot, spec, caps)
+    return CSpaceMap(spec, lo, hi, origin, voxel, caps, indptr, indices, np.array(threshold), key)
+
+
+def load_or_build(robot: RobotModel, cache_dir: Path, spec: MapSpec | None = None, progress=None) -> CSpaceMap:
+    """The cached map for this URDF, resolution and payload, built (and cached) when missing."""
+    spec = spec or MapSpec()
+    caps = capsules_of(robot)
+    key = map_key(robot, spec, caps)
+    path = cache_dir / f"cspace_map_{key}.npz"
+    if path.is_file():
+        try:
+            with np.load(path) as z:
+                k = len(caps)
+                m = CSpaceMap(spec, z["lo"], z["hi"], z["origin"], float(z["voxel"]), caps,
+                              [z[f"indptr_{i}"] for i in range(k)], [z[f"indices_{i}"] for i in range(k)],
+                              z["threshold"], str(z["key"]))
+            if m.key == key:
+                return m
+        except (OSError, KeyError, ValueError):
+            pass  # a damaged cache is rebuilt
+    m = build_map(robot, spec, progress or (lambda s: print(s, file=sys.stderr, flush=True)))
+    m.save(path)
+    return m

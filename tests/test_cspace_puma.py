@@ -1,0 +1,88 @@
+"""The Puma's configuration-space map (report 5.1, 5.2) and the verified arm path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yourdfpy
+from conftest import REPO
+from independent import link_origins, links_inside_objects
+
+from grasp_nodes.core.collision import CollisionChecker
+from grasp_nodes.core.cspace.exact import PayloadChecker
+from grasp_nodes.core.cspace.planner import PathError, piece_is_free, plan_arm_path
+from grasp_nodes.core.cspace.puma_map import load_or_build
+from grasp_nodes.core.geometry import rot_x, transform
+from grasp_nodes.core.world import load_scene
+
+CACHE = REPO / "build" / "cache"
+WALL = REPO / "tests" / "scenes" / "wall.yaml"
+
+
+@pytest.fixture(scope="session")
+def cmap(robot):
+    return load_or_build(robot, CACHE)
+
+
+def test_map_shape_and_cache(robot, cmap, tmp_path):
+    assert cmap.shape == (64, 32, 32)
+    assert np.allclose(cmap.lo, robot.lower[:3]) and np.allclose(cmap.hi, robot.upper[:3])
+    again = load_or_build(robot, CACHE)
+    assert again.key == cmap.key and all(np.array_equal(a, b) for a, b in zip(again.indices, cmap.indices))
+    # A damaged cache file is rebuilt, not trusted (small map to keep this quick).
+    from grasp_nodes.core.cspace.puma_map import MapSpec
+
+    small = MapSpec(cells=(8, 4, 4), voxels=16)
+    m = load_or_build(robot, tmp_path, small, progress=lambda s: None)
+    path = next(tmp_path.glob("cspace_map_*.npz"))
+    path.write_bytes(b"garbage")
+    m2 = load_or_build(robot, tmp_path, small, progress=lambda s: None)
+    assert m2.key == m.key and all(np.array_equal(a, b) for a, b in zip(m2.indices, m.indices))
+
+
+@pytest.mark.parametrize("scene_file", ["config/scenes/default.yaml", "tests/scenes/wall.yaml"])
+def test_methods_agree_and_the_map_is_conservative(robot, cmap, scene_file):
+    scene = load_scene(REPO / scene_file, robot.lower, robot.upper)
+    occ = cmap.occupancy(scene)
+    free1, free2 = cmap.free_method_1(occ), cmap.free_method_2(occ)
+    assert np.array_equal(free1, free2)
+    assert 0.3 < free1.mean() < 1.0
+    exact = PayloadChecker(robot, scene)
+    rng = np.random.default_rng(11)
+    cells = np.argwhere(free1)
+    for c in cells[rng.choice(len(cells), 2000)]:
+        q3 = cmap.centre_of(c) + rng.uniform(-0.5, 0.5, 3) * cmap.cell_size  # anywhere in the cell
+        assert not exact.in_collision(q3), (c, q3)
+
+
+def test_wall_forces_a_detour_and_the_path_is_free(robot, cmap, rng):
+    scene = load_scene(WALL, robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    q0 = robot.full_q(scene.start_arm)
+    q1 = robot.full_q([1.0, 0.4, -2.6, 0, 0, 0])
+    assert not piece_is_free(checker, q0, q1, 0.01)  # straight across hits the wall
+    path = plan_arm_path(robot, scene, cmap, checker, q0, q1)
+    assert np.allclose(path.q[0], q0) and np.allclose(path.q[-1], q1)
+    assert np.all(path.q >= robot.lower - 1e-9) and np.all(path.q <= robot.upper + 1e-9)
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    origins = np.array([link_origins(urdf, q) for q in path.q])
+    assert np.linalg.norm(np.diff(origins, axis=0), axis=2).max() <= 0.01 + 1e-9  # 1 cm resolution
+    for q in path.q[::4]:
+        assert links_inside_objects(urdf, scene, q, rng) == []
+
+
+def test_path_errors_say_which(robot, cmap, default_scene):
+    checker = CollisionChecker(robot, default_scene)
+    q0 = robot.full_q(default_scene.start_arm)
+    into_table = robot.full_q(robot.arm_ik(transform(rot_x(np.pi), [0.6, -0.3, 0.375]))[0])
+    with pytest.raises(PathError) as e:
+        plan_arm_path(robot, default_scene, cmap, checker, q0, into_table)
+    assert e.value.which == "goal" and "table" in e.value.message
+    with pytest.raises(PathError) as e:
+        plan_arm_path(robot, default_scene, cmap, checker, into_table, q0)
+    assert e.value.which == "start"
+    beyond = q0.copy()
+    beyond[4] = 3.0
+    with pytest.raises(PathError) as e:
+        plan_arm_path(robot, default_scene, cmap, checker, q0, beyond)
+    assert e.value.which == "unreachable"
