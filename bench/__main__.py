@@ -10,7 +10,8 @@ from pathlib import Path
 
 from bench.common import format_table
 
-MODULES = ["bench.bench_platform", "bench.bench_stability", "bench.bench_feasibility", "bench.bench_cspace"]
+MODULES = ["bench.bench_platform", "bench.bench_stability", "bench.bench_feasibility", "bench.bench_approach",
+           "bench.bench_cspace"]
 
 
 def main() -> int:

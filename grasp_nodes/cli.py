@@ -262,7 +262,45 @@ def cmd_path(args) -> int:
     return EXIT_OK
 
 
-NODES = ("world_model", "contact_synthesizer", "wrist_feasibility", "cspace_planner")
+def cmd_approach(args) -> int:
+    """Contacts, a feasible grasp, then the approach into it (report chapter 4)."""
+    from .core.approach import plan_approach
+    from .core.approach.direction import DirectionSearch, wrist_frame
+    from .core.collision import CollisionChecker
+    from .core.feasibility import wrist_stage
+    from .core.selection import default_target
+    from .core.stability import synthesize
+
+    robot, scene = _load(args.scene)
+    target = args.object or default_target(robot, scene)
+    contacts = synthesize(scene, target, robot.fingertip_radius, _parse_faces(args.faces))
+    checker = CollisionChecker(robot, scene)
+    wrist = wrist_stage(robot, scene, target, contacts.candidates, checker=checker)
+    if wrist.grasp is None:
+        print("no feasible grasp: " + "; ".join(r.reason for r in wrist.rejections[-3:]))
+        return EXIT_NO_PLAN
+    ap = plan_approach(robot, scene, checker, target, wrist.grasp.q, wrist.grasp.candidate)
+    if isinstance(ap, str):
+        print(f"no approach: {ap}")
+        return EXIT_NO_PLAN
+    print(f"approach direction theta {np.degrees(ap.theta):.0f} deg, phi {np.degrees(ap.phi):.0f} deg"
+          + (" (origin moved out of a grown object)" if ap.moved_origin else ""))
+    print(f"{len(ap.q)} points checked at 5 mm; push-out iterations {int(ap.pushes.sum())}; largest finger opening "
+          f"{ap.opening.max() * 1000:.1f} mm")
+    if args.json:
+        _write_json(args.json, {"scene": scene.name, "object": target, "joint_names": robot.joint_names,
+                                "approach": np.round(ap.q, 9).tolist(), "theta": ap.theta, "phi": ap.phi,
+                                "direction": np.round(ap.direction, 9).tolist()})
+        print(f"wrote {args.json}")
+    if args.png:
+        from .viz.approach_plot import draw_approach
+
+        search = DirectionSearch(scene, wrist_frame(robot, scene.T_world_base, wrist.grasp.q))
+        print(f"wrote {draw_approach(robot, scene, target, ap, search.clear_map(10.0), args.png)}")
+    return EXIT_OK
+
+
+NODES = ("world_model", "contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")
 
 
 def cmd_node(args) -> int:
@@ -306,6 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     target_job("contacts", "rank stable fingertip contacts on an object (report ch. 2)",
                "write the ranked candidates as JSON", "draw the best candidate", cmd_contacts)
+    target_job("approach", "contacts, a feasible grasp and the approach into it (report ch. 4)",
+               "write the approach as JSON", "draw the hand frames, the clear-distance map and the plots", cmd_approach)
     target_job("wrist", "a feasible wrist and hand configuration for the best contacts (report ch. 3)",
                "write the result as JSON", "draw the start and final configurations and the wrist by iteration", cmd_wrist)
 

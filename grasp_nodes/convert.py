@@ -151,3 +151,15 @@ def trajectory_msg(Q: np.ndarray, joint_names: list[str], stamp=None, max_veloci
         msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in q],
                                                time_from_start=Duration(sec=sec, nanosec=int((t - sec) * 1e9))))
     return msg
+
+
+def pose_array_from_transforms(T: np.ndarray, stamp=None) -> PoseArray:
+    """PoseArray (frame world) of 4x4 transforms (N, 4, 4)."""
+    msg = PoseArray()
+    msg.header.frame_id = "world"
+    if stamp is not None:
+        msg.header.stamp = stamp
+    for M in T:
+        q = quat_xyzw_from_matrix(M[:3, :3])
+        msg.poses.append(Pose(position=point_msg(M[:3, 3]), orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])))
+    return msg

@@ -35,16 +35,18 @@ ARM_PATH = Topic("/grasp/arm_path", "trajectory_msgs/msg/JointTrajectory")
 MARKERS = Topic("/grasp/markers", "visualization_msgs/msg/MarkerArray")
 WRIST_GRASP = Topic("/wrist_feasibility/grasp", "sensor_msgs/msg/JointState")  # the last feasible grasp
 CSPACE_PATH = Topic("/cspace_planner/path", "trajectory_msgs/msg/JointTrajectory")  # the last arm path
+LAST_APPROACH = Topic("/approach_planner/approach", "trajectory_msgs/msg/JointTrajectory")  # the last approach
 
-TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS, WRIST_GRASP, CSPACE_PATH)
+TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS, WRIST_GRASP, CSPACE_PATH, LAST_APPROACH)
 
 CHECK_STATE = Service("/check_state", "grasp_msgs/srv/CheckState")
 SYNTHESIZE_CONTACTS = Service("/contact_synthesizer/synthesize", "grasp_msgs/srv/SynthesizeContacts")
 WRIST_FEASIBILITY = Service("/wrist_feasibility/solve", "grasp_msgs/srv/WristFeasibility")
 PLAN_ARM_PATH = Service("/cspace_planner/plan", "grasp_msgs/srv/PlanArmPath")
+PLAN_APPROACH = Service("/approach_planner/plan", "grasp_msgs/srv/PlanApproach")
 PLAN_GRASP = Service("/plan_grasp", "grasp_msgs/srv/PlanGrasp")
 
-SERVICES = (CHECK_STATE, SYNTHESIZE_CONTACTS, WRIST_FEASIBILITY, PLAN_ARM_PATH, PLAN_GRASP)
+SERVICES = (CHECK_STATE, SYNTHESIZE_CONTACTS, WRIST_FEASIBILITY, PLAN_APPROACH, PLAN_ARM_PATH, PLAN_GRASP)
 
 
 def interface_class(type_name: str):

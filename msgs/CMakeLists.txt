@@ -23,6 +23,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContactCandidate.msg"
   "msg/StageRejection.msg"
   "srv/CheckState.srv"
+  "srv/PlanApproach.srv"
   "srv/PlanArmPath.srv"
   "srv/PlanGrasp.srv"
   "srv/SynthesizeContacts.srv"

@@ -51,3 +51,27 @@ def test_cli_wrist_writes_json_and_png(tmp_path):
     data = json.loads(out.read_text())
     assert data["feasible"] and len(data["final_state"]) == 15 and data["joint_names"][0] == "joint_1"
     assert png.stat().st_size > 10000
+
+
+def test_approach_service_after_wrist(graph, robot):
+    """contact_synthesizer -> wrist_feasibility -> approach_planner, each its own process."""
+    nodes = {n: graph.start(n) for n in ("contact_synthesizer", "wrist_feasibility", "approach_planner")}
+    g = graph.client
+    synth = g.client(ifc.SYNTHESIZE_CONTACTS, nodes["contact_synthesizer"])
+    wrist = g.client(ifc.WRIST_FEASIBILITY, nodes["wrist_feasibility"])
+    appr = g.client(ifc.PLAN_APPROACH, nodes["approach_planner"])
+    S, W, A = (ifc.interface_class(s.type) for s in (ifc.SYNTHESIZE_CONTACTS, ifc.WRIST_FEASIBILITY, ifc.PLAN_APPROACH))
+    for c in g.call(synth, S.Request(object_id="block_a")).candidates[:10]:
+        ok = g.call(wrist, W.Request(object_id="block_a", candidate=c), timeout=30.0)
+        if ok.error_code == 1:
+            break
+    assert ok.error_code == 1
+    ans = g.call(appr, A.Request(object_id="block_a", final_state=ok.state, candidate=ok.candidate), timeout=30.0)
+    assert ans.error_code == 1, ans.message
+    Q = np.array([p.positions for p in ans.approach.points])
+    assert np.allclose(Q[-1], ok.state.position) and len(ans.wrist_poses.poses) > 10
+    latched = g.latest(ifc.LAST_APPROACH)
+    assert latched is not None and len(latched.points) == len(ans.approach.points)
+    bad = g.call(appr, A.Request(object_id="nope", final_state=ok.state, candidate=ok.candidate))
+    assert bad.error_code == -4
+    assert all(n.alive() for n in nodes.values())

@@ -1,0 +1,281 @@
+"""The straight-line approach into the grasp (report 4.2) (layer: core).
+
+The approach starts at the final configuration moved back by the approach distance
+along the chosen direction.  Each of t steps moves the fingertip centres a constant
+step along their straight lines to the contacts (eq. 4.1); a fingertip that would
+enter the target instead follows the target's envelope (the target grown by a
+nominal distance that shrinks to nothing at the contact), opening only along the
+outward normal of its contact edge in the grasp plane.  The wrist point sits on the
+line from the goal wrist point to the start's, as far out as the fingers reach, and
+its orientation turns about a fixed axis k by an angle linear in that distance.
+Any other collision is pushed out with eq. 3.12, the fingertips held.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..collision import CollisionChecker
+from ..feasibility.ideal import HandGeometry
+from ..feasibility.pushout import PushConfig, fingertip_centres, push_out
+from ..geometry import invert_transform, transform
+from ..robot import FINGERS, RobotModel
+from ..stability.synthesizer import ContactCandidate
+from ..world import Scene
+from .direction import APPROACH_DISTANCE, DirectionSearch, wrist_frame
+
+
+@dataclass
+class ApproachConfig:
+    distance: float = APPROACH_DISTANCE  # m
+    step: float = 0.005  # m of fingertip motion per step (the 5 mm checking resolution)
+    envelope: float = 0.02  # m, nominal growth of the target's envelope
+    direction_step_deg: float = 5.0
+    push: PushConfig = field(default_factory=lambda: PushConfig(max_iterations=30))
+
+
+@dataclass
+class Approach:
+    """``q`` (N, 15) from the approach start to the final grasp, checked at 5 mm of fingertip and
+    wrist motion; the direction (theta, phi, unit vector); and per approach step: palm poses
+    (S, 4, 4), distance remaining (m), fingertip centres (S, 3, 3), how far each finger opened
+    (S, 3) and push-out iterations (S,)."""
+
+    q: np.ndarray
+    T_world_palm: np.ndarray
+    theta: float
+    phi: float
+    direction: np.ndarray
+    remaining: np.ndarray
+    tips: np.ndarray
+    opening: np.ndarray
+    pushes: np.ndarray
+    moved_origin: bool
+
+
+def _axis_angle(R: np.ndarray) -> tuple[np.ndarray, float]:
+    """Fixed axis k (3,) and angle (rad) of a rotation matrix (Craig's equivalent angle-axis)."""
+    c = (np.trace(R) - 1) / 2
+    angle = math.acos(max(-1.0, min(1.0, c)))
+    k = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-6 or np.linalg.norm(k) < 1e-12:
+        return np.array([0.0, 0.0, 1.0]), 0.0  # no rotation (an angle of pi never arises here)
+    return k / np.linalg.norm(k), angle
+
+
+def _rotation(k: np.ndarray, angle: float) -> np.ndarray:
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _outside_envelope(solid, p: np.ndarray, clearance: float) -> float:
+    """How far (m) p lies inside the target grown by ``clearance`` (<= 0: outside)."""
+    if solid.is_convex():
+        return float(np.min(solid.offsets + clearance - solid.normals @ p))
+    _, dist = solid.closest_points(p[None])
+    inside = solid.contains(p[None])[0]
+    return float(clearance + dist[0]) if inside else float(clearance - dist[0])
+
+
+def open_around(solid, tip: np.ndarray, outward: np.ndarray, clearance: float, limit: float = 0.2) -> float | None:
+    """Smallest opening (m) along ``outward`` that puts the tip outside the envelope, or None
+    when even ``limit`` does not (the finger cannot open wide enough)."""
+    if _outside_envelope(solid, tip, clearance) <= 0:
+        return 0.0
+    if _outside_envelope(solid, tip + limit * outward, clearance) > 0:
+        return None
+    lo, hi = 0.0, limit
+    for _ in range(30):
+        mid = (lo + hi) / 2
+        if _outside_envelope(solid, tip + mid * outward, clearance) > 0:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, object_id: str, q_final: np.ndarray,
+                  cand: ContactCandidate, config: ApproachConfig | None = None,
+                  direction: tuple[float, float] | None = None) -> Approach | str:
+    """The approach into the final grasp q_final (15,) holding ``cand``, or the rejection reason.
+
+    ``direction`` (theta, phi) in rad overrides the search for a clear direction.
+    """
+    cfg = config or ApproachConfig()
+    hand = HandGeometry.of(robot)
+    frame = wrist_frame(robot, scene.T_world_base, q_final)
+    search = DirectionSearch(scene, frame, cfg.distance)
+    if direction is None:
+        found = search.search(cfg.direction_step_deg)
+        if found is None:
+            return "no clear approach direction: the hand cylinder meets an object in every direction up to 90 degrees"
+        theta, phi, d, _clear = found
+    else:
+        theta, phi = direction
+        d = frame.direction(theta, phi)
+    T_wb = scene.T_world_base
+    T = robot.fk(q_final)
+    T_palm_goal = T_wb @ T[robot.link_index["palm"]]
+    goal_tips = fingertip_centres(robot, T_wb, T)
+    # Outward directions in which each finger may open: its contact edge's normal in the grasp plane.
+    a = cand.plane_normal / np.linalg.norm(cand.plane_normal)
+    outward = []
+    for n_in in cand.normals:
+        m = -n_in - (-n_in @ a) * a
+        outward.append(m / np.linalg.norm(m) if np.linalg.norm(m) > 1e-9 else -n_in)
+    outward = np.array(outward)
+    solid = scene.object(object_id).solid
+    offset_palm = cfg.distance * d
+    T_palm_start = T_palm_goal.copy()
+    T_palm_start[:3, 3] += offset_palm
+    k_axis, total_angle = _axis_angle(T_palm_start[:3, :3] @ T_palm_goal[:3, :3].T)
+    wrist_goal = T_palm_goal[:3, 3]
+    w_dir = offset_palm / np.linalg.norm(offset_palm)
+    w_len = float(np.linalg.norm(offset_palm))
+    steps = max(1, int(math.ceil(cfg.distance / cfg.step)))
+    # Second joints of the fingers in the palm frame, and how far the final grasp stretches them.
+    knuckles2 = np.array([robot.fingers[f].T_palm_base[:3, 3] + robot.fingers[f].l1 * robot.fingers[f].T_palm_base[:3, 2]
+                          for f in FINGERS])
+    T_pw = invert_transform(T_palm_goal)
+    final_local = (T_pw[:3, :3] @ goal_tips.T).T + T_pw[:3, 3]
+    extension = float(np.max(np.linalg.norm(final_local - knuckles2, axis=1)))
+    def build(steps):
+        qs, palms, tips_log, openings, pushes, remaining = [], [], [], [], [], []
+        q_prev = None
+        for k in range(steps + 1):
+            s = k / steps  # fraction of the way to the contacts
+            tips = goal_tips + (1 - s) * offset_palm  # eq. 4.1: constant velocity towards the contacts
+            opened = np.zeros(3)
+            if k < steps:
+                clearance = robot.fingertip_radius + cfg.envelope * (1 - s)
+                for i in range(3):
+                    o = open_around(solid, tips[i], outward[i], clearance, limit=hand.reach)
+                    if o is None:
+                        return (f"the {FINGERS[i]} finger cannot open wide enough to pass the target "
+                                f"({(1 - s) * cfg.distance * 1000:.0f} mm before the contact)")
+                    opened[i] = o
+                    tips[i] = tips[i] + o * outward[i]
+            # Wrist point: on the line from the goal wrist point towards the start's, fully extended.
+            q_step, lam = _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
+                                      q_prev if q_prev is not None else q_final, (1 - s) * w_len, knuckles2, extension)
+            if q_step is None:
+                return f"no IK for the hand {(1 - s) * cfg.distance * 1000:.0f} mm before the contact"
+            n_push = 0
+            if checker.contacts(q_step, target=object_id):
+                res = push_out(robot, checker, q_step, tips, object_id, cfg.push)
+                n_push = res.iterations
+                if not res.free:
+                    return (f"still colliding {(1 - s) * cfg.distance * 1000:.0f} mm before the contact after "
+                            f"{cfg.push.max_iterations} push-out iterations")
+                q_step = res.q
+            if k < steps and checker.fingertip_contacts(q_step, object_id):
+                return f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact"
+            qs.append(q_step)
+            palms.append(T_wb @ robot.fk(q_step)[robot.link_index["palm"]])
+            tips_log.append(fingertip_centres(robot, T_wb, robot.fk(q_step)))
+            openings.append(opened)
+            pushes.append(n_push)
+            remaining.append((1 - s) * cfg.distance)
+            q_prev = q_step
+        qs[-1] = q_final  # the last step is the grasp itself
+        return qs, palms, tips_log, openings, pushes, remaining
+
+    # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
+    # moves more than the step between constructed points.
+    for factor in (1, 2):
+        built = build(steps * factor)
+        if isinstance(built, str):
+            return built
+        qs, palms, tips_log, openings, pushes, remaining = built
+        moves = np.linalg.norm(np.diff(np.concatenate([np.array(tips_log), np.array(palms)[:, None, :3, 3]], axis=1),
+                                       axis=0), axis=2)
+        if moves.max() <= 2 * cfg.step:  # the checked interpolation below covers the rest
+            break
+    dense = densify_checked(robot, checker, object_id, np.array(qs), cfg.step)
+    if isinstance(dense, str):
+        return dense
+    return Approach(dense, np.array(palms), theta, phi, d, np.array(remaining), np.array(tips_log),
+                    np.array(openings), np.array(pushes), search.moved_origin)
+
+
+def _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand, q_ref, lam0,
+                knuckles2, extension):
+    """All 15 joints with the fingertips at ``tips`` and the palm on its line, as far out as the
+    fingers reach (bisection on the distance along the line)."""
+    T_base_world = invert_transform(T_wb)
+
+    def solve(lam):
+        m = lam / w_len if w_len > 0 else 0.0
+        R = _rotation(k_axis, m * total_angle) @ T_palm_goal[:3, :3]
+        T_palm = transform(R, wrist_goal + lam * w_dir)
+        T_palm_world = invert_transform(T_palm)
+        local = (T_palm_world[:3, :3] @ tips.T).T + T_palm_world[:3, 3]
+        # "Fully extended" as in the final grasp: no finger further from its second joint than
+        # there, so the last step does not snap the fingers from stretched to bent.
+        if np.max(np.linalg.norm(local - knuckles2, axis=1)) > extension + 1e-9:
+            return None
+        try:
+            q_hand = robot.hand_ik(local, q_ref[6:])
+        except Exception:  # NoIKSolutionError: this far out a finger cannot reach
+            return None
+        arms = robot.arm_ik(T_base_world @ T_palm, q_ref[:6])
+        return np.concatenate([arms[0], q_hand]) if arms else None
+
+    q = solve(w_len)
+    if q is not None:
+        return q, w_len
+    # Where the palm keeps the final hand shape the fingers certainly reach; from there outwards.
+    lo, best = None, None
+    for delta in (0.0, -0.005, 0.005, -0.01, 0.01, -0.02, 0.02, -0.04):
+        lam = min(max(lam0 + delta, 0.0), w_len)
+        best = solve(lam)
+        if best is not None:
+            lo = lam
+            break
+    if best is None:
+        return None, 0.0
+    hi = w_len
+    for _ in range(25):
+        mid = (lo + hi) / 2
+        q = solve(mid)
+        if q is not None:
+            lo, best = mid, q
+        else:
+            hi = mid
+    return best, lo
+
+
+def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str, Q: np.ndarray,
+                    resolution: float) -> np.ndarray | str:
+    """Joint-space interpolation between approach steps so no fingertip or the wrist moves more
+    than ``resolution`` between checked points; every inserted point is checked (a fingertip
+    grazing its target by under 1 mm between two envelope points is not a collision)."""
+    T_wb = checker.T_world_base
+    idx = [robot.link_index[f"{f}_fingertip"] for f in FINGERS] + [robot.link_index["palm"]]
+
+    def points(q):
+        return (T_wb @ robot.fk(q)[idx])[:, :3, 3]
+
+    out = [Q[0]]
+    for a, b in zip(Q[:-1], Q[1:]):
+        n = 1
+        while True:
+            qs = [a + (b - a) * t for t in np.linspace(0, 1, n + 1)]
+            P = np.array([points(q) for q in qs])
+            if np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= resolution or n >= 64:
+                break
+            n *= 2
+        for q in qs[1:-1]:
+            tips = checker.fingertip_contacts(q, object_id)
+            # Sliding in along the envelope a fingertip may graze its target; closing on the
+            # contacts, touching is the point.  Pressing into it (over 1 mm) is a collision.
+            tips = [c for c in tips if c.depth > 1e-3]
+            hit = checker.contacts(q, target=object_id) or tips
+            if hit:
+                c = max(hit, key=lambda c: c.depth)
+                return f"a point between approach steps collides ({c.link} with {c.other}, {c.depth * 1000:.1f} mm)"
+        out.extend(qs[1:])
+    return np.array(out)

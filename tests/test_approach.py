@@ -1,0 +1,163 @@
+"""The approach into the grasp (report chapter 4)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yourdfpy
+from conftest import REPO
+from independent import links_inside_objects
+
+from grasp_nodes.core.approach import plan_approach
+from grasp_nodes.core.approach.direction import DirectionSearch, wrist_frame
+from grasp_nodes.core.approach.path import open_around
+from grasp_nodes.core.collision import CollisionChecker
+from grasp_nodes.core.feasibility import feasible_grasp, wrist_stage
+from grasp_nodes.core.feasibility.ideal import HandGeometry, uncrossed
+from grasp_nodes.core.geometry import transform
+from grasp_nodes.core.polyhedron import Polyhedron
+from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.stability.synthesizer import contacts_in_plane
+from grasp_nodes.core.world import Scene, SceneObject, load_scene
+
+
+def _top_grasp(robot, scene, target="target"):
+    t = scene.object(target).solid
+    px, mx = (int(np.argmax(t.normals @ v)) for v in ([1, 0, 0], [-1, 0, 0]))
+    up = np.array([0.0, 0.0, 1.0])
+    cand = contacts_in_plane(scene, target, robot.fingertip_radius, (px, px, mx), up, up)
+    checker = CollisionChecker(robot, scene)
+    g = feasible_grasp(robot, scene, checker, target, uncrossed(cand, HandGeometry.of(robot)))
+    assert not isinstance(g, str), g
+    return checker, g
+
+
+def test_obstacle_above_tilts_the_approach(robot):
+    scene = load_scene(REPO / "tests" / "scenes" / "obstacle_above.yaml", robot.lower, robot.upper)
+    _, g = _top_grasp(robot, scene)
+    frame = wrist_frame(robot, scene.T_world_base, g.q)
+    search = DirectionSearch(scene, frame)
+    assert not search.cylinder_clear(frame.direction(0.0, 0.0))  # straight back out hits the shelf
+    theta, phi, d, clear = search.search(5.0)
+    assert phi > 0 and clear >= search.length
+    assert search.cylinder_clear(d)  # the exact cylinder agrees the chosen direction is clear
+    # The report's grown objects overcompensate: some directions it refuses are in fact clear.
+    _, _, grown, exact = search.clear_map(10.0)
+    refused = grown < search.length
+    assert (refused & (exact >= search.length)).any()
+    assert not ((~refused) & (exact < search.length)).any()  # but it never accepts a blocked one
+
+
+def test_grown_clear_distance_by_hand():
+    box = Polyhedron.box([0.2, 0.2, 0.2])
+    scene = Scene("t", REPO / "t.yaml", 0.5, np.eye(4), np.zeros(6),
+                  [SceneObject("b", "box", box, transform(np.eye(3), [1.0, 0, 0]), size=np.array([0.2, 0.2, 0.2]))])
+    from grasp_nodes.core.approach.direction import WristFrame
+
+    frame = WristFrame(np.eye(4), 0.05)
+    s = DirectionSearch(scene, frame, 0.14)
+    # Along +x the grown box (face at 0.9 - 0.05) is 0.85 m away; along -x nothing.
+    assert math.isclose(s.clear_distance_grown(np.array([1.0, 0, 0])), 0.85, abs_tol=1e-12)
+    assert s.clear_distance_grown(np.array([-1.0, 0, 0])) == 1.0
+    assert math.isclose(s.clear_distance_exact(np.array([1.0, 0, 0])), 0.9, abs_tol=0.002)
+
+
+def test_open_around_by_hand():
+    box = Polyhedron.box([0.1, 0.1, 0.1])  # faces at +-0.05
+    tip = np.array([0.0, 0.04, 0.0])  # inside the box
+    o = open_around(box, tip, np.array([0.0, 1.0, 0.0]), clearance=0.02)
+    assert math.isclose(o, 0.05 + 0.02 - 0.04, abs_tol=1e-6)
+    assert open_around(box, tip, np.array([0.0, 1.0, 0.0]), clearance=0.02, limit=0.01) is None
+
+
+def _ell(stem: float):
+    """An L: a bar with a stem sticking out sideways (+y) and up at one end, one solid."""
+    import trimesh
+
+    bar = trimesh.creation.box(extents=[0.1, 0.04, 0.04], transform=transform(np.eye(3), [0.05, 0, 0.02]))
+    post = trimesh.creation.box(extents=[0.02, 0.04 + stem, 0.07], transform=transform(np.eye(3), [0.01, stem / 2, 0.035]))
+    m = trimesh.boolean.union([bar, post])
+    poly = Polyhedron.from_triangles(m.vertices, m.faces)
+    return Scene("L", REPO / "L.yaml", 0.5, np.eye(4), np.array([0, 1.5708, -1.5708, 0, 0, 0]),
+                 [SceneObject("L", "mesh", poly, transform(np.eye(3), [0.5, 0.0, 0.7]))])
+
+
+@pytest.mark.parametrize("stem,opens", [(0.03, True), (0.12, False)])
+def test_example_2_thumb_opens_around_the_stem(robot, stem, opens):
+    # Fig. 4.7: coming in at 45 degrees from the stem's side, the thumb (on the bar's +y face)
+    # must open around the stem; a long stem is more than the thumb can clear.
+    scene = _ell(stem)
+    solid = scene.object("L").solid
+
+    def face(n, xmin):
+        ks = [k for k in range(len(solid.faces)) if solid.normals[k] @ n > 0.99
+              and solid.vertices[solid.faces[k]][:, 0].min() >= xmin - 1e-9]
+        return max(ks, key=lambda k: solid.areas[k])
+
+    up = np.array([0.0, 0.0, 1.0])
+    cand = contacts_in_plane(scene, "L", robot.fingertip_radius, (face([0, -1, 0], 0.5), face([0, -1, 0], 0.5),
+                                                                   face([0, 1, 0], 0.52)), up, up)
+    checker = CollisionChecker(robot, scene)
+    g = feasible_grasp(robot, scene, checker, "L", uncrossed(cand, HandGeometry.of(robot)))
+    assert not isinstance(g, str), g
+    out = plan_approach(robot, scene, checker, "L", g.q, g.candidate, direction=(math.pi / 2, math.radians(45)))
+    if opens:
+        assert not isinstance(out, str), out
+        assert out.opening[:, 2].max() > stem  # the thumb opened past the stem
+        assert np.allclose(out.q[-1], g.q)
+    else:
+        assert isinstance(out, str) and "thumb" in out and "cannot open wide enough" in out
+
+
+def test_default_scene_approach_is_free_and_ends_on_the_contacts(robot, default_scene, rng):
+    contacts = synthesize(default_scene, "block_a", robot.fingertip_radius)
+    w = wrist_stage(robot, default_scene, "block_a", contacts.candidates)
+    checker = CollisionChecker(robot, default_scene)
+    out = plan_approach(robot, default_scene, checker, "block_a", w.grasp.q, w.grasp.candidate)
+    assert not isinstance(out, str), out
+    assert np.allclose(out.q[-1], w.grasp.q)
+    assert np.all(out.q >= robot.lower - 1e-9) and np.all(out.q <= robot.upper + 1e-9)
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    skip = {(f"{f}_fingertip", "block_a") for f in ("left", "right", "thumb")}
+    for q in out.q[::3]:
+        assert links_inside_objects(urdf, default_scene, q, rng, tol=1e-3, skip=skip) == []
+    # Fingertips by yourdfpy's FK: never inside the target by more than 1 mm, on their contacts at the end.
+    solid = default_scene.object("block_a").solid
+    for k, q in enumerate(out.q):
+        urdf.update_cfg(q)
+        for f in ("left", "right", "thumb"):
+            c = (default_scene.T_world_base @ urdf.get_transform(f"{f}_fingertip", "base_link"))[:3, 3]
+            depth = np.min(solid.offsets + robot.fingertip_radius - solid.normals @ c)
+            assert depth < 1e-3, (k, f, depth)
+    assert out.pushes.sum() > 0  # local control (eq. 3.12) was needed on the way in
+
+
+def test_example_1_local_control_moves_the_wrist_off_the_block(robot, rng):
+    # Fig. 4.4: the straight approach would brush the block beside the target; eq. 3.12 with
+    # the fingertips held moves the wrist away from it and the approach ends free.
+    from grasp_nodes.core.approach import ApproachConfig
+    from grasp_nodes.core.feasibility.pushout import PushConfig
+
+    scene = load_scene(REPO / "tests" / "scenes" / "fig_4_4.yaml", robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    contacts = synthesize(scene, "target", robot.fingertip_radius)
+    w = wrist_stage(robot, scene, "target", contacts.candidates[:12], checker=checker)
+    assert w.grasp is not None
+    rigid = plan_approach(robot, scene, checker, "target", w.grasp.q, w.grasp.candidate,
+                          ApproachConfig(push=PushConfig(max_iterations=0)))
+    assert isinstance(rigid, str) and "colliding" in rigid  # without local control it hits the block
+    out = plan_approach(robot, scene, checker, "target", w.grasp.q, w.grasp.candidate)
+    assert not isinstance(out, str), out
+    assert out.pushes.sum() > 0
+    P = out.T_world_palm[:, :3, 3]
+    straight = P[0] + np.outer(np.linspace(0, 1, len(P)), P[-1] - P[0])
+    block_x = scene.object("block").T_world_object[0, 3]
+    k = int(np.argmax(np.linalg.norm(P - straight, axis=1)))
+    assert np.linalg.norm(P[k] - straight[k]) > 0.002
+    assert np.sign(P[k, 0] - straight[k, 0]) == -np.sign(block_x - P[k, 0])  # away from the block
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    skip = {(f"{f}_fingertip", "target") for f in ("left", "right", "thumb")}
+    for q in out.q[::2]:
+        assert links_inside_objects(urdf, scene, q, rng, tol=1e-3, skip=skip) == []
