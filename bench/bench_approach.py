@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from bench.common import Row, median_time
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,7 +30,7 @@ def run() -> list[Row]:
         if w.grasp is None:
             continue
         frame = wrist_frame(robot, scene.T_world_base, w.grasp.q)
-        t_search = median_time(lambda: DirectionSearch(scene, frame).search(5.0), repeat=5)
+        t_search = median_time(lambda sc=scene, fr=frame: DirectionSearch(sc, fr).search(5.0), repeat=5)
         search = DirectionSearch(scene, frame)
         _, _, grown, exact = search.clear_map(5.0)
         refused = grown < search.length
@@ -41,7 +39,7 @@ def run() -> list[Row]:
         stem = Path(name).stem
         rows.append(Row("5", f"{stem}: direction search at 5 deg", t_search * 1e3, "ms", "target", 50.0, "< 50 ms"))
         if name.endswith("default.yaml"):
-            t_build = median_time(lambda: plan_approach(robot, scene, checker, target, w.grasp.q, w.grasp.candidate),
+            t_build = median_time(lambda sc=scene, ch=checker, tg=target, g=w.grasp: plan_approach(robot, sc, ch, tg, g.q, g.candidate),
                                   repeat=3)
             rows.append(Row("5", f"{stem}: approach construction (direction + path, checked at 5 mm)", t_build * 1e3, "ms",
                             "target", 200.0, "< 200 ms"))
