@@ -22,7 +22,7 @@ $(MSGS): $(DEPS) $(wildcard msgs/*.xml msgs/*.txt msgs/msg/* msgs/srv/*)
 	tools/build_msgs.sh $(VENV)
 
 demo: setup
-	$(BIN)/grasp plan
+	$(BIN)/grasp plan --bag bags/demo.mcap --json bags/demo.json --png bags/demo.png
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -11,7 +11,7 @@ from pathlib import Path
 from bench.common import format_table
 
 MODULES = ["bench.bench_platform", "bench.bench_stability", "bench.bench_feasibility", "bench.bench_approach",
-           "bench.bench_cspace"]
+           "bench.bench_cspace", "bench.bench_graph"]
 
 
 def main() -> int:

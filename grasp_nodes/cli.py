@@ -37,34 +37,56 @@ def _load(scene_path: str):
 
 
 def cmd_plan(args) -> int:
-    """Load and check the robot and the scene, and summarise them (planning arrives with later stages)."""
-    from .core.collision import CollisionChecker
+    """Plan a grasp: contacts, wrist, approach, arm path; write the bag, JSON and picture."""
+    import time as _time
+
+    from .core.cspace.puma_map import load_or_build
+    from .core.paths import BAGS_DIR, REPO_ROOT
+    from .core.pipeline import check_request, plan_grasp, result_to_json
     from .core.selection import default_target
 
     robot, scene = _load(args.scene)
+    faces = _parse_faces(args.faces)
+    check_request(scene, args.object, faces)
     target = args.object or default_target(robot, scene)
-    if target not in scene.object_ids:
-        raise InvalidRequestError(f"no object '{target}' in scene '{scene.name}' (objects: {', '.join(scene.object_ids)})")
-    checker = CollisionChecker(robot, scene)
-    q0 = robot.full_q(scene.start_arm)
-    contacts = checker.contacts(q0)
-    print(f"robot  {robot.urdf_path.name}: {len(robot.joint_names)} joints, {len(robot.link_names)} links, "
-          f"fingertip radius {robot.fingertip_radius * 1000:.1f} mm")
-    print(f"scene  '{scene.name}' ({scene.path}): friction {scene.friction:g}, {len(scene.objects)} objects")
-    for o in scene.objects:
-        c = o.solid.centroid()
-        mark = "  <- target" if o.id == target else ""
-        print(f"  {o.id:12s} {o.shape:10s} {len(o.solid.faces):3d} faces  {o.solid.volume() * 1e6:10.1f} cm^3  "
-              f"at ({c[0]:+.3f}, {c[1]:+.3f}, {c[2]:+.3f}) m{mark}")
-    T = scene.T_world_base @ robot.link_pose(q0, "palm")
-    print(f"start  arm {np.round(scene.start_arm, 4).tolist()} rad, hand open; palm at "
-          f"({T[0, 3]:+.3f}, {T[1, 3]:+.3f}, {T[2, 3]:+.3f}) m")
-    if contacts:
-        for c in contacts:
-            print(f"  contact: {c.link} with {c.other}, depth {c.depth * 1000:.1f} mm", file=sys.stderr)
-        raise InvalidRequestError(f"the start pose of scene '{scene.name}' is in collision ({len(contacts)} contacts)")
-    print("start  collision-free")
-    return EXIT_OK
+    cmap = load_or_build(robot, REPO_ROOT / "build" / "cache")
+    result = plan_grasp(robot, scene, cmap, target, faces, args.budget,
+                        progress=lambda s: print(f"  {s}", file=sys.stderr))
+    bag = Path(args.bag) if args.bag else BAGS_DIR / f"{scene.name}_{target}_{_time.strftime('%Y%m%d-%H%M%S')}.mcap"
+    _record(robot, scene, result, bag)
+    c = result.candidate
+    print(f"object   '{target}' in scene '{scene.name}'")
+    if result.ok:
+        print(f"faces    left {c.faces[0]}, right {c.faces[1]}, thumb {c.faces[2]} ({c.cls}); smallest contact region "
+              f"{c.smallest_region * 1000:.1f} mm")
+        print(f"path     {len(result.arm_path)} arm-path points, {len(result.approach)} approach points")
+    else:
+        print(f"no plan  ({result.stage}): {result.message}")
+    print(f"rejected {len(result.rejections)} candidates on the way")
+    print("times    " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in result.timings.items()))
+    print(f"bag      {bag}")
+    if args.json:
+        _write_json(args.json, result_to_json(robot, scene, result))
+        print(f"json     {args.json}")
+    if args.png:
+        from .viz.plan_plot import draw_plan
+
+        print(f"picture  {draw_plan(robot, scene, result, args.png)}")
+    return EXIT_OK if result.ok else EXIT_NO_PLAN
+
+
+def _record(robot, scene, result, bag: Path) -> Path:
+    from .bag import BagRecorder
+    from .convert import plan_messages
+
+    rec = BagRecorder(bag)
+    try:
+        for topic, msg in plan_messages(robot, scene, result).items():
+            rec.write(topic, msg)
+    except BaseException:
+        rec.abort()
+        raise
+    return rec.close()
 
 
 def cmd_check(args) -> int:
@@ -300,7 +322,223 @@ def cmd_approach(args) -> int:
     return EXIT_OK
 
 
-NODES = ("world_model", "contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")
+NODES = ("world_model", "contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
+GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
+
+
+def cmd_serve(args) -> int:
+    """Start the graph, each node its own process (or all in one), until Ctrl-C."""
+    import signal
+    import subprocess
+    import time as _time
+
+    _load(args.scene)
+    if args.single_process:
+        return _serve_single(args.scene)
+    exe = Path(sys.argv[0]).resolve() if Path(sys.argv[0]).name == "grasp" else None
+    cmd = [str(exe)] if exe else [sys.executable, "-m", "grasp_nodes.cli"]
+    procs = {n: subprocess.Popen([*cmd, "node", n, "--scene", args.scene]) for n in GRAPH}
+    print(f"graph started: {', '.join(f'{n} (pid {p.pid})' for n, p in procs.items())}; Ctrl-C stops it", flush=True)
+    stop = {"now": False}
+
+    def on_signal(_sig, _frame):
+        stop["now"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        while not stop["now"]:
+            for name, p in list(procs.items()):
+                if p.poll() is not None:
+                    print(f"{name} exited with {p.returncode}; restarting it", flush=True)
+                    procs[name] = subprocess.Popen([*cmd, "node", name, "--scene", args.scene])
+            _time.sleep(0.5)
+    finally:
+        for p in procs.values():
+            p.terminate()
+        for p in procs.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        print("graph stopped", flush=True)
+    return EXIT_OK
+
+
+def _serve_single(scene_path: str) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+    from .nodes.approach_planner import ApproachPlannerNode
+    from .nodes.contact_synthesizer import ContactSynthesizerNode
+    from .nodes.cspace_planner import _configured
+    from .nodes.grasp_planner import GraspPlannerNode
+    from .nodes.wrist_feasibility import WristFeasibilityNode
+
+    rclpy.init()
+    try:
+        ex = MultiThreadedExecutor(num_threads=6)
+        for factory in (ContactSynthesizerNode, WristFeasibilityNode, ApproachPlannerNode, _configured, GraspPlannerNode):
+            ex.add_node(factory(scene_path))
+        print("graph started in one process; Ctrl-C stops it", flush=True)
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
+    return EXIT_OK
+
+
+def cmd_call(args) -> int:
+    """Call /plan_grasp on a running graph; print the answer, write JSON and copy the bag."""
+    import shutil
+    import time as _time
+
+    import rclpy
+
+    from . import interfaces as ifc
+
+    faces = _parse_faces(args.faces)
+    rclpy.init()
+    try:
+        node = rclpy.create_node("grasp_call")
+        cli = ifc.client(node, ifc.PLAN_GRASP)
+        if not cli.wait_for_service(timeout_sec=args.wait):
+            print(f"grasp call: error: {ifc.PLAN_GRASP.name} is not available (is `grasp serve` running?)", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        req = ifc.interface_class(ifc.PLAN_GRASP.type).Request(object_id=args.object or "", faces=faces or [],
+                                                               time_budget=float(args.budget))
+        future = cli.call_async(req)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=args.budget + 15.0)
+        if not future.done():
+            print("grasp call: error: no answer within the time budget", file=sys.stderr)
+            return EXIT_NO_PLAN
+        ans = future.result()
+        got = []
+        sub = ifc.subscription(node, ifc.RESULT, got.append)
+        end = _time.monotonic() + 5.0
+        while not got and _time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        node.destroy_subscription(sub)
+    finally:
+        rclpy.try_shutdown()
+    print(f"code {ans.error_code}: {ans.message}" + (f" (stage {ans.stage})" if ans.stage else ""))
+    print("times " + ", ".join(f"{n} {t * 1000:.0f} ms" for n, t in zip(ans.stage_names, ans.stage_times)))
+    print(f"bag  {ans.bag_path}")
+    if args.bag and ans.bag_path:
+        shutil.copyfile(ans.bag_path, args.bag)
+        print(f"copied to {args.bag}")
+    if args.json:
+        _write_json(args.json, _answer_json(ans, got[-1] if got else None))
+        print(f"json {args.json}")
+    if ans.error_code < 0 and ans.error_code in (-2, -4):
+        return EXIT_BAD_INPUT
+    return EXIT_OK if ans.error_code == 1 else EXIT_NO_PLAN
+
+
+def cmd_replay(args) -> int:
+    """Publish a bag's messages with their recorded QoS and timing."""
+    import rclpy
+
+    from .replay import replay
+
+    if not Path(args.bag).is_file():
+        raise InvalidRequestError(f"bag {args.bag}: file not found")
+    rclpy.init()
+    try:
+        node = rclpy.create_node("grasp_replay")
+        n = replay(node, args.bag, args.rate, args.hold, spin=lambda t: rclpy.spin_once(node, timeout_sec=t))
+        print(f"replayed {n} messages from {args.bag}")
+    finally:
+        rclpy.try_shutdown()
+    return EXIT_OK
+
+
+def cmd_execute(args) -> int:
+    """Wait for a plan on its topics, step through it publishing /joint_states, check every step."""
+    import time as _time
+
+    import rclpy
+
+    from .nodes.executor import ExecutorNode
+
+    _load(args.scene)
+    rclpy.init()
+    try:
+        node = ExecutorNode(args.scene, args.rate)
+        end = _time.monotonic() + args.timeout
+        while not node.ready() and _time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if not node.ready():
+            print(f"grasp execute: error: no plan on /grasp/arm_path, /grasp/approach, /grasp/result within {args.timeout:g} s",
+                  file=sys.stderr)
+            return EXIT_NO_PLAN
+        ok, message = node.execute()
+    finally:
+        rclpy.try_shutdown()
+    print(("success: " if ok else "failure: ") + message)
+    return EXIT_OK if ok else EXIT_NO_PLAN
+
+
+def cmd_render(args) -> int:
+    """Draw a recorded plan (scene, start, grasp, contacts, palm path) from its bag."""
+    from .core.pipeline import PlanResult
+    from .replay import read_bag
+    from .viz.plan_plot import draw_plan
+
+    if not Path(args.bag).is_file():
+        raise InvalidRequestError(f"bag {args.bag}: file not found")
+    robot, scene = _load(args.scene)
+    msgs = {t.name: m for t, _s, m in read_bag(args.bag)}
+    res = msgs.get("/grasp/result")
+    if res is None:
+        raise InvalidRequestError(f"bag {args.bag}: no /grasp/result message")
+    result = PlanResult(res.scene, res.object_id, res.error_code, res.message, res.stage)
+    if "/grasp/final_state" in msgs:
+        from .convert import candidate_from_msg
+
+        result.candidate = candidate_from_msg(res.contacts, res.object_id)
+        result.final_state = np.array(msgs["/grasp/final_state"].position)
+        result.approach = np.array([p.positions for p in msgs["/grasp/approach"].points])
+        result.arm_path = np.array([p.positions for p in msgs["/grasp/arm_path"].points])
+    print(f"wrote {draw_plan(robot, scene, result, args.png)}")
+    return EXIT_OK
+
+
+def _answer_json(ans, result_msg) -> dict:
+    """The JSON contract of `grasp plan`, from a /plan_grasp answer and its latched result."""
+    from .core.robot import RobotModel
+
+    robot = RobotModel()
+
+    def rows(traj):
+        return [list(p.positions) for p in traj.points]
+
+    c = result_msg.contacts if result_msg is not None else None
+    contacts = {"fingers": ["left", "right", "thumb"], "faces": [], "points": [], "normals": [], "region_sizes": [],
+                "plane": {"normal": [], "offset": 0.0}, "focus": None}
+    if c is not None and len(c.points) == 3 and ans.error_code == 1:
+        contacts = {"fingers": ["left", "right", "thumb"], "faces": list(c.faces),
+                    "points": [[p.x, p.y, p.z] for p in c.points], "normals": [[n.x, n.y, n.z] for n in c.normals],
+                    "region_sizes": list(c.region_sizes),
+                    "plane": {"normal": [c.plane_normal.x, c.plane_normal.y, c.plane_normal.z], "offset": c.plane_offset},
+                    "focus": None if c.focus_at_infinity else [c.focus.x, c.focus.y, c.focus.z]}
+    return {"scene": result_msg.scene if result_msg else "", "object": result_msg.object_id if result_msg else "",
+            "code": ans.error_code, "message": ans.message, "stage": ans.stage,
+            "timings": dict(zip(ans.stage_names, ans.stage_times)),
+            "friction": _scene_friction(result_msg), "fingertip_radius": robot.fingertip_radius,
+            "joint_names": list(robot.joint_names), "contacts": contacts,
+            "final_state": list(ans.final_state.position), "approach": rows(ans.approach), "arm_path": rows(ans.arm_path),
+            "rejections": [{"stage": r.stage, "candidate": r.candidate, "reason": r.reason} for r in ans.rejections]}
+
+
+def _scene_friction(result_msg) -> float:
+    from .core.paths import SCENES_DIR
+    from .core.world import load_scene
+
+    name = result_msg.scene if result_msg else "default"
+    path = SCENES_DIR / f"{name}.yaml"
+    return load_scene(path).friction if path.is_file() else float("nan")
 
 
 def cmd_node(args) -> int:
@@ -308,6 +546,16 @@ def cmd_node(args) -> int:
     import importlib
 
     _load(args.scene)  # refuse a bad scene with exit 2 before starting ROS
+    from .nodes import common
+
+    params = args.params
+    if params is None:
+        default = Path(__file__).resolve().parents[1] / "config" / "nodes" / f"{args.name}.yaml"
+        params = str(default) if default.is_file() else None
+    if params is not None:
+        if not Path(params).is_file():
+            raise InvalidRequestError(f"--params: {params} not found")
+        common.ROS_ARGS[:] = ["--ros-args", "--params-file", params]
     importlib.import_module(f".nodes.{args.name}", __package__).main(args.scene)
     return EXIT_OK
 
@@ -316,9 +564,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="grasp", description="Task-level grasp planning for a Puma 560 with a Salisbury hand.")
     sub = p.add_subparsers(dest="command", required=True)
 
-    sp = sub.add_parser("plan", help="plan a grasp (now: load and check the scene and robot, print a summary)")
+    sp = sub.add_parser("plan", help="plan a grasp: contacts, wrist, approach, arm path; bag, JSON, picture")
     sp.add_argument("--scene", default=str(DEFAULT_SCENE), help="scene YAML (default: %(default)s)")
     sp.add_argument("--object", help="target object id (default: the scene's first object small enough to grasp)")
+    sp.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
+    sp.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
+    sp.add_argument("--bag", help="where to record the plan (default: bags/<scene>_<object>_<time>.mcap)")
+    sp.add_argument("--json", help="write the plan as JSON")
+    sp.add_argument("--png", help="draw the plan")
     sp.set_defaults(func=cmd_plan)
 
     sc = sub.add_parser("check", help="check one configuration for limits and collisions")
@@ -360,9 +613,42 @@ def build_parser() -> argparse.ArgumentParser:
     sd.add_argument("--png", help="draw the six panes of fig. 5.4")
     sd.set_defaults(func=cmd_cspace_demo)
 
+    sv2 = sub.add_parser("serve", help="start the graph: every stage node and grasp_planner, until Ctrl-C")
+    sv2.add_argument("--scene", default=str(DEFAULT_SCENE))
+    sv2.add_argument("--single-process", action="store_true", help="all nodes in one process and executor")
+    sv2.set_defaults(func=cmd_serve)
+
+    sc2 = sub.add_parser("call", help="call /plan_grasp on a running graph")
+    sc2.add_argument("--object", help="target object id (default: the scene's default target)")
+    sc2.add_argument("--faces", help="face indices for left,right,thumb")
+    sc2.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
+    sc2.add_argument("--wait", type=float, default=30.0, help="how long to wait for the service, s")
+    sc2.add_argument("--bag", help="copy the recorded bag here")
+    sc2.add_argument("--json", help="write the plan as JSON (the `grasp plan` contract)")
+    sc2.set_defaults(func=cmd_call)
+
+    sr2 = sub.add_parser("replay", help="publish a bag's messages with their recorded QoS and timing")
+    sr2.add_argument("bag")
+    sr2.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    sr2.add_argument("--hold", type=float, default=3.0, help="keep the latched topics up this long after, s")
+    sr2.set_defaults(func=cmd_replay)
+
+    se = sub.add_parser("execute", help="follow the plan on /grasp/* publishing /joint_states, checking every step")
+    se.add_argument("--scene", default=str(DEFAULT_SCENE))
+    se.add_argument("--rate", type=float, default=200.0, help="steps per second")
+    se.add_argument("--timeout", type=float, default=30.0, help="how long to wait for a plan, s")
+    se.set_defaults(func=cmd_execute)
+
+    sd2 = sub.add_parser("render", help="draw a recorded plan from its bag")
+    sd2.add_argument("bag")
+    sd2.add_argument("--scene", default=str(DEFAULT_SCENE))
+    sd2.add_argument("--png", required=True)
+    sd2.set_defaults(func=cmd_render)
+
     sn = sub.add_parser("node", help="run one node of the graph: " + ", ".join(NODES))
     sn.add_argument("name", choices=NODES)
     sn.add_argument("--scene", default=str(DEFAULT_SCENE))
+    sn.add_argument("--params", help="ROS 2 parameter file (default: config/nodes/NAME.yaml)")
     sn.set_defaults(func=cmd_node)
     return p
 

@@ -45,6 +45,10 @@ def joint_state_from_q(q: np.ndarray, joint_names: list[str], stamp=None, frame_
         msg.header.stamp = stamp
     msg.name = list(joint_names)
     msg.position = [float(v) for v in q]
+    # Never an empty float64 sequence: rclpy's CDR pads it where the CDR standard (and the
+    # rosbags reader) does not, so bags would not read back.  A planned state stands still.
+    msg.velocity = [0.0] * len(msg.position)
+    msg.effort = [0.0] * len(msg.position)
     return msg
 
 
@@ -143,13 +147,23 @@ def trajectory_msg(Q: np.ndarray, joint_names: list[str], stamp=None, max_veloci
     if stamp is not None:
         msg.header.stamp = stamp
     msg.joint_names = list(joint_names)
-    t = 0.0
+    Q = np.asarray(Q, dtype=float)
+    steps = np.r_[0.0, np.abs(np.diff(Q, axis=0)).max(axis=1) / max_velocity] if len(Q) > 1 else np.zeros(1)
+    t = np.cumsum(steps)
+    # Velocities and accelerations by central differences (zero at the ends), so that no
+    # float64 sequence is empty (see joint_state_from_q); effort is not planned: zero.
+    V = np.zeros_like(Q)
+    A = np.zeros_like(Q)
+    if len(Q) > 2:
+        dt = np.maximum(t[2:] - t[:-2], 1e-9)[:, None]
+        V[1:-1] = (Q[2:] - Q[:-2]) / dt
+        A[1:-1] = (V[2:] - V[:-2]) / dt
+    zeros = [0.0] * Q.shape[1]
     for k, q in enumerate(Q):
-        if k:
-            t += float(np.abs(Q[k] - Q[k - 1]).max()) / max_velocity
-        sec = int(t)
-        msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in q],
-                                               time_from_start=Duration(sec=sec, nanosec=int((t - sec) * 1e9))))
+        sec = int(t[k])
+        msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in q], velocities=[float(v) for v in V[k]],
+                                               accelerations=[float(v) for v in A[k]], effort=zeros,
+                                               time_from_start=Duration(sec=sec, nanosec=int((t[k] - sec) * 1e9))))
     return msg
 
 
@@ -163,3 +177,74 @@ def pose_array_from_transforms(T: np.ndarray, stamp=None) -> PoseArray:
         q = quat_xyzw_from_matrix(M[:3, :3])
         msg.poses.append(Pose(position=point_msg(M[:3, 3]), orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])))
     return msg
+
+
+def _marker(ns: str, mid: int, mtype: int, rgba, scale=(0.01, 0.01, 0.01)):
+    from visualization_msgs.msg import Marker
+
+    m = Marker()
+    m.header.frame_id = "world"
+    m.ns, m.id, m.type, m.action = ns, mid, mtype, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale = Vector3(x=scale[0], y=scale[1], z=scale[2])
+    m.color.r, m.color.g, m.color.b, m.color.a = rgba
+    return m
+
+
+def plan_markers(robot, scene, result, palm_path=None):
+    """A MarkerArray drawing the plan from the bag alone: objects, contacts, regions, palm path."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    arr = MarkerArray()
+    for k, o in enumerate(scene.objects):
+        m = _marker("objects", k, Marker.TRIANGLE_LIST,
+                    (0.88, 0.69, 0.25, 1.0) if o.id == result.object_id else (0.72, 0.64, 0.55, 0.8), (1, 1, 1))
+        for a, b, c in o.solid.triangles():
+            m.points.extend(point_msg(o.solid.vertices[i]) for i in (a, b, c))
+        arr.markers.append(m)
+    if result.candidate is not None:
+        c = result.candidate
+        pts = _marker("contacts", 0, Marker.SPHERE_LIST, (0.85, 0.2, 0.2, 1.0), (0.012, 0.012, 0.012))
+        pts.points = [point_msg(p) for p in c.points]
+        arr.markers.append(pts)
+        reg = _marker("regions", 0, Marker.LINE_LIST, (0.1, 0.5, 0.9, 1.0), (0.004, 0, 0))
+        reg.points = [point_msg(p) for seg in c.regions for p in seg]
+        arr.markers.append(reg)
+    if palm_path is not None and len(palm_path):
+        line = _marker("palm_path", 0, Marker.LINE_STRIP, (0.2, 0.7, 0.3, 1.0), (0.005, 0, 0))
+        line.points = [point_msg(p) for p in palm_path]
+        arr.markers.append(line)
+    return arr
+
+
+def plan_messages(robot, scene, result, stamp=None) -> dict:
+    """Every message of a plan, by topic (the same for the graph's topics and for bags)."""
+    from grasp_msgs.msg import GraspResult, StageRejection
+    from std_msgs.msg import String
+
+    from . import interfaces as ifc
+
+    msgs = {ifc.ROBOT_DESCRIPTION: String(data=robot.urdf_text)}
+    res = GraspResult(error_code=int(result.code), message=result.message, stage=result.stage, scene=result.scene,
+                      object_id=result.object_id, stage_names=list(result.timings),
+                      stage_times=[float(v) for v in result.timings.values()],
+                      rejections=[StageRejection(stage=r.stage, candidate=int(r.candidate), reason=r.reason)
+                                  for r in result.rejections])
+    palm_path = None
+    res.contacts.region_sizes = [0.0] * 3  # no empty float64 sequences (see joint_state_from_q)
+    res.contacts.effective_friction = [0.0] * 3
+    if result.candidate is not None:
+        res.contacts = candidate_msg(result.candidate)
+        msgs[ifc.CONTACTS] = contacts_pose_array(result.candidate, stamp)
+    if result.final_state is not None:
+        msgs[ifc.FINAL_STATE] = joint_state_from_q(result.final_state, robot.joint_names, stamp)
+    if result.approach is not None:
+        msgs[ifc.APPROACH] = trajectory_msg(result.approach, robot.joint_names, stamp)
+    if result.arm_path is not None:
+        msgs[ifc.ARM_PATH] = trajectory_msg(result.arm_path, robot.joint_names, stamp)
+        full = np.vstack([result.arm_path, result.approach])
+        T = robot.fk_batch(full)[:, robot.link_index["palm"]]
+        palm_path = (scene.T_world_base @ T)[:, :3, 3]
+    msgs[ifc.RESULT] = res
+    msgs[ifc.MARKERS] = plan_markers(robot, scene, result, palm_path)
+    return msgs

@@ -33,11 +33,13 @@ FINAL_STATE = Topic("/grasp/final_state", "sensor_msgs/msg/JointState")
 APPROACH = Topic("/grasp/approach", "trajectory_msgs/msg/JointTrajectory")
 ARM_PATH = Topic("/grasp/arm_path", "trajectory_msgs/msg/JointTrajectory")
 MARKERS = Topic("/grasp/markers", "visualization_msgs/msg/MarkerArray")
+RESULT = Topic("/grasp/result", "grasp_msgs/msg/GraspResult")
 WRIST_GRASP = Topic("/wrist_feasibility/grasp", "sensor_msgs/msg/JointState")  # the last feasible grasp
 CSPACE_PATH = Topic("/cspace_planner/path", "trajectory_msgs/msg/JointTrajectory")  # the last arm path
 LAST_APPROACH = Topic("/approach_planner/approach", "trajectory_msgs/msg/JointTrajectory")  # the last approach
 
-TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS, WRIST_GRASP, CSPACE_PATH, LAST_APPROACH)
+TOPICS = (ROBOT_DESCRIPTION, JOINT_STATES, CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, MARKERS, RESULT, WRIST_GRASP,
+          CSPACE_PATH, LAST_APPROACH)
 
 CHECK_STATE = Service("/check_state", "grasp_msgs/srv/CheckState")
 SYNTHESIZE_CONTACTS = Service("/contact_synthesizer/synthesize", "grasp_msgs/srv/SynthesizeContacts")
@@ -82,3 +84,6 @@ def service(node, srv: Service, callback, **kwargs):
 
 def client(node, srv: Service, **kwargs):
     return node.create_client(interface_class(srv.type), srv.name, **kwargs)
+
+
+PLAN_TOPICS = (CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, RESULT, MARKERS, ROBOT_DESCRIPTION)  # recorded in every bag

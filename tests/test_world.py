@@ -209,10 +209,10 @@ def test_cli_exits_2_with_one_message_on_a_bad_scene(tmp_path):
     assert "Traceback" not in result.stderr
 
 
-def test_cli_plan_summarises_the_default_scene():
-    result = grasp_cmd("plan")
+def test_cli_plan_names_the_default_target(tmp_path):
+    result = grasp_cmd("plan", "--bag", str(tmp_path / "b.mcap"), timeout=300)
     assert result.returncode == 0, result.stderr
-    assert "block_a" in result.stdout and "<- target" in result.stdout and "collision-free" in result.stdout
+    assert "object   'block_a' in scene 'default'" in result.stdout
 
 
 def test_closest_points_match_the_analytic_box_distance(rng):

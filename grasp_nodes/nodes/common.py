@@ -25,12 +25,15 @@ def accept(ok: bool = True, reason: str = "") -> SetParametersResult:
     return SetParametersResult(successful=ok, reason=reason)
 
 
+ROS_ARGS: list[str] = []  # e.g. ["--ros-args", "--params-file", FILE], set by `grasp node --params`
+
+
 def run(factory, *args) -> None:
     """Init ROS, spin the node ``factory(*args)`` until Ctrl-C or shutdown, clean up."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init()
+    rclpy.init(args=["grasp", *ROS_ARGS] if ROS_ARGS else None)
     try:
         rclpy.spin(factory(*args))
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -1,0 +1,2 @@
+world_model:
+  ros__parameters: {}

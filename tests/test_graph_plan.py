@@ -1,0 +1,48 @@
+"""The grasp graph in separate processes: /plan_grasp end to end, a dead stage, bad requests."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from test_plan_cli import _read_bag
+
+from grasp_nodes import interfaces as ifc
+
+STAGES = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
+
+
+def test_plan_grasp_through_the_graph(graph, robot, default_scene):
+    procs = {n: graph.start(n) for n in STAGES}
+    g = graph.client
+    cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=60.0)
+    for stage in STAGES[:-1]:  # every stage service is up before the first call
+        srv = {"contact_synthesizer": ifc.SYNTHESIZE_CONTACTS, "wrist_feasibility": ifc.WRIST_FEASIBILITY,
+               "approach_planner": ifc.PLAN_APPROACH, "cspace_planner": ifc.PLAN_ARM_PATH}[stage]
+        g.client(srv, procs[stage], timeout=90.0)
+    R = ifc.interface_class(ifc.PLAN_GRASP.type)
+    ans = g.call(cli, R.Request(object_id="block_a", time_budget=60.0), timeout=70.0)
+    assert ans.error_code == 1, ans.message
+    assert list(ans.stage_names) == ["contacts", "wrist", "approach", "path", "total"]
+    arm = np.array([p.positions for p in ans.arm_path.points])
+    appr = np.array([p.positions for p in ans.approach.points])
+    assert np.allclose(arm[0], robot.full_q(default_scene.start_arm)) and np.allclose(arm[-1], appr[0])
+    assert np.allclose(appr[-1], ans.final_state.position)
+    msgs = _read_bag(Path(ans.bag_path))
+    assert set(msgs) == {t.name for t in ifc.PLAN_TOPICS}
+    assert np.allclose([p.positions for p in msgs["/grasp/arm_path"].points], arm)
+    assert np.allclose(msgs["/grasp/final_state"].position, ans.final_state.position)
+    result = g.latest(ifc.RESULT)
+    assert result is not None and result.error_code == 1 and result.object_id == "block_a"
+    bad = g.call(cli, R.Request(object_id="no_such_object"), timeout=10.0)
+    assert bad.error_code == -4 and "no_such_object" in bad.message
+
+    # A stage killed before the call: an error naming that stage within the budget.
+    procs["approach_planner"].proc.kill()
+    procs["approach_planner"].proc.wait(timeout=10)
+    t0 = time.monotonic()
+    ans = g.call(cli, R.Request(object_id="block_a", time_budget=8.0), timeout=20.0)
+    assert time.monotonic() - t0 < 8.0 + 3.0
+    assert ans.error_code != 1 and ans.stage == "approach" and "approach" in ans.message
+    assert procs["grasp_planner"].alive()
