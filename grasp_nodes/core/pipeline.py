@@ -49,8 +49,12 @@ class PlanResult:
 
 
 def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str | None = None, faces=None,
-               budget: float = 30.0, checker: CollisionChecker | None = None, free=None, progress=None) -> PlanResult:
-    """Plan a grasp of ``object_id`` (default: the scene's default target) within ``budget`` s."""
+               budget: float = 30.0, checker: CollisionChecker | None = None, free=None, progress=None,
+               candidates: list[ContactCandidate] | None = None) -> PlanResult:
+    """Plan a grasp of ``object_id`` (default: the scene's default target) within ``budget`` s.
+
+    ``candidates`` replaces the contact synthesizer's ranking (they are walked in that order).
+    """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
     if not np.isfinite(budget) or budget <= 0:
@@ -74,7 +78,12 @@ def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str 
         finally:
             result.timings[stage] += time.perf_counter() - s
 
-    contacts = timed("contacts", synthesize, scene, target, robot.fingertip_radius, faces)
+    if candidates is None:
+        contacts = timed("contacts", synthesize, scene, target, robot.fingertip_radius, faces)
+    else:
+        from .stability import SynthesisResult
+
+        contacts = SynthesisResult(target, list(candidates), [])
     say(f"contacts: {len(contacts.candidates)} candidates in {result.timings['contacts'] * 1000:.0f} ms")
     if not contacts.candidates:
         result.stage, result.message = "contacts", contacts.reason or "no stable contacts"
