@@ -192,7 +192,8 @@ def _marker(ns: str, mid: int, mtype: int, rgba, scale=(0.01, 0.01, 0.01)):
 
 
 def plan_markers(robot, scene, result, palm_path=None):
-    """A MarkerArray drawing the plan from the bag alone: objects, contacts, regions, palm path."""
+    """A MarkerArray drawing the plan from the bag alone: objects, the robot at the start and at the
+    grasp (its collision primitives), contacts, regions and the palm's path."""
     from visualization_msgs.msg import Marker, MarkerArray
 
     arr = MarkerArray()
@@ -210,6 +211,25 @@ def plan_markers(robot, scene, result, palm_path=None):
         reg = _marker("regions", 0, Marker.LINE_LIST, (0.1, 0.5, 0.9, 1.0), (0.004, 0, 0))
         reg.points = [point_msg(p) for seg in c.regions for p in seg]
         arr.markers.append(reg)
+    shapes = {"box": Marker.CUBE, "cylinder": Marker.CYLINDER, "sphere": Marker.SPHERE}
+    poses = [("robot_start", robot.full_q(scene.start_arm), (0.6, 0.62, 0.66, 0.35))]
+    if result.final_state is not None:
+        poses.append(("robot_grasp", result.final_state, (0.29, 0.44, 0.71, 0.9)))
+    for ns, q, rgba in poses:
+        T = robot.fk(q)
+        k = 0
+        for link in robot.link_names:
+            for prim in robot.collision[link]:
+                M = scene.T_world_base @ T[robot.link_index[link]] @ prim.T_link_shape
+                dims = prim.dims
+                scale = dims if prim.kind == "box" else ((2 * dims[0], 2 * dims[0], dims[1]) if prim.kind == "cylinder"
+                                                        else (2 * dims[0],) * 3)
+                m = _marker(ns, k, shapes[prim.kind], rgba, scale)
+                q_xyzw = quat_xyzw_from_matrix(M[:3, :3])
+                m.pose = Pose(position=point_msg(M[:3, 3]),
+                              orientation=Quaternion(x=q_xyzw[0], y=q_xyzw[1], z=q_xyzw[2], w=q_xyzw[3]))
+                arr.markers.append(m)
+                k += 1
     if palm_path is not None and len(palm_path):
         line = _marker("palm_path", 0, Marker.LINE_STRIP, (0.2, 0.7, 0.3, 1.0), (0.005, 0, 0))
         line.points = [point_msg(p) for p in palm_path]

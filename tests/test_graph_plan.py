@@ -46,3 +46,33 @@ def test_plan_grasp_through_the_graph(graph, robot, default_scene):
     assert time.monotonic() - t0 < 8.0 + 3.0
     assert ans.error_code != 1 and ans.stage == "approach" and "approach" in ans.message
     assert procs["grasp_planner"].alive()
+
+
+def test_serve_and_call_then_ctrl_c(ros_env, tmp_path):
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    exe = Path(sys.executable).parent / "grasp"
+    serve = subprocess.Popen([str(exe), "serve"], env=ros_env, cwd=REPO, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+    try:
+        out = tmp_path / "call.json"
+        call = subprocess.run([str(exe), "call", "--object", "block_a", "--json", str(out), "--wait", "60"],
+                              env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=150)
+        assert call.returncode == 0, call.stdout + call.stderr
+        data = json.loads(out.read_text())
+        assert data["code"] == 1 and data["object"] == "block_a" and len(data["final_state"]) == 15
+        assert data["contacts"]["fingers"] == ["left", "right", "thumb"] and len(data["contacts"]["points"]) == 3
+        assert np.allclose(data["arm_path"][-1], data["approach"][0])
+    finally:
+        serve.send_signal(signal.SIGINT)
+        text, _ = serve.communicate(timeout=30)
+    assert serve.returncode == 0 and "graph stopped" in text
+    pids = [int(p) for p in __import__("re").findall(r"\(pid (\d+)\)", text)]
+    assert pids
+    for pid in pids:  # every node process is gone
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
