@@ -7,6 +7,7 @@ sees a message.  Errors in incoming messages become InvalidRequestError.
 from __future__ import annotations
 
 import math
+from array import array
 
 import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion, Vector3
@@ -158,12 +159,15 @@ def trajectory_msg(Q: np.ndarray, joint_names: list[str], stamp=None, max_veloci
         dt = np.maximum(t[2:] - t[:-2], 1e-9)[:, None]
         V[1:-1] = (Q[2:] - Q[:-2]) / dt
         A[1:-1] = (V[2:] - V[:-2]) / dt
-    zeros = [0.0] * Q.shape[1]
-    for k, q in enumerate(Q):
+    zeros = array("d", bytes(8 * Q.shape[1]))
+    points = []
+    for k in range(len(Q)):
         sec = int(t[k])
-        msg.points.append(JointTrajectoryPoint(positions=[float(v) for v in q], velocities=[float(v) for v in V[k]],
-                                               accelerations=[float(v) for v in A[k]], effort=zeros,
-                                               time_from_start=Duration(sec=sec, nanosec=int((t[k] - sec) * 1e9))))
+        # array('d') fields skip rclpy's per-element checks: a 500-point path converts in milliseconds.
+        points.append(JointTrajectoryPoint(positions=array("d", Q[k].tobytes()), velocities=array("d", V[k].tobytes()),
+                                           accelerations=array("d", A[k].tobytes()), effort=zeros,
+                                           time_from_start=Duration(sec=sec, nanosec=int((t[k] - sec) * 1e9))))
+    msg.points = points
     return msg
 
 
