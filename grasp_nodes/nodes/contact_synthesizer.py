@@ -28,7 +28,7 @@ class ContactSynthesizerNode(Node):
         super().__init__("contact_synthesizer")
         declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file")
         declare_int(self, "max_candidates", 24, 1, 200, "candidates returned per request")
-        declare_int(self, "per_family", 6, 2, 12, "representative planes of a family of grasp planes")
+        declare_int(self, "per_family", 4, 2, 12, "representative planes of a family of grasp planes")
         declare_float(self, "nearly_parallel_deg", 20.0, 0.0, 45.0, "nearly-parallel tolerance, deg")
         declare_float(self, "nominal_depth", 0.015, 0.0, 0.1, "grasp plane depth from the approach end, m")
         self.robot = RobotModel()

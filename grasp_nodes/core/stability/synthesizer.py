@@ -46,7 +46,7 @@ PREFERRED = ("parallel", "nearly_parallel")
 class SynthesisConfig:
     """Tunables of the contact synthesizer (SI units)."""
 
-    per_family: int = 6  # representative planes of a family (the report: 4 to 8)
+    per_family: int = 4  # representative planes of a family (the report: 4 to 8)
     nearly_parallel_deg: float = 20.0  # force lines within this of their best fit: focus at infinity
     nominal_depth: float = 0.015  # m, grasp plane this far in from the approach end of the offset range
     min_exposed_area: float | None = None  # m^2; default (2 r)^2, a fingertip's footprint
@@ -122,6 +122,26 @@ class SynthesisResult:
 
     def weed(self, why: str) -> None:
         self.weeded[why] = self.weeded.get(why, 0) + 1
+
+
+def opposition_margins(N: np.ndarray) -> np.ndarray:
+    """:func:`opposition_margin` for a batch of normal triples (M, 3, 3), vectorised; (M,)."""
+    cands = [N[:, k] for k in range(3)]
+    for i in range(3):
+        for j in range(i + 1, 3):
+            s = N[:, i] + N[:, j]
+            n = np.linalg.norm(s, axis=1, keepdims=True)
+            cands.append(np.where(n > 1e-12, s / np.maximum(n, 1e-12), N[:, i]))
+    det = np.linalg.det(N)
+    ok = np.abs(det) > 1e-12
+    w = np.zeros((len(N), 3))
+    if ok.any():
+        w[ok] = np.linalg.solve(N[ok], np.ones((int(ok.sum()), 3, 1)))[..., 0]
+    w /= np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-12)
+    cands += [np.where(ok[:, None], w, N[:, 0]), np.where(ok[:, None], -w, N[:, 0])]
+    W = np.stack(cands, axis=1)  # (M, C, 3)
+    values = np.einsum("mik,mck->mci", N, W).min(axis=2)  # (M, C)
+    return values.max(axis=1)
 
 
 def opposition_margin(normals: np.ndarray) -> float:
@@ -395,13 +415,17 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     friction_sine = mu / math.sqrt(1 + mu * mu)
     ctx = _Context(solid, exposures, r, mu, cfg, solid.centroid(), object_id)
     preferred, others_m = [], []
+    # Opposition depends on the set of faces, not on which finger is on which: one value per set.
+    sets = sorted({tuple(sorted(m)) for m in mappings})
+    margin = dict(zip(sets, opposition_margins(solid.normals[np.array(sets, dtype=int).reshape(-1, 3)]))) if sets else {}
+    pref = {k: _preferred_mapping(solid.normals[list(k)], cfg) for k, v in margin.items() if v < friction_sine}
     for mapping in mappings:
         result.mappings_considered += 1
-        N = solid.normals[list(mapping)]
-        if opposition_margin(N) >= friction_sine:
+        key = tuple(sorted(mapping))
+        if margin[key] >= friction_sine:
             result.weed("faces cannot oppose (normals within one half-space past the friction angle)")
             continue
-        (preferred if _preferred_mapping(N, cfg) else others_m).append(mapping)
+        (preferred if pref[key] else others_m).append(mapping)
     # Preferred mappings (6.2.1) rank above all others; within a group, mappings are
     # solved in order of an upper bound on their smallest region (no region exceeds
     # the diameter of its face, shared between the fingers on it), and solving stops
