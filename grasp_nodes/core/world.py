@@ -178,7 +178,7 @@ def load_scene(path: str | Path, lower: np.ndarray | None = None, upper: np.ndar
             raise r.fail(f"duplicate id '{oid}'", label, "id")
         seen.add(oid)
         shape = raw.get("shape")
-        if shape not in SHAPE_FIELDS:
+        if not isinstance(shape, str) or shape not in SHAPE_FIELDS:
             hint = _closest(str(shape), set(SHAPE_FIELDS))
             raise r.fail(f"unknown shape {shape!r}; one of {sorted(SHAPE_FIELDS)}" + (f" (did you mean '{hint}'?)" if hint else ""),
                          label, "shape")
