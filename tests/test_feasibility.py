@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yourdfpy
 from conftest import REPO
+from independent import surface_points
 
 from grasp_nodes.core.collision import CollisionChecker
 from grasp_nodes.core.feasibility import PushConfig, WristGrasp, feasible_grasp, push_out, wrist_stage
@@ -24,21 +25,6 @@ def urdf():
     return yourdfpy.URDF.load(str(REPO / "urdf" / "puma560_salisbury.urdf"))
 
 
-def _surface_points(geom, rng, n=200):
-    if geom.box is not None:
-        size = np.array(geom.box.size)
-        p = rng.uniform(-0.5, 0.5, (n, 3)) * size
-        k = rng.integers(0, 3, n)
-        p[np.arange(n), k] = np.sign(rng.uniform(-1, 1, n)) * size[k] / 2
-        return p
-    if geom.cylinder is not None:
-        r, length = geom.cylinder.radius, geom.cylinder.length
-        t = rng.uniform(0, 2 * np.pi, n)
-        return np.stack([r * np.cos(t), r * np.sin(t), rng.uniform(-length / 2, length / 2, n)], axis=1)
-    v = rng.normal(size=(n, 3))
-    return geom.sphere.radius * v / np.linalg.norm(v, axis=1, keepdims=True)
-
-
 def independent_check(urdf, scene, q, target, centres, rng, tol=5e-4):
     """Joint limits, fingertips on their contacts and no link inside any object, by yourdfpy FK
     and point sampling of the URDF's own collision primitives against the objects' face planes."""
@@ -53,7 +39,7 @@ def independent_check(urdf, scene, q, target, centres, rng, tol=5e-4):
     for link in urdf.robot.links:
         T_wl = T_wb @ urdf.get_transform(link.name, "base_link")
         for col in link.collisions:
-            P = _surface_points(col.geometry, rng) @ col.origin[:3, :3].T + col.origin[:3, 3]
+            P = surface_points(col.geometry, rng, 200) @ col.origin[:3, :3].T + col.origin[:3, 3]
             W = P @ T_wl[:3, :3].T + T_wl[:3, 3]
             for obj in scene.objects:
                 inside = np.all(W @ obj.solid.normals.T - obj.solid.offsets < -tol, axis=1)
