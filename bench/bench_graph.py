@@ -27,18 +27,26 @@ def run() -> list[Row]:
     cmap = load_or_build(robot, ROOT / "build" / "cache")
     checker = CollisionChecker(robot, scene)
     free = cmap.free_method_1(cmap.occupancy(scene))  # the graph's planner precomputes this at configure
+    import tempfile
+
+    from grasp_nodes.cli import _record
+
     local = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        res = plan_grasp(robot, scene, cmap, "block_a", checker=checker, free=free)
-        local.append(time.perf_counter() - t0)
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(3):
+            # What `grasp plan` does once the map is loaded: plan, then record the bag (as the graph does).
+            t0 = time.perf_counter()
+            res = plan_grasp(robot, scene, cmap, "block_a", checker=checker, free=free)
+            _record(robot, scene, res, Path(tmp) / f"plan{k}.mcap")
+            local.append(time.perf_counter() - t0)
     split = res.timings
     graph_t, graph_split = _through_graph()
-    rows = [Row("7", "plan a grasp of block_a in one process (cached map), median of 3", statistics.median(local) * 1e3, "ms",
+    rows = [Row("7", "plan a grasp of block_a in one process and record its bag (cached map), median of 3",
+                statistics.median(local) * 1e3, "ms",
                 "target", 1000.0, "< 1 s")]
     rows += [Row("7", f"  stage {k} (in process)", v * 1e3, "ms", "", None, "") for k, v in split.items() if k != "total"]
     if graph_t is not None:
-        rows.append(Row("7", "/plan_grasp through the graph (5 processes), median of 3", graph_t * 1e3, "ms",
+        rows.append(Row("7", "/plan_grasp through the graph (5 processes, bag included), median of 3", graph_t * 1e3, "ms",
                         "in process", statistics.median(local) * 1e3, "within 10 % or 20 ms"))
         rows += [Row("7", f"  stage {k} (through the graph)", v * 1e3, "ms", "", None, "")
                  for k, v in graph_split.items() if k != "total"]

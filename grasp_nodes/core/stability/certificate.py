@@ -8,8 +8,9 @@ contact points, their inward normals and the friction coefficient, in 3-D.
   the object, every finger pushing?  Solved as non-negative least squares on the
   pyramid generators, with each finger's generator weights summing to at least one.
 * Quality: the Ferrari-Canny epsilon, the radius of the largest origin-centred
-  ball inside the convex hull of the contact wrenches of unit normal force
-  (polyhedral cones of ``mu``), torques divided by the object's radius.
+  ball inside the convex hull of the contact wrenches of unit contact force along
+  the edges of six-sided pyramids inscribed in the cones of ``mu``, torques divided
+  by the object's radius.
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ def certify(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.nd
         b[6 + i] = 1.0
     _, residual = nnls(A, b)
     equilibrium = residual < tol
-    return Certificate(bool(equilibrium), float(residual), epsilon_quality(points, normals_in, mu, centre, radius, sides))
+    # The quality uses six-sided pyramids: its 6-D hull costs half the eight-sided one's.
+    return Certificate(bool(equilibrium), float(residual), epsilon_quality(points, normals_in, mu, centre, radius, 6))
 
 
 def epsilon_quality(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.ndarray, radius: float,
