@@ -70,11 +70,14 @@ def run() -> list[Row]:
     cmap = load_or_build(robot, ROOT / "build" / "cache")
     default = load_scene(ROOT / "config/scenes/default.yaml", robot.lower, robot.upper)
     q0 = robot.full_q(default.start_arm)
-    s_cell, g_cell = cmap.cell_of(q0), cmap.cell_of(GOAL)
+    # A free goal cell far from the start, so the search does its full work.
+    s_cell, g_cell = cmap.cell_of(q0), cmap.cell_of([-2.0, 1.5, -3.0])
 
     def from_map():
         free = cmap.free_method_1(cmap.occupancy(default))
-        return seeded_search(free, s_cell, g_cell)
+        found = seeded_search(free, s_cell, g_cell)
+        assert found.path is not None
+        return found
 
     t_map = median_time(from_map, repeat=7)
     occ = cmap.occupancy(default)
@@ -115,6 +118,18 @@ def run() -> list[Row]:
         our_len = float(np.linalg.norm(np.diff(p.q[:, :3], axis=0), axis=1).sum())
         times, ok, lengths = _rrtconnect(robot, scene, qs, qg, 50)
         med = statistics.median(times) if times else float("nan")
+
+        def grid_only(sc=scene, a=qs, b=qg, ch=checker):
+            free = cmap.free_method_1(cmap.occupancy(sc))
+            from grasp_nodes.core.cspace.planner import _join_exactly
+
+            ja = _join_exactly(free, cmap, ch, a, 0.01)
+            jb = _join_exactly(free, cmap, ch, b, 0.01)
+            assert seeded_search(free, ja[-1], jb[-1]).path is not None
+
+        rows.append(Row("6", f"{name} scene: time to a grid path on the payload model (free C-space, joins, seeded search)",
+                        median_time(grid_only, repeat=5) * 1e3, "ms",
+                        f"OMPL RRTConnect median first path ({ok}/50 solved)", med * 1e3, "faster than RRTConnect"))
         rows.append(Row("6", f"{name} scene: time to a verified 15-joint path (ours, median of 5)",
                         statistics.median(ours) * 1e3, "ms", f"OMPL RRTConnect median first path ({ok}/50 solved)",
                         med * 1e3, "faster than RRTConnect"))

@@ -135,18 +135,20 @@ class CSpaceMap:
         """Voxels (n, n, n) whose centre lies in an object grown by half a voxel diagonal (5.1):
         one vectorised pass per object, in the base_link frame."""
         n = self.spec.voxels
-        occ = np.zeros(n ** 3, dtype=bool)
-        centres = self.voxel_centres()
+        occ = np.zeros((n, n, n), dtype=bool)
         T_base_world = invert_transform(scene.T_world_base)
         h = self.voxel * math.sqrt(3) / 2
         for obj in scene.objects:
             if obj.id in exclude:
                 continue
             V = obj.solid.vertices @ T_base_world[:3, :3].T + T_base_world[:3, 3]
-            near = np.all((centres >= V.min(0) - h) & (centres <= V.max(0) + h), axis=1)
-            if not near.any():
+            # Only the voxels of the object's grown bounding box are tested.
+            lo = np.clip(np.floor((V.min(0) - h - self.origin) / self.voxel).astype(int), 0, n)
+            hi = np.clip(np.ceil((V.max(0) + h - self.origin) / self.voxel).astype(int) + 1, 0, n)
+            if np.any(hi <= lo):
                 continue
-            P = centres[near]
+            axes = [self.origin[k] + (np.arange(lo[k], hi[k]) + 0.5) * self.voxel for k in range(3)]
+            P = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
             N = obj.solid.normals @ T_base_world[:3, :3].T
             off = obj.solid.offsets + N @ T_base_world[:3, 3]
             if obj.solid.is_convex():
@@ -155,9 +157,9 @@ class CSpaceMap:
                 solid = obj.solid.transformed(T_base_world)
                 _, dist = solid.closest_points(P)
                 inside = solid.contains(P) | (dist <= h)
-            idx = np.nonzero(near)[0]
-            occ[idx[inside]] = True
-        return occ.reshape(n, n, n)
+            block = occ[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+            block |= inside.reshape(block.shape)
+        return occ
 
     def clearance(self, occupied: np.ndarray) -> np.ndarray:
         """Distance (m, flat) from each voxel centre to the nearest occupied voxel centre."""
@@ -169,11 +171,22 @@ class CSpaceMap:
         """Each configuration cell asks the voxels on its lists (method 1)."""
         dist = self.clearance(occupied)
         blocked = np.zeros(len(self.indptr[0]) - 1, dtype=bool)
-        for k in range(len(self.capsules)):
-            bad = (dist[self.indices[k]] <= self.threshold[k]).astype(np.int64)
-            counts = np.add.reduceat(np.append(bad, 0), self.indptr[k][:-1])
-            blocked |= (np.diff(self.indptr[k]) > 0) & (counts > 0)
+        for k, M in enumerate(self.matrices()):
+            # Which voxels are too close for this capsule (one pass over the voxels); each cell
+            # then counts them on its list: a sparse matrix-vector product over the 6 M entries.
+            near = (dist <= self.threshold[k]).astype(np.float32)
+            blocked |= (M @ near) > 0
         return ~blocked.reshape(self.shape)
+
+    def matrices(self):
+        """The map as one sparse cells x voxels matrix per capsule (CSR), built once."""
+        if not hasattr(self, "_matrices"):
+            from scipy.sparse import csr_matrix
+
+            nv = self.spec.voxels ** 3
+            self._matrices = [csr_matrix((np.ones(len(ix), np.float32), ix, ip), shape=(len(ip) - 1, nv))
+                              for ip, ix in zip(self.indptr, self.indices)]
+        return self._matrices
 
     def free_method_2(self, occupied: np.ndarray) -> np.ndarray:
         """Each voxel too close to an obstacle marks the configurations on its list (method 2)."""

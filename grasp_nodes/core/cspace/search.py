@@ -127,15 +127,25 @@ def seeded_search(free: np.ndarray, start: tuple[int, ...], goal: tuple[int, ...
     grown_fully = False
 
     def connect():
+        # Every pair of neighbouring cells owned by different seeds joins those seeds; keep one
+        # meeting pair per seed pair (found with array operations, not a loop over cells).
         for d in offsets:
             other = _shift(labels, d, UNSEEN)
             meet = (labels != UNSEEN) & (other != UNSEEN) & (labels != other)
-            for cell in map(tuple, np.argwhere(meet)):
-                a, b = int(labels[cell]), int(other[cell])
-                key = (min(a, b), max(a, b))
-                if key not in edges:
-                    src = tuple(c - k for c, k in zip(cell, d))
-                    edges[key] = (cell, src) if a == key[0] else (src, cell)
+            if not meet.any():
+                continue
+            cells = np.argwhere(meet)
+            a = labels[meet]
+            b = other[meet]
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            keys, first = np.unique(lo * len(seeds) + hi, return_index=True)
+            for key, k in zip(keys.tolist(), first.tolist()):
+                pair = (key // len(seeds), key % len(seeds))
+                if pair in edges:
+                    continue
+                cell = tuple(int(v) for v in cells[k])
+                src = tuple(c - o for c, o in zip(cell, d))
+                edges[pair] = (cell, src) if int(a[k]) == pair[0] else (src, cell)
 
     def grow(limit: int | None):
         nonlocal steps
