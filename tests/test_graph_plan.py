@@ -76,3 +76,28 @@ def test_serve_and_call_then_ctrl_c(ros_env, tmp_path):
     assert pids
     for pid in pids:  # every node process is gone
         assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
+
+
+def test_serve_single_process(ros_env):
+    import signal
+    import subprocess
+    import sys
+
+    from conftest import REPO, GraphClient, NodeProcess
+
+    exe = Path(sys.executable).parent / "grasp"
+    serve = subprocess.Popen([str(exe), "serve", "--single-process"], env=ros_env, cwd=REPO, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+    client = GraphClient("single_process_client")
+    try:
+        holder = NodeProcess.__new__(NodeProcess)
+        holder.proc = serve
+        cli = client.client(ifc.PLAN_GRASP, holder, timeout=90.0)
+        R = ifc.interface_class(ifc.PLAN_GRASP.type)
+        ans = client.call(cli, R.Request(object_id="block_a", time_budget=60.0), timeout=70.0)
+        assert ans.error_code == 1, ans.message
+    finally:
+        client.close()
+        serve.send_signal(signal.SIGINT)
+        serve.communicate(timeout=30)
+    assert serve.returncode == 0

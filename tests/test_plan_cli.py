@@ -84,3 +84,16 @@ def test_bad_input_exits_2():
     assert r.returncode == 2
     r = grasp_cmd("plan", "--scene", str(REPO / "missing.yaml"))
     assert r.returncode == 2 and "not found" in r.stderr
+
+
+def test_same_request_same_plan(tmp_path):
+    """Determinism: two runs give the same JSON apart from timings."""
+    runs = []
+    for k in range(2):
+        js = tmp_path / f"p{k}.json"
+        r = grasp_cmd("plan", "--bag", str(tmp_path / f"p{k}.mcap"), "--json", str(js), timeout=300)
+        assert r.returncode == 0, r.stderr
+        data = json.loads(js.read_text())
+        data.pop("timings")
+        runs.append(data)
+    assert runs[0] == runs[1]
