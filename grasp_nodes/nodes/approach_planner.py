@@ -16,10 +16,7 @@ from ..convert import candidate_from_msg, pose_array_from_transforms, q_from_joi
 from ..core.approach import ApproachConfig, plan_approach
 from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError
-from ..core.paths import DEFAULT_SCENE
-from ..core.robot import RobotModel
-from ..core.world import load_scene
-from .common import declare_float, declare_string, run
+from .common import declare_float, declare_scene, load_world, run
 
 SUCCESS, FAILURE = 1, 99999
 
@@ -27,11 +24,10 @@ SUCCESS, FAILURE = 1, 99999
 class ApproachPlannerNode(Node):
     def __init__(self, scene_path: str | None = None):
         super().__init__("approach_planner")
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file")
+        declare_scene(self, scene_path)
         declare_float(self, "distance", 0.14, 0.02, 0.5, "approach distance, m (the report: 5.5 in)")
         declare_float(self, "step", 0.005, 0.001, 0.02, "fingertip motion per step, m")
-        self.robot = RobotModel()
-        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        self.robot, self.scene = load_world(self)
         self.checker = CollisionChecker(self.robot, self.scene)
         self._pub = ifc.publisher(self, ifc.LAST_APPROACH)
         self._service = ifc.service(self, ifc.PLAN_APPROACH, self.on_plan)

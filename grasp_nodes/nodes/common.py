@@ -21,6 +21,22 @@ def declare_string(node, name: str, default: str, description: str, read_only: b
     return node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=read_only))
 
 
+def declare_scene(node, scene_path: str | None) -> None:
+    """The read-only ``scene`` parameter every node of the graph takes."""
+    from ..core.paths import DEFAULT_SCENE
+
+    declare_string(node, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file (config/scenes schema)")
+
+
+def load_world(node):
+    """(robot model, scene) for the node's ``scene`` parameter; SceneError on a bad scene."""
+    from ..core.robot import RobotModel
+    from ..core.world import load_scene
+
+    robot = RobotModel()
+    return robot, load_scene(node.get_parameter("scene").value, robot.lower, robot.upper)
+
+
 def accept(ok: bool = True, reason: str = "") -> SetParametersResult:
     return SetParametersResult(successful=ok, reason=reason)
 

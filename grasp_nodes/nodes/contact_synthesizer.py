@@ -14,11 +14,8 @@ from rclpy.node import Node
 from .. import interfaces as ifc
 from ..convert import candidate_msg, contacts_pose_array
 from ..core.errors import GraspError
-from ..core.paths import DEFAULT_SCENE
-from ..core.robot import RobotModel
 from ..core.stability import SynthesisConfig, synthesize
-from ..core.world import load_scene
-from .common import declare_float, declare_int, declare_string, run
+from .common import declare_float, declare_int, declare_scene, load_world, run
 
 SUCCESS, FAILURE = 1, 99999
 
@@ -26,13 +23,12 @@ SUCCESS, FAILURE = 1, 99999
 class ContactSynthesizerNode(Node):
     def __init__(self, scene_path: str | None = None):
         super().__init__("contact_synthesizer")
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file")
+        declare_scene(self, scene_path)
         declare_int(self, "max_candidates", 24, 1, 200, "candidates returned per request")
         declare_int(self, "per_family", 4, 2, 12, "representative planes of a family of grasp planes")
         declare_float(self, "nearly_parallel_deg", 20.0, 0.0, 45.0, "nearly-parallel tolerance, deg")
         declare_float(self, "nominal_depth", 0.015, 0.0, 0.1, "grasp plane depth from the approach end, m")
-        self.robot = RobotModel()
-        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        self.robot, self.scene = load_world(self)
         self._contacts = ifc.publisher(self, ifc.CONTACTS)
         self._service = ifc.service(self, ifc.SYNTHESIZE_CONTACTS, self.on_synthesize)
         self.get_logger().info(f"contact synthesizer ready on scene '{self.scene.name}'")

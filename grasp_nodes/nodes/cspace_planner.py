@@ -17,10 +17,8 @@ from ..core.collision import CollisionChecker
 from ..core.cspace.planner import PathConfig, PathError, plan_arm_path
 from ..core.cspace.puma_map import load_or_build
 from ..core.errors import GraspError
-from ..core.paths import DEFAULT_SCENE, REPO_ROOT
-from ..core.robot import RobotModel
-from ..core.world import load_scene
-from .common import declare_int, declare_string, run
+from ..core.paths import REPO_ROOT
+from .common import declare_int, declare_scene, declare_string, load_world, run
 
 SUCCESS, FAILURE = 1, 99999
 
@@ -28,7 +26,7 @@ SUCCESS, FAILURE = 1, 99999
 class CSpacePlannerNode(LifecycleNode):
     def __init__(self, scene_path: str | None = None):
         super().__init__("cspace_planner")
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file")
+        declare_scene(self, scene_path)
         declare_string(self, "cache_dir", str(REPO_ROOT / "build" / "cache"), "where the precomputed map is cached")
         declare_int(self, "seed_spacing", 10, 1, 64, "seeds every r cells")
         declare_int(self, "growth_radius", 8, 1, 64, "growth threshold g")
@@ -38,8 +36,7 @@ class CSpacePlannerNode(LifecycleNode):
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         from pathlib import Path
 
-        self.robot = RobotModel()
-        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        self.robot, self.scene = load_world(self)
         self.checker = CollisionChecker(self.robot, self.scene)
         self.cmap = load_or_build(self.robot, Path(self.get_parameter("cache_dir").value),
                                   progress=lambda s: self.get_logger().info(s))

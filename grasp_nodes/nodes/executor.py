@@ -16,19 +16,15 @@ from rclpy.node import Node
 from .. import interfaces as ifc
 from ..convert import joint_state_from_q
 from ..core.collision import CollisionChecker
-from ..core.paths import DEFAULT_SCENE
-from ..core.robot import RobotModel
-from ..core.world import load_scene
-from .common import declare_float, declare_string
+from .common import declare_float, declare_scene, load_world
 
 
 class ExecutorNode(Node):
     def __init__(self, scene_path: str | None = None, rate: float = 200.0):
         super().__init__("executor")
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file")
+        declare_scene(self, scene_path)
         declare_float(self, "rate", rate, 1.0, 10000.0, "joint states published per second")
-        self.robot = RobotModel()
-        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        self.robot, self.scene = load_world(self)
         self.checker = CollisionChecker(self.robot, self.scene)
         self.got: dict[str, object] = {}
         for topic in (ifc.ARM_PATH, ifc.APPROACH, ifc.RESULT):

@@ -24,12 +24,10 @@ from ..bag import BagRecorder
 from ..convert import candidate_from_msg, joint_state_from_q, plan_messages
 from ..core.errors import GraspError, InvalidRequestError
 from ..core.feasibility.stage import Rejection
-from ..core.paths import BAGS_DIR, DEFAULT_SCENE
+from ..core.paths import BAGS_DIR
 from ..core.pipeline import PLANNING_FAILED, SUCCESS, TIMED_OUT, PlanResult, check_request
-from ..core.robot import RobotModel
 from ..core.selection import default_target
-from ..core.world import load_scene
-from .common import declare_float, declare_int, declare_string
+from .common import declare_float, declare_int, declare_scene, declare_string, load_world
 
 STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
                   "path": ifc.PLAN_ARM_PATH}
@@ -46,13 +44,12 @@ class StageTimeout(GraspError):
 class GraspPlannerNode(Node):
     def __init__(self, scene_path: str | None = None):
         super().__init__("grasp_planner")
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file")
+        declare_scene(self, scene_path)
         declare_string(self, "bag_dir", str(BAGS_DIR), "where plans are recorded")
         declare_float(self, "default_budget", 30.0, 0.1, 600.0, "time budget of a request that gives none, s")
         declare_float(self, "stage_timeout", 20.0, 0.1, 600.0, "longest wait for one stage call, s")
         declare_int(self, "max_candidates", 12, 1, 200, "contact candidates tried per plan")
-        self.robot = RobotModel()
-        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        self.robot, self.scene = load_world(self)
         group = ReentrantCallbackGroup()
         self._stage_clients = {s: ifc.client(self, srv, callback_group=group) for s, srv in STAGE_SERVICES.items()}
         self._pubs = {t: ifc.publisher(self, t) for t in ifc.PLAN_TOPICS}

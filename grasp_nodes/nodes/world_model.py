@@ -13,10 +13,7 @@ from .. import interfaces as ifc
 from ..convert import point_msg, q_from_joint_state
 from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError
-from ..core.paths import DEFAULT_SCENE
-from ..core.robot import RobotModel
-from ..core.world import load_scene
-from .common import declare_string, run
+from .common import declare_scene, load_world, run
 
 SUCCESS = 1
 
@@ -24,9 +21,8 @@ SUCCESS = 1
 class WorldModelNode(Node):
     def __init__(self, scene_path: str | None = None):
         super().__init__("world_model")
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file (config/scenes schema)")
-        self.robot = RobotModel()
-        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        declare_scene(self, scene_path)
+        self.robot, self.scene = load_world(self)
         self.checker = CollisionChecker(self.robot, self.scene)
         self._description = ifc.publisher(self, ifc.ROBOT_DESCRIPTION)
         self._description.publish(String(data=self.robot.urdf_text))

@@ -16,10 +16,7 @@ from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q
 from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError
 from ..core.feasibility import PushConfig, WristConfig, WristGrasp, feasible_grasp
-from ..core.paths import DEFAULT_SCENE
-from ..core.robot import RobotModel
-from ..core.world import load_scene
-from .common import declare_float, declare_int, declare_string, run
+from .common import declare_float, declare_int, declare_scene, load_world, run
 
 SUCCESS, NO_IK, FAILURE = 1, -31, 99999
 
@@ -27,12 +24,11 @@ SUCCESS, NO_IK, FAILURE = 1, -31, 99999
 class WristFeasibilityNode(Node):
     def __init__(self, scene_path: str | None = None):
         super().__init__("wrist_feasibility")
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file")
+        declare_scene(self, scene_path)
         declare_float(self, "stiffness", 2.5, 0.1, 1000.0, "joint stiffness factor of eq. 3.12")
         declare_int(self, "max_iterations", 60, 1, 10000, "push-out iterations before giving up")
         declare_int(self, "adjust_rounds", 2, 0, 10, "grasp-plane adjustments (report 3.4)")
-        self.robot = RobotModel()
-        self.scene = load_scene(self.get_parameter("scene").value, self.robot.lower, self.robot.upper)
+        self.robot, self.scene = load_world(self)
         self.checker = CollisionChecker(self.robot, self.scene)
         self._grasp = ifc.publisher(self, ifc.WRIST_GRASP)
         self._service = ifc.service(self, ifc.WRIST_FEASIBILITY, self.on_solve)

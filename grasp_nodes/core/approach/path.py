@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..collision import CollisionChecker
+from ..errors import NoIKSolutionError
 from ..feasibility.ideal import HandGeometry
 from ..feasibility.pushout import PushConfig, fingertip_centres, push_out
 from ..geometry import invert_transform, transform
@@ -219,7 +220,7 @@ def _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, tota
             return None
         try:
             q_hand = robot.hand_ik(local, q_ref[6:])
-        except Exception:  # NoIKSolutionError: this far out a finger cannot reach
+        except NoIKSolutionError:  # this far out a finger cannot reach
             return None
         arms = robot.arm_ik(T_base_world @ T_palm, q_ref[:6])
         return np.concatenate([arms[0], q_hand]) if arms else None

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import NoIKSolutionError
 from ..geometry import invert_transform, transform
 from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import ContactCandidate
@@ -160,6 +161,6 @@ def ik_for_palm(robot: RobotModel, T_world_base: np.ndarray, T_world_palm: np.nd
     tips = (T_palm_world[:3, :3] @ centres.T).T + T_palm_world[:3, 3]
     try:
         hand = robot.hand_ik(tips, q_ref[6:])
-    except Exception as exc:  # NoIKSolutionError names the finger
+    except NoIKSolutionError as exc:  # it names the finger
         return None, f"no IK: {exc}"
     return np.concatenate([arms[0], hand]), ""

@@ -39,7 +39,6 @@ from .planar import (
 )
 
 FINGER_ORDER = ("left", "right", "thumb")
-PREFERRED = ("parallel", "nearly_parallel")
 
 
 @dataclass
