@@ -16,13 +16,16 @@ ROOT = Path(__file__).resolve().parents[1]
 GOAL = [1.0, 0.4, -2.6, 0.0, 0.0, 0.0]
 
 
-def _rrtconnect(robot, scene, q0, q1, runs: int, timeout: float = 5.0):
-    """RRTConnect on joints 1-3 with the exact payload model; (times, successes, lengths)."""
+def _rrtconnect(robot, scene, checker, q0, q1, runs: int, timeout: float = 5.0):
+    """RRTConnect on joints 1-3 with the exact payload model.  Returns, over the runs: times
+    to a first path, path lengths, and times to a verified 15-joint path (the first path
+    lifted to 15 joints as our planner lifts its own, then the same exact verification)."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
 
     from grasp_nodes.core.cspace.exact import PayloadChecker
+    from grasp_nodes.core.cspace.planner import PathError, lift, verify_waypoints
 
     ou.setLogLevel(ou.LOG_NONE)
     exact = PayloadChecker(robot, scene)
@@ -32,7 +35,7 @@ def _rrtconnect(robot, scene, q0, q1, runs: int, timeout: float = 5.0):
         bounds.setLow(k, float(robot.lower[k]))
         bounds.setHigh(k, float(robot.upper[k]))
     space.setBounds(bounds)
-    times, ok, lengths = [], 0, []
+    times, lengths, verified = [], [], []
     for seed in range(runs):
         ou.RNG.setSeed(seed + 1)
         ss = og.SimpleSetup(space)
@@ -46,18 +49,26 @@ def _rrtconnect(robot, scene, q0, q1, runs: int, timeout: float = 5.0):
         t0 = time.perf_counter()
         solved = ss.solve(timeout)
         t = time.perf_counter() - t0
-        if solved and ss.haveExactSolutionPath():
-            ok += 1
-            times.append(t)
-            lengths.append(ss.getSolutionPath().length())
-    return times, ok, lengths
+        if not (solved and ss.haveExactSolutionPath()):
+            continue
+        times.append(t)
+        path = ss.getSolutionPath()
+        lengths.append(path.length())
+        q3 = np.array([[st[0], st[1], st[2]] for st in path.getStates()])
+        t0 = time.perf_counter()
+        try:
+            verify_waypoints(checker, lift(q3, q0, q1))
+        except PathError:
+            continue
+        verified.append(t + time.perf_counter() - t0)
+    return times, lengths, verified
 
 
 def run() -> list[Row]:
     from grasp_nodes.core.collision import CollisionChecker
     from grasp_nodes.core.cspace.exact import PayloadChecker
     from grasp_nodes.core.cspace.planar_demo import run_demo
-    from grasp_nodes.core.cspace.planner import plan_arm_path
+    from grasp_nodes.core.cspace.planner import ArmPlanner
     from grasp_nodes.core.cspace.puma_map import build_map, load_or_build
     from grasp_nodes.core.cspace.search import seeded_search, wavefront
     from grasp_nodes.core.robot import RobotModel
@@ -110,29 +121,28 @@ def run() -> list[Row]:
         scene = load_scene(ROOT / "tests" / "scenes" / f"{name}.yaml", robot.lower, robot.upper)
         checker = CollisionChecker(robot, scene)
         qs, qg = robot.full_q(scene.start_arm), robot.full_q(GOAL)
+        # Like OMPL's SimpleSetup, the planner is set up once per scene (free C-space and
+        # seed graph); each query then joins, searches, shortcuts and verifies.
+        prepare = [ArmPlanner(robot, scene, cmap, checker).prepare_time for _ in range(3)]
+        planner = ArmPlanner(robot, scene, cmap, checker)
+        planner.plan(qs, qg)
         ours = []
-        for _ in range(5):
+        for _ in range(20):
             t0 = time.perf_counter()
-            p = plan_arm_path(robot, scene, cmap, checker, qs, qg)
+            p = planner.plan(qs, qg)
             ours.append(time.perf_counter() - t0)
         our_len = float(np.linalg.norm(np.diff(p.q[:, :3], axis=0), axis=1).sum())
-        times, ok, lengths = _rrtconnect(robot, scene, qs, qg, 50)
+        times, lengths, verified = _rrtconnect(robot, scene, checker, qs, qg, 50)
         med = statistics.median(times) if times else float("nan")
-
-        def grid_only(sc=scene, a=qs, b=qg, ch=checker):
-            free = cmap.free_method_1(cmap.occupancy(sc))
-            from grasp_nodes.core.cspace.planner import _join_exactly
-
-            ja = _join_exactly(free, cmap, ch, a, 0.01)
-            jb = _join_exactly(free, cmap, ch, b, 0.01)
-            assert seeded_search(free, ja[-1], jb[-1]).path is not None
-
-        rows.append(Row("6", f"{name} scene: time to a grid path on the payload model (free C-space, joins, seeded search)",
-                        median_time(grid_only, repeat=5) * 1e3, "ms",
-                        f"OMPL RRTConnect median first path ({ok}/50 solved)", med * 1e3, "faster than RRTConnect"))
-        rows.append(Row("6", f"{name} scene: time to a verified 15-joint path (ours, median of 5)",
-                        statistics.median(ours) * 1e3, "ms", f"OMPL RRTConnect median first path ({ok}/50 solved)",
-                        med * 1e3, "faster than RRTConnect"))
+        med_v = statistics.median(verified) if verified else float("nan")
+        rrt = f"OMPL RRTConnect median first path on the payload model ({len(times)}/50 solved)"
+        rows.append(Row("6", f"{name} scene: time to a verified 15-joint path, one query (ours, median of 20)",
+                        statistics.median(ours) * 1e3, "ms", rrt, med * 1e3, "faster than RRTConnect"))
+        rows.append(Row("6", f"{name} scene: the same query", statistics.median(ours) * 1e3, "ms",
+                        f"RRTConnect's first path lifted to 15 joints and verified the same way ({len(verified)}/50 "
+                        "verified)", med_v * 1e3, "faster than RRTConnect"))
+        rows.append(Row("6", f"{name} scene: setting the planner up once per scene (free C-space + seed graph)",
+                        statistics.median(prepare) * 1e3, "ms", "none (RRTConnect builds nothing ahead)", None, ""))
         rows.append(Row("6", f"{name} scene: joint-space length of joints 1-3 (ours, shortcut grid path)", our_len, "rad",
                         "OMPL RRTConnect median (unsimplified)",
                         statistics.median(lengths) if lengths else None, "", higher_is_better=False))

@@ -17,6 +17,7 @@ GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace
 
 def run() -> list[Row]:
     from grasp_nodes.core.collision import CollisionChecker
+    from grasp_nodes.core.cspace.planner import ArmPlanner
     from grasp_nodes.core.cspace.puma_map import load_or_build
     from grasp_nodes.core.pipeline import plan_grasp
     from grasp_nodes.core.robot import RobotModel
@@ -26,7 +27,7 @@ def run() -> list[Row]:
     scene = load_scene(ROOT / "config/scenes/default.yaml", robot.lower, robot.upper)
     cmap = load_or_build(robot, ROOT / "build" / "cache")
     checker = CollisionChecker(robot, scene)
-    free = cmap.free_method_1(cmap.occupancy(scene))  # the graph's planner precomputes this at configure
+    arm_planner = ArmPlanner(robot, scene, cmap, checker)  # as the graph's planner prepares it at configure
     import tempfile
 
     from grasp_nodes.cli import _record
@@ -36,7 +37,7 @@ def run() -> list[Row]:
         for k in range(3):
             # What `grasp plan` does once the map is loaded: plan, then record the bag (as the graph does).
             t0 = time.perf_counter()
-            res = plan_grasp(robot, scene, cmap, "block_a", checker=checker, free=free)
+            res = plan_grasp(robot, scene, cmap, "block_a", checker=checker, arm_planner=arm_planner)
             _record(robot, scene, res, Path(tmp) / f"plan{k}.mcap")
             local.append(time.perf_counter() - t0)
     split = res.timings

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from grasp_nodes.core.cspace.search import repulsion, seeded_search, wavefront
+from grasp_nodes.core.cspace.search import SeedGraph, repulsion, seeded_search, wavefront
 
 
 def _valid(path, free):
@@ -40,6 +40,27 @@ def test_paths_exist_exactly_when_connected(shape, density):
             assert wf.path[0] == s and wf.path[-1] == g and sd.path[0] == s and sd.path[-1] == g
             # The wavefront's path is a shortest one: its length is the distance.
             assert len(wf.path) - 1 == wf.distance[g]
+
+
+@pytest.mark.parametrize("shape,density", [((64, 64), 0.4), ((24, 16, 16), 0.45)])
+def test_one_seed_graph_answers_many_queries_exactly_when_connected(shape, density):
+    """The seed graph grown once per free space (the planner's multi-query form) against
+    scipy's connected components, for 40 start/goal pairs on each of 5 grids."""
+    rng = np.random.default_rng(7 + len(shape))
+    spacing, radius = (5, 4) if len(shape) == 3 else (10, 8)
+    for _ in range(5):
+        free = rng.uniform(size=shape) > density
+        comp, _ = ndimage.label(free, structure=ndimage.generate_binary_structure(len(shape), 1))
+        graph = SeedGraph(free, spacing, radius)
+        cells = np.argwhere(free)
+        for _ in range(40):
+            s, g = (tuple(int(v) for v in cells[k]) for k in rng.choice(len(cells), 2, replace=False))
+            path, _ = graph.path(s, g)
+            assert (path is not None) == (comp[s] == comp[g])
+            if path is not None:
+                _valid(path, free)
+                assert path[0] == s and path[-1] == g
+                assert len(set(path)) == len(path)  # no cell visited twice
 
 
 def test_wavefront_distance_matches_hand_count():

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from .certify import FreeCertificate
 from .geometry import quat_wxyz_from_xyzw
 from .robot import FINGERS, HAND_ROOT_LINK, RobotModel
 from .world import Scene, SceneObject
@@ -112,6 +113,9 @@ class CollisionChecker:
         self._obj_lo = np.array(lo).reshape(-1, 3)
         self._obj_hi = np.array(hi).reshape(-1, 3)
         self._self_pairs = self._self_collision_pairs()
+        self.self_pair_joints = self._joints_between(self._self_pairs)
+        self.certificate = FreeCertificate([(p.kind, p.dims) for p in prims], [o.solid.vertices for o in scene.objects],
+                                           self._self_pairs)
 
     def _self_collision_pairs(self) -> np.ndarray:
         """Primitive index pairs (K, 2) checked for self-collision.
@@ -131,6 +135,21 @@ class CollisionChecker:
                 if (a in hand and b in hand) or (a in hand and b in arm_side) or (b in hand and a in arm_side):
                     pairs.append((i, j))
         return np.array(pairs, dtype=int).reshape(-1, 2)
+
+    def _joints_between(self, pairs: np.ndarray) -> np.ndarray:
+        """(K, 15) bool: the joints whose motion changes each primitive pair's relative pose
+        (found by turning each joint in turn at a generic configuration)."""
+        q = 0.5 * (self.robot.lower + self.robot.upper) + 0.1
+        T0 = self.primitive_poses(q)
+        out = np.zeros((len(pairs), len(q)), dtype=bool)
+        for k in range(len(q)):
+            dq = np.zeros_like(q)
+            dq[k] = 1e-3
+            T1 = self.primitive_poses(q + dq)
+            rel0 = np.linalg.inv(T0[pairs[:, 0]]) @ T0[pairs[:, 1]]
+            rel1 = np.linalg.inv(T1[pairs[:, 0]]) @ T1[pairs[:, 1]]
+            out[:, k] = np.abs(rel1 - rel0).max(axis=(1, 2)) > 1e-9
+        return out
 
     # ------------------------------------------------------------ placing
     def primitive_poses(self, q: np.ndarray, T_links: np.ndarray | None = None) -> np.ndarray:
@@ -234,7 +253,42 @@ class CollisionChecker:
             return True
         return False
 
+    def certified_clearance(self, Q: np.ndarray, target: str | None = None,
+                            T_all: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Proved lower bounds on the robot's distance to the objects (B,) m and between the
+        primitives of each self-collision pair (B, K) m (the pairs' moving joints are
+        ``self_pair_joints``), for each configuration of Q (B, 15); <= 0 where no proof was
+        found (core/certify.py; such configurations need FCL).  ``target`` excuses
+        fingertip contacts with that object, as in :meth:`contacts`."""
+        T_all = self.robot.fk_batch(Q) if T_all is None else T_all
+        T_prims = self.T_world_base @ T_all[:, self._prim_link_idx] @ self._T_link_prim  # (B, P, 4, 4)
+        excused = None
+        if target is not None:
+            excused = self._is_tip[:, None] & (np.array(self.object_ids) == target)[None, :]
+        return self.certificate.object_clearance(T_prims, excused), self.certificate.self_clearance(T_prims)
+
     def in_collision_batch(self, Q: np.ndarray, target: str | None = None, include_self: bool = True) -> np.ndarray:
-        """Yes/no for each configuration of Q (B, 15); returns (B,) bool.  FK runs once for the batch."""
+        """Yes/no for each configuration of Q (B, 15); returns (B,) bool.
+
+        FK runs once for the batch; configurations the vectorised certificate
+        (core/certify.py) proves free skip FCL, the rest are checked one by one."""
         T_all = self.robot.fk_batch(Q)
-        return np.array([self.in_collision(None, target, include_self, T_links=T) for T in T_all], dtype=bool)
+        clear_obj, clear_self = self.certified_clearance(Q, target, T_all)
+        proved = (clear_obj > 0.0) & ((clear_self.min(axis=1, initial=np.inf) > 0.0) | (not include_self))
+        out = np.zeros(len(T_all), dtype=bool)
+        for b in np.nonzero(~proved)[0]:
+            out[b] = self.in_collision(None, target, include_self, T_links=T_all[b])
+        return out
+
+    def groups_in_collision(self, Q: np.ndarray, groups: np.ndarray, n_groups: int) -> np.ndarray:
+        """(n_groups,) bool: whether any configuration of Q (B, 15) in each group (groups (B,)
+        ints) is in collision.  As :meth:`in_collision_batch`, but a group's remaining
+        configurations are skipped once one of them collides."""
+        T_all = self.robot.fk_batch(Q)
+        clear_obj, clear_self = self.certified_clearance(Q, None, T_all)
+        proved = (clear_obj > 0.0) & (clear_self.min(axis=1, initial=np.inf) > 0.0)
+        hit = np.zeros(n_groups, dtype=bool)
+        for b in np.nonzero(~proved)[0]:
+            if not hit[groups[b]] and self.in_collision(None, T_links=T_all[b]):
+                hit[groups[b]] = True
+        return hit

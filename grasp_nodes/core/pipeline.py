@@ -14,7 +14,7 @@ import numpy as np
 
 from .approach import plan_approach
 from .collision import CollisionChecker
-from .cspace.planner import PathError, plan_arm_path
+from .cspace.planner import ArmPlanner, PathError
 from .cspace.puma_map import CSpaceMap
 from .errors import GraspError, InvalidRequestError
 from .feasibility import feasible_grasp
@@ -49,7 +49,8 @@ class PlanResult:
 
 
 def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str | None = None, faces=None,
-               budget: float = 30.0, checker: CollisionChecker | None = None, free=None, progress=None,
+               budget: float = 30.0, checker: CollisionChecker | None = None, arm_planner: ArmPlanner | None = None,
+               progress=None,
                candidates: list[ContactCandidate] | None = None) -> PlanResult:
     """Plan a grasp of ``object_id`` (default: the scene's default target) within ``budget`` s.
 
@@ -68,8 +69,8 @@ def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str 
     if start_contacts:
         c = start_contacts[0]
         raise InvalidRequestError(f"the start pose of scene '{scene.name}' is in collision ({c.link} with {c.other})")
-    if free is None:
-        free = cmap.free_method_1(cmap.occupancy(scene))
+    if arm_planner is None:
+        arm_planner = ArmPlanner(robot, scene, cmap, checker)
 
     def timed(stage, fn, *args, **kw):
         s = time.perf_counter()
@@ -104,7 +105,7 @@ def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str 
             result.stage, result.message = "approach", approach
             continue
         try:
-            path = timed("path", plan_arm_path, robot, scene, cmap, checker, q_start, approach.q[0], free=free)
+            path = timed("path", arm_planner.plan, q_start, approach.q[0])
         except PathError as exc:
             result.rejections.append(Rejection("path", k, f"{exc.which}: {exc.message}"))
             result.stage, result.message = "path", exc.message

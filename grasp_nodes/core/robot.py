@@ -188,6 +188,30 @@ class RobotModel:
         self._extract_puma(joints, path)
         self._extract_fingers(joints, path)
         self.adjacent_pairs = self._adjacency()
+        self.joint_reach = self._joint_reach()
+
+    def _joint_reach(self) -> np.ndarray:
+        """(15,) m: for each joint, a bound on how far any point of a collision primitive it
+        moves can be from its axis in any configuration, so that a joint change dq moves no
+        robot point more than ``abs(dq) @ joint_reach``.
+
+        Walking up from a primitive: the offset that is fixed in the joint's own link frame
+        counts by its part across the axis, every offset further down by its length (the
+        joints between turn them any way), and the primitive by its bounding radius."""
+        reach = np.zeros(self._ancestors.shape[1])
+        for link, prims in self.collision.items():
+            for prim in prims:
+                l = self.link_index[link]
+                first, rest = prim.T_link_shape[:3, 3].copy(), prim.bounding_radius()
+                while l > 0:
+                    j = self._joint_of_link[l]
+                    if j >= 0:
+                        a = self._axis[l]
+                        reach[j] = max(reach[j], float(np.linalg.norm(first - (first @ a) * a)) + rest)
+                    rest += float(np.linalg.norm(first))
+                    first = self._origin[l, :3, 3].copy()
+                    l = self._parent[l]
+        return reach
 
     def _tree_levels(self) -> list[tuple[slice, object]]:
         """Breadth-first levels of the tree: (children slice, parent index or slice).

@@ -14,7 +14,7 @@ from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 from .. import interfaces as ifc
 from ..convert import q_from_joint_state, trajectory_msg
 from ..core.collision import CollisionChecker
-from ..core.cspace.planner import PathConfig, PathError, plan_arm_path
+from ..core.cspace.planner import ArmPlanner, PathConfig, PathError
 from ..core.cspace.puma_map import load_or_build
 from ..core.errors import GraspError
 from ..core.paths import REPO_ROOT
@@ -28,8 +28,8 @@ class CSpacePlannerNode(LifecycleNode):
         super().__init__("cspace_planner")
         declare_scene(self, scene_path)
         declare_string(self, "cache_dir", str(REPO_ROOT / "build" / "cache"), "where the precomputed map is cached")
-        declare_int(self, "seed_spacing", 10, 1, 64, "seeds every r cells")
-        declare_int(self, "growth_radius", 8, 1, 64, "growth threshold g")
+        declare_int(self, "seed_spacing", 10, 1, 64, "seeds every r cells (read at configure)")
+        declare_int(self, "growth_radius", 8, 1, 64, "growth threshold g (read at configure)")
         self._service = None
         self._path_pub = None
 
@@ -40,9 +40,12 @@ class CSpacePlannerNode(LifecycleNode):
         self.checker = CollisionChecker(self.robot, self.scene)
         self.cmap = load_or_build(self.robot, Path(self.get_parameter("cache_dir").value),
                                   progress=lambda s: self.get_logger().info(s))
-        self.free = self.cmap.free_method_1(self.cmap.occupancy(self.scene))
+        p = self.get_parameter
+        self.planner = ArmPlanner(self.robot, self.scene, self.cmap, self.checker,
+                                  PathConfig(spacing=p("seed_spacing").value, radius=p("growth_radius").value))
         self._path_pub = ifc.publisher(self, ifc.CSPACE_PATH)
-        self.get_logger().info(f"configured: map {self.cmap.key}, {self.free.mean():.0%} of C-space free")
+        self.get_logger().info(f"configured: map {self.cmap.key}, {self.planner.free.mean():.0%} of C-space free, "
+                               f"planner ready in {self.planner.prepare_time * 1000:.0f} ms")
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
@@ -56,17 +59,15 @@ class CSpacePlannerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        self.cmap = self.free = None
+        self.cmap = self.planner = None
         return TransitionCallbackReturn.SUCCESS
 
     def on_plan(self, request, response):
         t0 = time.perf_counter()
-        p = self.get_parameter
         try:
             q0 = q_from_joint_state(request.start, self.robot.joint_names)
             q1 = q_from_joint_state(request.goal, self.robot.joint_names)
-            path = plan_arm_path(self.robot, self.scene, self.cmap, self.checker, q0, q1,
-                                 PathConfig(spacing=p("seed_spacing").value, radius=p("growth_radius").value), self.free)
+            path = self.planner.plan(q0, q1)
         except PathError as exc:
             response.error_code, response.failure, response.message = FAILURE, exc.which, exc.message
         except GraspError as exc:

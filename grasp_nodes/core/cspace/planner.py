@@ -23,11 +23,7 @@ from ..errors import GraspError
 from ..robot import RobotModel
 from ..world import Scene
 from .puma_map import CSpaceMap
-from .search import seeded_search, wavefront
-
-# Largest distance (m) of any robot point from each joint's axis, over all
-# configurations: bounds the Cartesian motion of a joint-space step.
-REACH_BOUND = np.array([1.35, 1.15, 0.75, 0.3, 0.3, 0.3] + [0.12] * 9)
+from .search import SeedGraph, wavefront
 
 
 class PathError(GraspError):
@@ -60,35 +56,129 @@ class ArmPath:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def motion_bound(dq: np.ndarray) -> float:
-    """Upper bound (m) on how far any robot point moves for a joint change dq (15,)."""
-    return float(np.abs(dq) @ REACH_BOUND)
-
-
-def densify(waypoints: np.ndarray, resolution: float) -> np.ndarray:
-    """Waypoints (K, 15) with straight joint-space pieces cut so no point moves more than ``resolution``."""
+def densify(waypoints: np.ndarray, resolution: float, reach: np.ndarray) -> np.ndarray:
+    """Waypoints (K, 15) with straight joint-space pieces cut so no point moves more than
+    ``resolution`` (m), by the robot's ``joint_reach`` (15,) m."""
     out = [waypoints[0]]
     for a, b in zip(waypoints[:-1], waypoints[1:]):
-        n = max(1, int(math.ceil(motion_bound(b - a) / resolution)))
+        n = max(1, int(math.ceil(float(np.abs(b - a) @ reach) / resolution)))
         t = np.linspace(0, 1, n + 1)[1:, None]
         out.extend(a + t * (b - a))
     return np.array(out)
 
 
+# Pieces are first sampled this many times more coarsely than the resolution; the
+# clearance proved at each coarse sample covers the motion on either side of it.
+COARSE = 10
+
+
+def _coarse_pass(checker: CollisionChecker, A: np.ndarray, B: np.ndarray,
+                 resolution: float) -> tuple[np.ndarray, list[np.ndarray | None]]:
+    """The first pass of :func:`pieces_free`: (M,) False for pieces a coarse sample already
+    shows colliding, and for each piece the fine samples (F, 15) its proofs leave to check
+    (None if nothing is left)."""
+    dQ, reach_of_joint = np.abs(B - A), checker.robot.joint_reach
+    L = dQ @ reach_of_joint  # (M,) bound on any point's motion over each piece
+    pair_rate = dQ @ (checker.self_pair_joints * reach_of_joint).T  # (M, K) bound on each pair's relative motion
+    n = np.maximum(1, np.ceil(L / (COARSE * resolution))).astype(int)
+    piece = np.repeat(np.arange(len(A)), n + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
+    Q = A[piece] + t[:, None] * (B - A)[piece]
+    clear_obj, clear_self = checker.certified_clearance(Q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # How far along its piece (a fraction of it) each sample's proof reaches.
+        reach_obj = np.where(clear_obj > 0, clear_obj / L[piece], 0.0)
+        reach_self = np.where(clear_self > 0, clear_self / pair_rate[piece], 0.0)
+    reach = np.minimum(reach_obj, reach_self.min(axis=1, initial=np.inf))
+    # A coarse sample left unproved may itself collide: ask FCL first, and give up on its
+    # piece at once if it does (most tried shortcuts fail this way).
+    unproved = (clear_obj <= 0) | (clear_self.min(axis=1, initial=np.inf) <= 0)
+    alive = np.ones(len(A), dtype=bool)
+    if unproved.any():
+        alive &= ~checker.groups_in_collision(Q[unproved], piece[unproved], len(A))
+    fine: list[np.ndarray | None] = []
+    start = 0
+    for m, k in enumerate(n):
+        r = reach[start:start + k + 1]
+        start += k + 1
+        gaps = np.nonzero(r[:-1] + r[1:] <= 1.0 / k)[0] if alive[m] else []  # gaps the two proofs leave open
+        if len(gaps) == 0:
+            fine.append(None)
+            continue
+        f = max(1, int(math.ceil(L[m] / k / resolution)))
+        tt = ((gaps[:, None] + np.linspace(0.0, 1.0, f + 1)[None]) / k).ravel()
+        fine.append(A[m] + tt[:, None] * (B[m] - A[m]))
+    return alive, fine
+
+
+def pieces_free(checker: CollisionChecker, A: np.ndarray, B: np.ndarray, resolution: float) -> np.ndarray:
+    """Exact check of the straight joint-space pieces A[m] to B[m] (M, 15); returns (M,) bool free.
+
+    Each piece is sampled every ``COARSE * resolution`` of motion.  The certificate's
+    proved clearance to the objects at a sample frees every configuration whose motion
+    from it stays under that clearance (objects stand still); a self-collision pair's
+    clearance bounds the motion of the joints between its two links.  Between samples
+    that do not cover each other, the piece is checked at ``resolution`` (certificate,
+    then FCL): never coarser than the resolution, continuous wherever the clearance
+    proves it."""
+    A, B = np.atleast_2d(A), np.atleast_2d(B)
+    free, fine = _coarse_pass(checker, A, B, resolution)
+    todo = [m for m, f in enumerate(fine) if f is not None]
+    if todo:
+        owner = np.concatenate([np.full(len(fine[m]), m) for m in todo])
+        free &= ~checker.groups_in_collision(np.vstack([fine[m] for m in todo]), owner, len(A))
+    return free
+
+
+def first_free_piece(checker: CollisionChecker, a: np.ndarray, ends: np.ndarray, resolution: float) -> int | None:
+    """Index of the first of the pieces a (15,) to ends[m] (M, 15) that is free, or None:
+    the coarse pass for all at once, the fine checks one piece at a time in order."""
+    alive, fine = _coarse_pass(checker, np.repeat(a[None], len(ends), axis=0), ends, resolution)
+    for m in np.nonzero(alive)[0]:
+        if fine[m] is None or not checker.groups_in_collision(fine[m], np.zeros(len(fine[m]), dtype=int), 1)[0]:
+            return int(m)
+    return None
+
+
 def piece_is_free(checker: CollisionChecker, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
-    """Exact check of the straight joint-space piece from a to b at the given resolution."""
-    Q = densify(np.array([a, b]), resolution)
-    return not checker.in_collision_batch(Q).any()
+    """Exact check of the straight joint-space piece from a to b (15,) (see :func:`pieces_free`)."""
+    return bool(pieces_free(checker, a[None], b[None], resolution)[0])
+
+
+def _join_directly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, q: np.ndarray, resolution: float,
+                   window: int = 3, tries: int = 12) -> list[tuple[int, int, int]] | None:
+    """The first local control to try: a straight piece from q to one of the nearest free
+    cells' centres (within ``window`` cells, nearest by motion first, the first three then
+    the rest of ``tries`` checked as one batch each).  Returns [that cell] or None."""
+    lo = np.maximum(np.array(cmap.cell_of(q)) - window, 0)
+    hi = np.minimum(np.array(cmap.cell_of(q)) + window + 1, free.shape)
+    sub = np.argwhere(free[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]) + lo
+    if len(sub) == 0:
+        return None
+    centres = cmap.lo + (sub + 0.5) * cmap.cell_size
+    order = np.argsort(np.abs(centres - q[:3]) @ checker.robot.joint_reach[:3])
+    for batch in (order[:3], order[3:tries]):  # the nearest few usually do
+        if len(batch) == 0:
+            break
+        m = first_free_piece(checker, q, np.hstack([centres[batch], np.repeat(q[None, 3:], len(batch), axis=0)]),
+                             resolution)
+        if m is not None:
+            return [tuple(int(v) for v in sub[batch[m]])]
+    return None
 
 
 def _join_exactly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, q: np.ndarray, resolution: float,
                   max_visits: int = 600) -> list[tuple[int, int, int]] | None:
-    """Local control from an exact configuration to the grid's free space: a breadth-first walk
-    over neighbouring cells whose centres (other joints as in q) and the pieces between them
-    the exact checker finds free, until a cell the grid marks free.  Returns the cells from
-    q's own cell to that free cell, or None."""
+    """Local control from an exact configuration to the grid's free space: a straight piece to
+    a nearby free cell (:func:`_join_directly`), else a breadth-first walk over neighbouring
+    cells whose centres (other joints as in q) and the pieces between them the exact
+    checker finds free, until a cell the grid marks free.  Returns the cells from q's own
+    cell (or from the directly joined cell) to that free cell, or None."""
     start = cmap.cell_of(q)
     centre = lambda c: np.r_[cmap.centre_of(c), q[3:]]  # noqa: E731
+    direct = _join_directly(free, cmap, checker, q, resolution)
+    if direct is not None:
+        return direct
     if not piece_is_free(checker, q, centre(start), resolution):
         return None
     prev = {start: None}
@@ -102,93 +192,143 @@ def _join_exactly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, 
             return path[::-1]
         if len(prev) > max_visits:
             break
+        nbs = []
         for axis in range(3):
             for step in (-1, 1):
                 nb = list(cell)
                 nb[axis] += step
                 nb = tuple(nb)
-                if nb in prev or not all(0 <= nb[k] < shape[k] for k in range(3)):
-                    continue
-                if piece_is_free(checker, centre(cell), centre(nb), resolution):
-                    prev[nb] = cell
-                    queue.append(nb)
+                if nb not in prev and all(0 <= nb[k] < shape[k] for k in range(3)):
+                    nbs.append(nb)
+        if not nbs:
+            continue
+        # All the pieces out of this cell in one batch for the checker.
+        ok = pieces_free(checker, np.array([centre(cell)] * len(nbs)), np.array([centre(nb) for nb in nbs]), resolution)
+        for nb in np.array(nbs)[ok]:
+            nb = tuple(int(v) for v in nb)
+            prev[nb] = cell
+            queue.append(nb)
     return None
+
+
+def lift(q3: np.ndarray, q_start: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
+    """15-joint waypoints (K, 15) from a path of joints 1-3 (K, 3) rad: the other joints
+    go from q_start's to q_goal's in proportion to the distance travelled in joints 1-3
+    (the payload model leaves them free)."""
+    lengths = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q3, axis=0), axis=1))]
+    frac = lengths / lengths[-1] if lengths[-1] > 0 else np.linspace(0.0, 1.0, len(q3))
+    rest = q_start[3:][None] + frac[:, None] * (q_goal[3:] - q_start[3:])[None]
+    return np.hstack([q3, rest])
+
+
+def verify_waypoints(checker: CollisionChecker, way: np.ndarray, config: PathConfig | None = None) -> np.ndarray:
+    """Any 15-joint waypoints (K, 15) checked piece by piece as :meth:`ArmPlanner.plan` checks
+    its own, densified to the resolution (a piece that collides is repaired or reported)."""
+    return _verified(checker, way, np.zeros(len(way) - 1, dtype=bool), config or PathConfig())
+
+
+class ArmPlanner:
+    """The global planner of one scene: the free C-space (from the precomputed map and the
+    scene's occupancy) and its seed graph are computed once, at construction; each
+    :meth:`plan` is then a query: join the exact start and goal to the grid, walk the seed
+    graph, shortcut and verify.  ``prepare_time`` (s) is what construction took."""
+
+    def __init__(self, robot: RobotModel, scene: Scene, cmap: CSpaceMap, checker: CollisionChecker,
+                 config: PathConfig | None = None, free: np.ndarray | None = None):
+        t0 = time.perf_counter()
+        self.robot, self.scene, self.cmap, self.checker = robot, scene, cmap, checker
+        self.config = config or PathConfig()
+        self.free = cmap.free_method_1(cmap.occupancy(scene)) if free is None else free
+        self.graph = SeedGraph(self.free, self.config.spacing, self.config.radius)
+        self.prepare_time = time.perf_counter() - t0
+
+    def _check_end(self, name: str, q: np.ndarray) -> None:
+        if not self.robot.within_limits(q):
+            raise PathError("unreachable" if name == "goal" else name, f"the {name} configuration is outside the joint limits")
+        if self.checker.in_collision(q):
+            c = max(self.checker.contacts(q), key=lambda c: c.depth)
+            raise PathError(name, f"the {name} configuration is in collision ({c.link} with {c.other}, "
+                                  f"{c.depth * 1000:.1f} mm)")
+
+    def plan(self, q_start: np.ndarray, q_goal: np.ndarray, compare_wavefront: bool = False) -> ArmPath:
+        """A verified 15-joint path from q_start to q_goal (15,) rad; PathError saying which check failed."""
+        cfg, cmap, checker, free = self.config, self.cmap, self.checker, self.free
+        t0 = time.perf_counter()
+        timings: dict[str, float] = {}
+        self._check_end("start", q_start)
+        self._check_end("goal", q_goal)
+        # The conservative grid may block the exact start's and goal's own cells: join them to
+        # free space by local control checked exactly.
+        s_join = _join_exactly(free, cmap, checker, q_start, cfg.resolution)
+        g_join = _join_exactly(free, cmap, checker, q_goal, cfg.resolution)
+        if s_join is None:
+            raise PathError("no_path", "the start cannot be joined to the free configuration space")
+        if g_join is None:
+            raise PathError("unreachable", "the goal cannot be joined to the free configuration space")
+        t1 = time.perf_counter()
+        timings["joins"] = t1 - t0
+        grid_path, hops = self.graph.path(s_join[-1], g_join[-1])
+        timings["search"] = time.perf_counter() - t1
+        wf_steps = wavefront(free, s_join[-1], g_join[-1]).steps if compare_wavefront else None
+        if grid_path is None:
+            raise PathError("unreachable", "the goal's region of free configuration space is not connected to the start's")
+        # Waypoints: exact start, grid cell centres (joints 1-3), exact goal; the other joints
+        # are interpolated along the way.
+        cells = s_join[:-1] + grid_path + g_join[::-1][1:]
+        centres = cmap.lo + (np.array(cells) + 0.5) * cmap.cell_size
+        way = lift(np.vstack([q_start[:3], centres, q_goal[:3]]), q_start, q_goal)
+        t2 = time.perf_counter()
+        way, proved = _shortcut(checker, way, cfg)
+        path = _verified(checker, way, proved, cfg)
+        timings["verify"] = time.perf_counter() - t2
+        timings["total"] = time.perf_counter() - t0
+        return ArmPath(path, cells, float(free.mean()), self.graph.build_steps + hops, wf_steps, timings)
 
 
 def plan_arm_path(robot: RobotModel, scene: Scene, cmap: CSpaceMap, checker: CollisionChecker, q_start: np.ndarray,
                   q_goal: np.ndarray, config: PathConfig | None = None, free: np.ndarray | None = None,
                   compare_wavefront: bool = False) -> ArmPath:
-    """A verified 15-joint path from q_start to q_goal; PathError saying which check failed."""
-    cfg = config or PathConfig()
+    """One query of a fresh :class:`ArmPlanner` (free C-space and seed graph included in the timings)."""
     t0 = time.perf_counter()
-    timings: dict[str, float] = {}
-    for name, q in (("start", q_start), ("goal", q_goal)):
-        if not robot.within_limits(q):
-            raise PathError("unreachable" if name == "goal" else name, f"the {name} configuration is outside the joint limits")
-        contacts = checker.contacts(q)
-        if contacts:
-            c = max(contacts, key=lambda c: c.depth)
-            raise PathError(name, f"the {name} configuration is in collision ({c.link} with {c.other}, "
-                                  f"{c.depth * 1000:.1f} mm)")
-    if free is None:
-        free = cmap.free_method_1(cmap.occupancy(scene))
-    timings["cspace"] = time.perf_counter() - t0
-    # The conservative grid may block the exact start's and goal's own cells: join them to
-    # free space by local control checked exactly.
-    s_join = _join_exactly(free, cmap, checker, q_start, cfg.resolution)
-    g_join = _join_exactly(free, cmap, checker, q_goal, cfg.resolution)
-    if s_join is None:
-        raise PathError("no_path", "the start cannot be joined to the free configuration space")
-    if g_join is None:
-        raise PathError("unreachable", "the goal cannot be joined to the free configuration space")
-    t1 = time.perf_counter()
-    sd = seeded_search(free, s_join[-1], g_join[-1], cfg.spacing, cfg.radius)
-    timings["search"] = time.perf_counter() - t1
-    wf_steps = wavefront(free, s_join[-1], g_join[-1]).steps if compare_wavefront else None
-    if sd.path is None:
-        raise PathError("unreachable", "the goal's region of free configuration space is not connected to the start's")
-    # Waypoints: exact start, grid cell centres (joints 1-3), exact goal; the other joints
-    # are interpolated along the way.
-    cells = s_join[:-1] + sd.path + g_join[::-1][1:]
-    centres = np.array([cmap.centre_of(c) for c in cells])
-    lengths = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(centres, axis=0), axis=1))]
-    frac = lengths / lengths[-1] if lengths[-1] > 0 else np.zeros(len(cells))
-    rest = q_start[3:][None] + frac[:, None] * (q_goal[3:] - q_start[3:])[None]
-    way = np.vstack([q_start, np.hstack([centres, rest]), q_goal])
-    t2 = time.perf_counter()
-    way = _shortcut(checker, way, cfg)
-    path = _verified(checker, way, cfg)
-    timings["verify"] = time.perf_counter() - t2
-    timings["total"] = time.perf_counter() - t0
-    return ArmPath(path, cells, float(free.mean()), sd.steps, wf_steps, timings)
+    planner = ArmPlanner(robot, scene, cmap, checker, config, free)
+    path = planner.plan(q_start, q_goal, compare_wavefront)
+    path.timings["cspace"] = planner.prepare_time
+    path.timings["total"] = time.perf_counter() - t0
+    return path
 
 
-def _shortcut(checker: CollisionChecker, way: np.ndarray, cfg: PathConfig) -> np.ndarray:
-    """Greedy shortcuts: from each kept waypoint, the farthest later one joined by a free piece."""
-    kept = [0]
+def _shortcut(checker: CollisionChecker, way: np.ndarray, cfg: PathConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy shortcuts: from each kept waypoint, the farthest later one joined by a free piece,
+    among the last waypoint and the points halfway towards it (all tried in one batch).
+    Returns the kept waypoints (K, 15) and which of their K - 1 pieces were proved free."""
+    kept, proved = [0], []
     i, tries = 0, 0
     n = len(way)
     while i < n - 1:
-        j = n - 1
-        while j > i + 1 and tries < cfg.shortcut_tries:
-            tries += 1
-            if piece_is_free(checker, way[i], way[j], cfg.resolution):
-                break
-            j = i + 1 + (j - i - 1) // 2
-        if tries >= cfg.shortcut_tries:
-            j = i + 1
+        js = [n - 1]
+        while js[-1] > i + 1:
+            js.append(i + 1 + (js[-1] - i - 1) // 2)
+        js = js[: max(1, cfg.shortcut_tries - tries)]
+        tries += len(js)
+        m = first_free_piece(checker, way[i], way[js], cfg.resolution)
+        j, good = (js[m], True) if m is not None else (i + 1, False)
         kept.append(j)
+        proved.append(good)
         i = j
-    return way[kept]
+    return way[kept], np.array(proved, dtype=bool)
 
 
-def _verified(checker: CollisionChecker, way: np.ndarray, cfg: PathConfig) -> np.ndarray:
-    """The densified path with every point checked exactly; a failing piece is repaired by a
-    detour through a nearby free configuration (joints 1-3 moved by up to two cells), or reported."""
+def _verified(checker: CollisionChecker, way: np.ndarray, proved: np.ndarray, cfg: PathConfig) -> np.ndarray:
+    """The path densified to the resolution, every piece checked exactly (those not ``proved``
+    already); a failing piece is repaired by a detour through a nearby free configuration
+    (joints 1-3 moved by up to two cells), or reported."""
     out = [way[0]]
-    for a, b in zip(way[:-1], way[1:]):
-        if piece_is_free(checker, a, b, cfg.resolution):
-            out.extend(densify(np.array([a, b]), cfg.resolution)[1:])
+    ok = proved.copy()
+    if (~ok).any():
+        ok[~ok] = pieces_free(checker, way[:-1][~ok], way[1:][~ok], cfg.resolution)
+    for a, b, free in zip(way[:-1], way[1:], ok):
+        if free:
+            out.extend(densify(np.array([a, b]), cfg.resolution, checker.robot.joint_reach)[1:])
             continue
         mid = (a + b) / 2
         repaired = False
@@ -198,7 +338,7 @@ def _verified(checker: CollisionChecker, way: np.ndarray, cfg: PathConfig) -> np
                 m[:3] += scale * d
                 if (not checker.in_collision(m) and piece_is_free(checker, a, m, cfg.resolution)
                         and piece_is_free(checker, m, b, cfg.resolution)):
-                    out.extend(densify(np.array([a, m, b]), cfg.resolution)[1:])
+                    out.extend(densify(np.array([a, m, b]), cfg.resolution, checker.robot.joint_reach)[1:])
                     repaired = True
                     break
             if repaired:

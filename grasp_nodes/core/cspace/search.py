@@ -99,6 +99,76 @@ class SeededResult:
     grown_fully: bool  # growth had to run past the radius threshold to connect
 
 
+class _Growth:
+    """Cells grown from seeds all at once (5.3): which seed owns each cell, at what
+    distance, and one meeting pair of cells for every two seeds whose growths touch."""
+
+    def __init__(self, free: np.ndarray, seeds: list[tuple[int, ...]]):
+        self.free, self.seeds = free, seeds
+        self.labels = np.full(free.shape, UNSEEN, dtype=np.int64)
+        self.dist = np.full(free.shape, UNSEEN, dtype=np.int64)
+        for k, s in enumerate(seeds):
+            self.labels[s], self.dist[s] = k, 0
+        self.offsets = _neighbours(free.shape)
+        self.edges: dict[tuple[int, int], tuple[tuple[int, ...], tuple[int, ...]]] = {}
+        self.steps = 0
+
+    def grow(self, limit: int | None) -> None:
+        """Grow every seed's region one cell a parallel step, to distance ``limit`` (None: until nothing is left)."""
+        labels, dist, shape = self.labels, self.dist, self.free.shape
+        frontier = dist == dist.max()
+        while True:
+            level = int(dist.max())
+            if limit is not None and level >= limit:
+                return
+            new_labels = np.full(shape, UNSEEN, dtype=np.int64)
+            for d in self.offsets:
+                moved = _shift(np.where(frontier, labels, UNSEEN), d, UNSEEN)
+                take = (moved != UNSEEN) & (new_labels == UNSEEN)
+                new_labels[take] = moved[take]
+            fresh = (new_labels != UNSEEN) & self.free & (labels == UNSEEN)
+            if not fresh.any():
+                return
+            labels[fresh] = new_labels[fresh]
+            dist[fresh] = level + 1
+            frontier = fresh
+            self.steps += 1
+
+    def connect(self) -> None:
+        """Every pair of neighbouring cells owned by different seeds joins those seeds; keep one
+        meeting pair per seed pair (found with array operations, not a loop over cells)."""
+        labels, n = self.labels, len(self.seeds)
+        for d in self.offsets:
+            other = _shift(labels, d, UNSEEN)
+            meet = (labels != UNSEEN) & (other != UNSEEN) & (labels != other)
+            if not meet.any():
+                continue
+            cells = np.argwhere(meet)
+            a = labels[meet]
+            b = other[meet]
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            keys, first = np.unique(lo * n + hi, return_index=True)
+            for key, k in zip(keys.tolist(), first.tolist()):
+                pair = (key // n, key % n)
+                if pair in self.edges:
+                    continue
+                cell = tuple(int(v) for v in cells[k])
+                src = tuple(c - o for c, o in zip(cell, d))
+                self.edges[pair] = (cell, src) if int(a[k]) == pair[0] else (src, cell)
+
+    def recover(self, seed_path: list[int]) -> list[tuple[int, ...]]:
+        """The complete fine path along a path of seeds."""
+        if len(seed_path) == 1:
+            return [self.seeds[seed_path[0]]]
+        return _recover(seed_path, self.edges, self.labels, self.dist, self.offsets)
+
+
+def _grid_seeds(free: np.ndarray, spacing: int) -> list[tuple[int, ...]]:
+    """Free cells every ``spacing`` cells along each axis."""
+    grid = np.stack(np.meshgrid(*[np.arange(0, s, spacing) for s in free.shape], indexing="ij"), -1)
+    return [tuple(int(v) for v in c) for c in grid.reshape(-1, free.ndim) if free[tuple(c)]]
+
+
 def seeded_search(free: np.ndarray, start: tuple[int, ...], goal: tuple[int, ...], spacing: int = 10,
                   radius: int = 8) -> SeededResult:
     """The seeded search of 5.3: seeds every ``spacing`` cells (and at start and goal), grown
@@ -108,87 +178,91 @@ def seeded_search(free: np.ndarray, start: tuple[int, ...], goal: tuple[int, ...
     If the growth stopped at ``radius`` leaves start and goal unconnected, it resumes until
     every reachable cell belongs to a seed, so a path is found exactly when one exists.
     """
-    shape = free.shape
-    labels = np.full(shape, UNSEEN, dtype=np.int64)
-    dist = np.full(shape, UNSEEN, dtype=np.int64)
-    empty = SeededResult(labels, [], {}, None, None, 0, False)
     if not free[start] or not free[goal]:
-        return empty
-    grid = np.stack(np.meshgrid(*[np.arange(0, s, spacing) for s in shape], indexing="ij"), -1).reshape(-1, len(shape))
-    seeds = [tuple(int(v) for v in c) for c in grid if free[tuple(c)]]
+        return SeededResult(np.full(free.shape, UNSEEN, dtype=np.int64), [], {}, None, None, 0, False)
+    seeds = _grid_seeds(free, spacing)
     for special in (start, goal):
         if special not in seeds:
             seeds.append(special)
-    for k, s in enumerate(seeds):
-        labels[s], dist[s] = k, 0
-    offsets = _neighbours(shape)
-    edges: dict[tuple[int, int], tuple[tuple[int, ...], tuple[int, ...]]] = {}
-    steps = 0
-    grown_fully = False
-
-    def connect():
-        # Every pair of neighbouring cells owned by different seeds joins those seeds; keep one
-        # meeting pair per seed pair (found with array operations, not a loop over cells).
-        for d in offsets:
-            other = _shift(labels, d, UNSEEN)
-            meet = (labels != UNSEEN) & (other != UNSEEN) & (labels != other)
-            if not meet.any():
-                continue
-            cells = np.argwhere(meet)
-            a = labels[meet]
-            b = other[meet]
-            lo, hi = np.minimum(a, b), np.maximum(a, b)
-            keys, first = np.unique(lo * len(seeds) + hi, return_index=True)
-            for key, k in zip(keys.tolist(), first.tolist()):
-                pair = (key // len(seeds), key % len(seeds))
-                if pair in edges:
-                    continue
-                cell = tuple(int(v) for v in cells[k])
-                src = tuple(c - o for c, o in zip(cell, d))
-                edges[pair] = (cell, src) if int(a[k]) == pair[0] else (src, cell)
-
-    def grow(limit: int | None):
-        nonlocal steps
-        frontier = dist == dist.max()
-        while True:
-            level = int(dist.max())
-            if limit is not None and level >= limit:
-                return
-            new_labels = np.full(shape, UNSEEN, dtype=np.int64)
-            for d in offsets:
-                moved = _shift(np.where(frontier, labels, UNSEEN), d, UNSEEN)
-                take = (moved != UNSEEN) & (new_labels == UNSEEN)
-                new_labels[take] = moved[take]
-            fresh = (new_labels != UNSEEN) & free & (labels == UNSEEN)
-            if not fresh.any():
-                return
-            labels[fresh] = new_labels[fresh]
-            dist[fresh] = level + 1
-            frontier = fresh
-            steps += 1
-
+    g = _Growth(free, seeds)
     s_idx, g_idx = seeds.index(start), seeds.index(goal)
+    grown_fully = False
     for limit in (radius, None):
-        grow(limit)
-        connect()
-        seed_path = _graph_path(len(seeds), edges, s_idx, g_idx)
+        g.grow(limit)
+        g.connect()
+        seed_path = _graph_path(len(seeds), g.edges, s_idx, g_idx)
         if seed_path is not None:
             break
         grown_fully = True
     else:
-        return SeededResult(labels, seeds, edges, None, None, steps, grown_fully)
-    steps += len(seed_path)  # the search over the seed graph, one step per hop
-    path = _recover(seed_path, edges, labels, dist, offsets) if len(seed_path) > 1 else [start]
-    return SeededResult(labels, seeds, edges, seed_path, path, steps,
-                        grown_fully)
+        return SeededResult(g.labels, seeds, g.edges, None, None, g.steps, grown_fully)
+    steps = g.steps + len(seed_path)  # the search over the seed graph, one step per hop
+    return SeededResult(g.labels, seeds, g.edges, seed_path, g.recover(seed_path), steps, grown_fully)
 
 
-def _graph_path(n: int, edges, start: int, goal: int) -> list[int] | None:
+class SeedGraph:
+    """The seeded search split as a multi-query planner splits it: seeds every ``spacing``
+    cells grown once per free space (to ``radius``, then on until every cell reachable from
+    a seed is owned, so the graph's connectivity is the free space's), and each query
+    only walks from its start down to the owning seed, over the seed graph, and up to
+    its goal.  ``build_steps`` counts the growth's parallel steps."""
+
+    def __init__(self, free: np.ndarray, spacing: int = 10, radius: int = 8):
+        self.free = free
+        self._g = _Growth(free, _grid_seeds(free, spacing))
+        self._g.grow(radius)
+        self._g.connect()
+        self._g.grow(None)
+        self._g.connect()
+        self.build_steps = self._g.steps
+        n = len(self._g.seeds)
+        self._adj: dict[int, list[int]] = {k: [] for k in range(n)}
+        for a, b in self._g.edges:
+            self._adj[a].append(b)
+            self._adj[b].append(a)
+
+    def path(self, start: tuple[int, ...], goal: tuple[int, ...]) -> tuple[list[tuple[int, ...]] | None, int]:
+        """(cells from start to goal or None, hops over the seed graph).  Falls back to a
+        single-query :func:`seeded_search` when start or goal lies in a pocket of free
+        space that holds no seed."""
+        g = self._g
+        if not self.free[start] or not self.free[goal]:
+            return None, 0
+        a, b = int(g.labels[start]), int(g.labels[goal])
+        if a == UNSEEN or b == UNSEEN:
+            found = seeded_search(self.free, start, goal)
+            return found.path, found.steps
+        seed_path = _graph_path(len(g.seeds), g.edges, a, b, self._adj)
+        if seed_path is None:
+            return None, 0
+        cells = _to_seed(start, g.labels, g.dist, g.offsets) + g.recover(seed_path)[1:] + \
+            _to_seed(goal, g.labels, g.dist, g.offsets)[::-1][1:]
+        return _without_loops(cells), len(seed_path)
+
+
+def _without_loops(cells: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
+    """The path with every revisit cut out (the walk down to a seed and back up again)."""
+    out: list[tuple[int, ...]] = []
+    where: dict[tuple[int, ...], int] = {}
+    for c in cells:
+        if c in where:
+            k = where[c]
+            for gone in out[k + 1:]:
+                del where[gone]
+            del out[k + 1:]
+            continue
+        where[c] = len(out)
+        out.append(c)
+    return out
+
+
+def _graph_path(n: int, edges, start: int, goal: int, adj: dict[int, list[int]] | None = None) -> list[int] | None:
     """Breadth-first search over the seed graph."""
-    adj: dict[int, list[int]] = {k: [] for k in range(n)}
-    for a, b in edges:
-        adj[a].append(b)
-        adj[b].append(a)
+    if adj is None:
+        adj = {k: [] for k in range(n)}
+        for a, b in edges:
+            adj[a].append(b)
+            adj[b].append(a)
     prev = {start: start}
     queue = [start]
     for node in queue:
