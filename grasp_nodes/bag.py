@@ -119,6 +119,8 @@ class BagRecorder:
 
     def close(self) -> Path:
         self._writer.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())  # on disk before it takes its final name
         self._file.close()
         os.replace(self._tmp, self.path)  # complete or absent
         return self.path
@@ -128,3 +130,18 @@ class BagRecorder:
             self._file.close()
         finally:
             self._tmp.unlink(missing_ok=True)
+
+
+def sweep_partial_bags(folder: str | Path) -> list[Path]:
+    """Delete the partial bags in ``folder`` left by recorders whose process is gone (killed
+    while recording); returns what was deleted."""
+    gone = []
+    for p in Path(folder).glob(".*.partial"):
+        try:
+            pid = int(p.name.rsplit(".", 2)[-2])
+        except ValueError:
+            continue
+        if not Path(f"/proc/{pid}").exists():
+            p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone

@@ -47,8 +47,9 @@ def cmd_plan(args) -> int:
 
     robot, scene = _load(args.scene)
     faces = _parse_faces(args.faces)
-    check_request(scene, args.object, faces)
+    check_request(scene, args.object, None)
     target = args.object or default_target(robot, scene)
+    check_request(scene, target, faces)
     cmap = load_or_build(robot, REPO_ROOT / "build" / "cache")
     result = plan_grasp(robot, scene, cmap, target, faces, args.budget,
                         progress=lambda s: print(f"  {s}", file=sys.stderr))
@@ -66,7 +67,7 @@ def cmd_plan(args) -> int:
     print("times    " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in result.timings.items()))
     print(f"bag      {bag}")
     if args.json:
-        _write_json(args.json, result_to_json(robot, scene, result))
+        _write_json(args.json, result_to_json(robot, scene.friction, result))
         print(f"json     {args.json}")
     if args.png:
         from .viz.plan_plot import draw_plan
@@ -407,19 +408,26 @@ def cmd_call(args) -> int:
             print(f"grasp call: error: {ifc.PLAN_GRASP.name} is not available (is `grasp serve` running?)", file=sys.stderr)
             return EXIT_BAD_INPUT
         req = ifc.interface_class(ifc.PLAN_GRASP.type).Request(object_id=args.object or "", faces=faces or [],
-                                                               time_budget=float(args.budget))
+                                                               time_budget=float(args.budget),
+                                                               bag_name=args.bag_name or "")
+        # Subscribed before the call: the latched result of an earlier plan arrives first and
+        # is told from this one's by its stage times.
+        results = []
+        ifc.subscription(node, ifc.RESULT, results.append)
         future = cli.call_async(req)
         rclpy.spin_until_future_complete(node, future, timeout_sec=args.budget + 15.0)
         if not future.done():
             print("grasp call: error: no answer within the time budget", file=sys.stderr)
             return EXIT_NO_PLAN
         ans = future.result()
-        got = []
-        sub = ifc.subscription(node, ifc.RESULT, got.append)
+
+        def mine():
+            return [r for r in results if list(r.stage_times) == list(ans.stage_times) and r.message == ans.message]
+
         end = _time.monotonic() + 5.0
-        while not got and _time.monotonic() < end:
+        while ans.error_code != -4 and not mine() and _time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.1)
-        node.destroy_subscription(sub)
+        got = mine()
     finally:
         rclpy.try_shutdown()
     print(f"code {ans.error_code}: {ans.message}" + (f" (stage {ans.stage})" if ans.stage else ""))
@@ -428,10 +436,17 @@ def cmd_call(args) -> int:
     if args.bag and ans.bag_path:
         shutil.copyfile(ans.bag_path, args.bag)
         print(f"copied to {args.bag}")
-    if args.json:
-        _write_json(args.json, _answer_json(ans, got[-1] if got else None))
+    if args.json and ans.error_code != -4:  # a refused request has no plan to write, as `grasp plan`
+        if not got:
+            print("grasp call: error: /grasp/result was not received; no JSON written", file=sys.stderr)
+            return EXIT_NO_PLAN
+        from .convert import result_from_answer
+        from .core.pipeline import result_to_json
+        from .core.robot import RobotModel
+
+        _write_json(args.json, result_to_json(RobotModel(), got[-1].friction, result_from_answer(ans, got[-1])))
         print(f"json {args.json}")
-    if ans.error_code < 0 and ans.error_code in (-2, -4):
+    if ans.error_code == -4:
         return EXIT_BAD_INPUT
     return EXIT_OK if ans.error_code == 1 else EXIT_NO_PLAN
 
@@ -503,42 +518,6 @@ def cmd_render(args) -> int:
         result.arm_path = np.array([p.positions for p in msgs["/grasp/arm_path"].points])
     print(f"wrote {draw_plan(robot, scene, result, args.png)}")
     return EXIT_OK
-
-
-def _answer_json(ans, result_msg) -> dict:
-    """The JSON contract of `grasp plan`, from a /plan_grasp answer and its latched result."""
-    from .core.robot import RobotModel
-
-    robot = RobotModel()
-
-    def rows(traj):
-        return [list(p.positions) for p in traj.points]
-
-    c = result_msg.contacts if result_msg is not None else None
-    contacts = {"fingers": ["left", "right", "thumb"], "faces": [], "points": [], "normals": [], "region_sizes": [],
-                "plane": {"normal": [], "offset": 0.0}, "focus": None}
-    if c is not None and len(c.points) == 3 and ans.error_code == 1:
-        contacts = {"fingers": ["left", "right", "thumb"], "faces": list(c.faces),
-                    "points": [[p.x, p.y, p.z] for p in c.points], "normals": [[n.x, n.y, n.z] for n in c.normals],
-                    "region_sizes": list(c.region_sizes),
-                    "plane": {"normal": [c.plane_normal.x, c.plane_normal.y, c.plane_normal.z], "offset": c.plane_offset},
-                    "focus": None if c.focus_at_infinity else [c.focus.x, c.focus.y, c.focus.z]}
-    return {"scene": result_msg.scene if result_msg else "", "object": result_msg.object_id if result_msg else "",
-            "code": ans.error_code, "message": ans.message, "stage": ans.stage,
-            "timings": dict(zip(ans.stage_names, ans.stage_times)),
-            "friction": _scene_friction(result_msg), "fingertip_radius": robot.fingertip_radius,
-            "joint_names": list(robot.joint_names), "contacts": contacts,
-            "final_state": list(ans.final_state.position), "approach": rows(ans.approach), "arm_path": rows(ans.arm_path),
-            "rejections": [{"stage": r.stage, "candidate": r.candidate, "reason": r.reason} for r in ans.rejections]}
-
-
-def _scene_friction(result_msg) -> float:
-    from .core.paths import SCENES_DIR
-    from .core.world import load_scene
-
-    name = result_msg.scene if result_msg else "default"
-    path = SCENES_DIR / f"{name}.yaml"
-    return load_scene(path).friction if path.is_file() else float("nan")
 
 
 def cmd_node(args) -> int:
@@ -624,6 +603,7 @@ def build_parser() -> argparse.ArgumentParser:
     sc2.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
     sc2.add_argument("--wait", type=float, default=30.0, help="how long to wait for the service, s")
     sc2.add_argument("--bag", help="copy the recorded bag here")
+    sc2.add_argument("--bag-name", help="file name (*.mcap) for the bag in the planner's bag folder")
     sc2.add_argument("--json", help="write the plan as JSON (the `grasp plan` contract)")
     sc2.set_defaults(func=cmd_call)
 

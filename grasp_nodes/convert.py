@@ -253,7 +253,7 @@ def plan_messages(robot, scene, result, stamp=None) -> dict:
                       object_id=result.object_id, stage_names=list(result.timings),
                       stage_times=[float(v) for v in result.timings.values()],
                       rejections=[StageRejection(stage=r.stage, candidate=int(r.candidate), reason=r.reason)
-                                  for r in result.rejections])
+                                  for r in result.rejections], friction=float(scene.friction))
     palm_path = None
     res.contacts.region_sizes = [0.0] * 3  # no empty float64 sequences (see joint_state_from_q)
     res.contacts.effective_friction = [0.0] * 3
@@ -272,3 +272,21 @@ def plan_messages(robot, scene, result, stamp=None) -> dict:
     msgs[ifc.RESULT] = res
     msgs[ifc.MARKERS] = plan_markers(robot, scene, result, palm_path)
     return msgs
+
+
+def result_from_answer(answer, result_msg):
+    """A core PlanResult from a /plan_grasp answer and the latched /grasp/result (for the
+    JSON of `grasp call`, written by the same code as `grasp plan`'s)."""
+    from .core.feasibility.stage import Rejection
+    from .core.pipeline import PlanResult
+
+    def rows(traj):
+        return np.array([p.positions for p in traj.points]) if traj.points else None
+
+    ok = answer.error_code == 1
+    return PlanResult(
+        result_msg.scene, result_msg.object_id, answer.error_code, answer.message, answer.stage,
+        dict(zip(answer.stage_names, answer.stage_times)),
+        candidate_from_msg(result_msg.contacts, result_msg.object_id) if ok else None,
+        np.array(answer.final_state.position) if ok else None, rows(answer.approach), rows(answer.arm_path),
+        [Rejection(r.stage, r.candidate, r.reason) for r in answer.rejections])

@@ -122,8 +122,8 @@ def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str 
     return result
 
 
-def result_to_json(robot: RobotModel, scene: Scene, r: PlanResult) -> dict:
-    """The plan in the JSON contract of `grasp plan --json`."""
+def result_to_json(robot: RobotModel, friction: float, r: PlanResult) -> dict:
+    """The plan in the JSON contract of `grasp plan --json` (and `grasp call --json`)."""
     def rows(a):
         return [] if a is None else np.round(np.atleast_2d(a), 9).tolist()
 
@@ -138,7 +138,7 @@ def result_to_json(robot: RobotModel, scene: Scene, r: PlanResult) -> dict:
     return {
         "scene": r.scene, "object": r.object_id, "code": r.code, "message": r.message, "stage": r.stage,
         "timings": {k: round(v, 6) for k, v in r.timings.items()},
-        "friction": scene.friction, "fingertip_radius": robot.fingertip_radius,
+        "friction": friction, "fingertip_radius": robot.fingertip_radius,
         "joint_names": list(robot.joint_names),
         "contacts": contacts,
         "final_state": [] if r.final_state is None else np.round(r.final_state, 9).tolist(),
@@ -149,11 +149,19 @@ def result_to_json(robot: RobotModel, scene: Scene, r: PlanResult) -> dict:
 
 
 def check_request(scene: Scene, object_id: str | None, faces) -> None:
-    """Refuse a request naming an unknown object or a malformed face list (InvalidRequestError)."""
+    """Refuse a request naming an unknown object, or a face list that is not three faces of
+    that object (of the default target when no object is named) (InvalidRequestError)."""
     if object_id is not None and object_id not in scene.object_ids:
         raise InvalidRequestError(f"no object '{object_id}' in scene '{scene.name}' (objects: {', '.join(scene.object_ids)})")
-    if faces is not None and len(faces) != 3:
+    if faces is None:
+        return
+    if len(faces) != 3:
         raise InvalidRequestError(f"give three face indices (left, right, thumb), got {len(faces)}")
+    if object_id is not None:
+        n = len(scene.object(object_id).solid.faces)
+        bad = [int(f) for f in faces if not 0 <= int(f) < n]
+        if bad:
+            raise InvalidRequestError(f"faces {bad} out of range: object '{object_id}' has faces 0..{n - 1}")
 
 
 __all__ = ["PlanResult", "plan_grasp", "result_to_json", "check_request", "GraspError"]

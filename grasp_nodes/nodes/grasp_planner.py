@@ -20,11 +20,11 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.node import Node
 
 from .. import interfaces as ifc
-from ..bag import BagRecorder
+from ..bag import BagRecorder, sweep_partial_bags
 from ..convert import candidate_from_msg, joint_state_from_q, plan_messages
 from ..core.errors import GraspError, InvalidRequestError
 from ..core.feasibility.stage import Rejection
-from ..core.paths import BAGS_DIR
+from ..core.paths import BAGS_DIR, bag_file_in
 from ..core.pipeline import PLANNING_FAILED, SUCCESS, TIMED_OUT, PlanResult, check_request
 from ..core.selection import default_target
 from .common import declare_float, declare_int, declare_scene, declare_string, load_world
@@ -54,6 +54,8 @@ class GraspPlannerNode(Node):
         self._stage_clients = {s: ifc.client(self, srv, callback_group=group) for s, srv in STAGE_SERVICES.items()}
         self._pubs = {t: ifc.publisher(self, t) for t in ifc.PLAN_TOPICS}
         self._service = ifc.service(self, ifc.PLAN_GRASP, self.on_plan, callback_group=MutuallyExclusiveCallbackGroup())
+        for p in sweep_partial_bags(self._bag_dir()):
+            self.get_logger().warning(f"removed a partial bag left by a killed recorder: {p.name}")
         self.get_logger().info(f"grasp planner ready on scene '{self.scene.name}'")
 
     # ------------------------------------------------------------- calls
@@ -79,8 +81,10 @@ class GraspPlannerNode(Node):
             if not np.isfinite(budget) or budget <= 0 or budget > 3600:
                 raise InvalidRequestError(f"time_budget must be in (0, 3600] s, got {request.time_budget}")
             faces = list(request.faces) or None
-            check_request(self.scene, request.object_id or None, faces)
+            check_request(self.scene, request.object_id or None, None)
             target = request.object_id or default_target(self.robot, self.scene)
+            check_request(self.scene, target, faces)
+            bag = bag_file_in(self._bag_dir(), request.bag_name) if request.bag_name else None
         except GraspError as exc:
             response.error_code, response.message = exc.code, exc.message
             return response
@@ -90,7 +94,7 @@ class GraspPlannerNode(Node):
         except StageTimeout as exc:
             result.code, result.stage, result.message = TIMED_OUT, exc.stage, exc.message
         result.timings["total"] = time.monotonic() - t0
-        self._answer(result, response)
+        self._answer(result, response, bag)
         return response
 
     def _plan(self, result: PlanResult, target: str, faces, deadline: float) -> None:
@@ -137,9 +141,12 @@ class GraspPlannerNode(Node):
             return
         result.message = f"no candidate of {len(ans.candidates)} survived; last: {result.message}"
 
-    def _answer(self, result: PlanResult, response) -> None:
+    def _bag_dir(self) -> Path:
+        return Path(self.get_parameter("bag_dir").value)
+
+    def _answer(self, result: PlanResult, response, bag: Path | None) -> None:
         msgs = plan_messages(self.robot, self.scene, result, self.get_clock().now().to_msg())
-        bag = Path(self.get_parameter("bag_dir").value) / (
+        bag = bag or self._bag_dir() / (
             f"{self.scene.name}_{result.object_id}_{time.strftime('%Y%m%d-%H%M%S')}_{time.monotonic_ns() % 10**6:06d}.mcap")
         rec = BagRecorder(bag)
         try:

@@ -8,3 +8,4 @@ string[] stage_names             # contacts, wrist, approach, path, total
 float64[] stage_times            # s
 ContactCandidate contacts        # face mapping, grasp plane, focus point, contact regions
 StageRejection[] rejections
+float64 friction                 # the scene's Coulomb friction coefficient

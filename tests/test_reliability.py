@@ -1,0 +1,134 @@
+"""Reliability through the graph (issue 8): bad requests, bag names, determinism, faults.
+
+Every node runs as its own process in the test's own ROS domain on loopback; every call
+has a timeout.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from conftest import REPO, grasp_cmd
+from test_plan_cli import _read_bag
+
+from grasp_nodes import interfaces as ifc
+from grasp_nodes.core.geometry import rot_x, transform
+
+STAGE_SERVICES = {"contact_synthesizer": ifc.SYNTHESIZE_CONTACTS, "wrist_feasibility": ifc.WRIST_FEASIBILITY,
+                  "approach_planner": ifc.PLAN_APPROACH, "cspace_planner": ifc.PLAN_ARM_PATH}
+R = None  # PlanGrasp, once the interfaces are importable
+
+
+def planner_params(tmp_path: Path, **values) -> Path:
+    """A grasp_planner parameter file: the shipped defaults with ``values`` over them."""
+    params = yaml.safe_load((REPO / "config" / "nodes" / "grasp_planner.yaml").read_text())
+    params["grasp_planner"]["ros__parameters"].update(values)
+    path = tmp_path / "grasp_planner.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+def start_graph(graph, tmp_path: Path, **planner_values):
+    """The five nodes as processes, every service up; returns (processes, /plan_grasp client)."""
+    procs = {n: graph.start(n) for n in STAGE_SERVICES}
+    procs["grasp_planner"] = graph.start("grasp_planner", "--params", str(planner_params(tmp_path, **planner_values)))
+    g = graph.client
+    cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=90.0)
+    for name, srv in STAGE_SERVICES.items():
+        g.client(srv, procs[name], timeout=90.0)
+    return procs, cli
+
+
+def plan_request(**fields):
+    return ifc.interface_class(ifc.PLAN_GRASP.type).Request(**fields)
+
+
+def test_bad_requests_get_one_clear_error_and_the_graph_keeps_serving(graph, tmp_path, robot, default_scene):
+    bags = tmp_path / "bags"
+    bags.mkdir()
+    outside = tmp_path / "outside.mcap"
+    (bags / "link.mcap").symlink_to(outside)
+    procs, cli = start_graph(graph, tmp_path, bag_dir=str(bags))
+    g = graph.client
+    cases = [
+        (dict(object_id="no_such_object"), "no_such_object"),
+        (dict(object_id="block_a", faces=[0, 1]), "three face indices"),
+        (dict(object_id="block_a", faces=[0, 99, 2]), "[99] out of range"),
+        (dict(object_id="block_a", faces=[-1, 0, 2]), "[-1] out of range"),
+        (dict(object_id="block_a", time_budget=math.nan), "time_budget"),
+        (dict(object_id="block_a", time_budget=math.inf), "time_budget"),
+        (dict(object_id="block_a", time_budget=-1.0), "time_budget"),
+        (dict(object_id="block_a", time_budget=1e9), "time_budget"),
+        (dict(object_id="block_a", bag_name="../escape.mcap"), "not a plain file name"),
+        (dict(object_id="block_a", bag_name=str(tmp_path / "abs.mcap")), "not a plain file name"),
+        (dict(object_id="block_a", bag_name="sub/dir.mcap"), "not a plain file name"),
+        (dict(object_id="block_a", bag_name="link.mcap"), "never overwritten"),  # a symlink out
+        (dict(object_id="block_a", bag_name="plan.txt"), "must end in .mcap"),
+    ]
+    for fields, words in cases:
+        ans = g.call(cli, plan_request(**fields), timeout=15.0)
+        assert ans.error_code == -4 and words in ans.message, (fields, ans.error_code, ans.message)
+        assert all(p.alive() for p in procs.values())
+    assert not outside.exists() and sorted(p.name for p in bags.iterdir()) == ["link.mcap"]  # nothing recorded
+
+    # The graph still plans, into the bag named.
+    ans = g.call(cli, plan_request(object_id="block_a", time_budget=60.0, bag_name="mine.mcap"), timeout=70.0)
+    assert ans.error_code == 1, ans.message
+    assert Path(ans.bag_path) == bags / "mine.mcap" and set(_read_bag(bags / "mine.mcap")) == {
+        t.name for t in ifc.PLAN_TOPICS}
+    again = g.call(cli, plan_request(object_id="block_a", bag_name="mine.mcap"), timeout=15.0)
+    assert again.error_code == -4 and "never overwritten" in again.message
+
+    # The C-space planner refuses bad joint states and says which end is wrong.
+    P = ifc.interface_class(ifc.PLAN_ARM_PATH.type)
+    path_cli = g.client(ifc.PLAN_ARM_PATH, procs["cspace_planner"])
+    from grasp_nodes.convert import joint_state_from_q
+
+    names = robot.joint_names
+    start = robot.full_q(default_scene.start_arm)
+    goal = robot.full_q([1.0, 0.4, -2.6, 0.0, 0.0, 0.0])
+    nan_start = start.copy()
+    nan_start[2] = math.nan
+    past_limit = start.copy()
+    past_limit[1] = robot.upper[1] + 0.2
+    into_table = robot.full_q(robot.arm_ik(transform(rot_x(np.pi), [0.6, -0.3, 0.375]))[0])
+    for s, q, code, failure, words in [
+        (nan_start, goal, -4, "", "non-finite"),
+        (past_limit, goal, 99999, "start", "joint limits"),
+        (into_table, goal, 99999, "start", "in collision"),
+        (start, into_table, 99999, "goal", "in collision"),
+    ]:
+        ans = g.call(path_cli, P.Request(start=joint_state_from_q(s, names), goal=joint_state_from_q(q, names)))
+        assert ans.error_code == code and ans.failure == failure and words in ans.message, (ans.failure, ans.message)
+    ans = g.call(path_cli, P.Request(start=joint_state_from_q(start, names), goal=joint_state_from_q(goal, names)))
+    assert ans.error_code == 1 and len(ans.path.points) > 2
+    assert all(p.alive() for p in procs.values())
+
+
+def test_same_request_same_plan_through_the_graph_and_in_process(graph, tmp_path, ros_env):
+    """Determinism: /plan_grasp twice through the graph and `grasp plan` in one process give
+    the same JSON, timings apart."""
+    start_graph(graph, tmp_path, bag_dir=str(tmp_path / "bags"))
+    plans = []
+    for k in range(2):
+        out = tmp_path / f"call{k}.json"
+        r = grasp_cmd("call", "--object", "block_a", "--json", str(out), "--wait", "60", env=ros_env, timeout=120)
+        assert r.returncode == 0, r.stdout + r.stderr
+        plans.append(json.loads(out.read_text()))
+    out = tmp_path / "plan.json"
+    r = grasp_cmd("plan", "--object", "block_a", "--bag", str(tmp_path / "plan.mcap"), "--json", str(out), timeout=300)
+    assert r.returncode == 0, r.stderr
+    plans.append(json.loads(out.read_text()))
+    for p in plans:
+        p.pop("timings")
+    assert plans[0] == plans[1]
+    assert plans[0] == plans[2]
