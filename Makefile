@@ -28,8 +28,8 @@ test: setup
 	$(BIN)/python -m pytest -q
 
 test-slow: setup
-	# pytest exits 5 when no test carries the marker: not a failure
-	$(BIN)/python -m pytest -m slow; s=$$?; if [ $$s -eq 5 ]; then exit 0; else exit $$s; fi
+	# pytest exits 5 when no test carries the marker: not a failure; -s shows the load figures
+	$(BIN)/python -m pytest -m slow -s -q; s=$$?; if [ $$s -eq 5 ]; then exit 0; else exit $$s; fi
 
 bench: setup
 	$(BIN)/python -m bench

@@ -335,10 +335,14 @@ def cmd_serve(args) -> int:
 
     _load(args.scene)
     if args.single_process:
-        return _serve_single(args.scene)
+        return _serve_single(args.scene, args.bag_dir)
     exe = Path(sys.argv[0]).resolve() if Path(sys.argv[0]).name == "grasp" else None
     cmd = [str(exe)] if exe else [sys.executable, "-m", "grasp_nodes.cli"]
-    procs = {n: subprocess.Popen([*cmd, "node", n, "--scene", args.scene]) for n in GRAPH}
+    def start(name: str) -> subprocess.Popen:
+        extra = ["--bag-dir", args.bag_dir] if args.bag_dir and name == "grasp_planner" else []
+        return subprocess.Popen([*cmd, "node", name, "--scene", args.scene, *extra])
+
+    procs = {n: start(n) for n in GRAPH}
     print(f"graph started: {', '.join(f'{n} (pid {p.pid})' for n, p in procs.items())}; Ctrl-C stops it", flush=True)
     stop = {"now": False}
 
@@ -351,8 +355,8 @@ def cmd_serve(args) -> int:
         while not stop["now"]:
             for name, p in list(procs.items()):
                 if p.poll() is not None:
-                    print(f"{name} exited with {p.returncode}; restarting it", flush=True)
-                    procs[name] = subprocess.Popen([*cmd, "node", name, "--scene", args.scene])
+                    procs[name] = start(name)
+                    print(f"{name} exited with {p.returncode}; restarted it (pid {procs[name].pid})", flush=True)
             _time.sleep(0.5)
     finally:
         for p in procs.values():
@@ -366,7 +370,7 @@ def cmd_serve(args) -> int:
     return EXIT_OK
 
 
-def _serve_single(scene_path: str) -> int:
+def _serve_single(scene_path: str, bag_dir: str | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
@@ -376,7 +380,7 @@ def _serve_single(scene_path: str) -> int:
     from .nodes.grasp_planner import GraspPlannerNode
     from .nodes.wrist_feasibility import WristFeasibilityNode
 
-    rclpy.init()
+    rclpy.init(args=["grasp", "--ros-args", "-p", f"bag_dir:={Path(bag_dir).resolve()}"] if bag_dir else None)
     try:
         ex = MultiThreadedExecutor(num_threads=6)
         for factory in (ContactSynthesizerNode, WristFeasibilityNode, ApproachPlannerNode, _configured, GraspPlannerNode):
@@ -535,6 +539,10 @@ def cmd_node(args) -> int:
         if not Path(params).is_file():
             raise InvalidRequestError(f"--params: {params} not found")
         common.ROS_ARGS[:] = ["--ros-args", "--params-file", params]
+    if args.bag_dir:
+        if args.name != "grasp_planner":
+            raise InvalidRequestError("--bag-dir: only grasp_planner records bags")
+        common.ROS_ARGS[:] = (common.ROS_ARGS or ["--ros-args"]) + ["-p", f"bag_dir:={Path(args.bag_dir).resolve()}"]
     importlib.import_module(f".nodes.{args.name}", __package__).main(args.scene)
     return EXIT_OK
 
@@ -595,6 +603,7 @@ def build_parser() -> argparse.ArgumentParser:
     sv2 = sub.add_parser("serve", help="start the graph: every stage node and grasp_planner, until Ctrl-C")
     sv2.add_argument("--scene", default=str(DEFAULT_SCENE))
     sv2.add_argument("--single-process", action="store_true", help="all nodes in one process and executor")
+    sv2.add_argument("--bag-dir", help="where grasp_planner records plans (default: bags/)")
     sv2.set_defaults(func=cmd_serve)
 
     sc2 = sub.add_parser("call", help="call /plan_grasp on a running graph")
@@ -629,6 +638,7 @@ def build_parser() -> argparse.ArgumentParser:
     sn.add_argument("name", choices=NODES)
     sn.add_argument("--scene", default=str(DEFAULT_SCENE))
     sn.add_argument("--params", help="ROS 2 parameter file (default: config/nodes/NAME.yaml)")
+    sn.add_argument("--bag-dir", help="grasp_planner: where plans are recorded (default: bags/)")
     sn.set_defaults(func=cmd_node)
     return p
 

@@ -78,12 +78,23 @@ def subscription(node, topic: Topic, callback, **kwargs):
     return node.create_subscription(interface_class(topic.type), topic.name, callback, qos_profile(topic.qos), **kwargs)
 
 
+def service_qos():
+    """Requests and responses are kept until taken (KEEP_ALL, reliable).  ROS's default keeps
+    the last 10: under 50 concurrent /plan_grasp calls the server dropped all but a dozen."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 def service(node, srv: Service, callback, **kwargs):
-    return node.create_service(interface_class(srv.type), srv.name, callback, **kwargs)
+    """A service server for ``srv`` with :func:`service_qos`."""
+    return node.create_service(interface_class(srv.type), srv.name, callback, qos_profile=service_qos(), **kwargs)
 
 
 def client(node, srv: Service, **kwargs):
-    return node.create_client(interface_class(srv.type), srv.name, **kwargs)
+    """A client of ``srv`` with :func:`service_qos`."""
+    return node.create_client(interface_class(srv.type), srv.name, qos_profile=service_qos(), **kwargs)
 
 
 PLAN_TOPICS = (CONTACTS, FINAL_STATE, APPROACH, ARM_PATH, RESULT, MARKERS, ROBOT_DESCRIPTION)  # recorded in every bag

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import threading
 import time
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import REPO, grasp_cmd
+from conftest import REPO, NodeProcess, grasp_cmd
 from test_plan_cli import _read_bag
 
 from grasp_nodes import interfaces as ifc
@@ -25,7 +26,6 @@ from grasp_nodes.core.geometry import rot_x, transform
 
 STAGE_SERVICES = {"contact_synthesizer": ifc.SYNTHESIZE_CONTACTS, "wrist_feasibility": ifc.WRIST_FEASIBILITY,
                   "approach_planner": ifc.PLAN_APPROACH, "cspace_planner": ifc.PLAN_ARM_PATH}
-R = None  # PlanGrasp, once the interfaces are importable
 
 
 def planner_params(tmp_path: Path, **values) -> Path:
@@ -132,3 +132,135 @@ def test_same_request_same_plan_through_the_graph_and_in_process(graph, tmp_path
         p.pop("timings")
     assert plans[0] == plans[1]
     assert plans[0] == plans[2]
+
+
+class Serve:
+    """`grasp serve` in the background, its output collected line by line."""
+
+    def __init__(self, env, *args: str):
+        import subprocess
+        import sys
+
+        exe = Path(sys.executable).parent / "grasp"
+        self.proc = subprocess.Popen([str(exe), "serve", *args], env=env, cwd=REPO, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def wait_for(self, pattern: str, timeout: float) -> re.Match:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for line in list(self.lines):
+                m = re.search(pattern, line)
+                if m:
+                    return m
+            time.sleep(0.1)
+        raise AssertionError(f"`grasp serve` never printed {pattern!r}:\n{''.join(self.lines)}")
+
+    def pids(self) -> dict[str, int]:
+        line = self.wait_for(r"graph started: ", 30).string
+        return {n: int(p) for n, p in re.findall(r"(\w+) \(pid (\d+)\)", line)}
+
+    def stop(self):
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout=30)
+        except Exception:
+            self.proc.kill()
+            self.proc.wait()
+
+
+@pytest.mark.slow
+def test_stage_killed_in_the_middle_of_a_call_then_restarted(ros_env, tmp_path):
+    """The approach planner is frozen (SIGSTOP) before the call reaches it and killed (SIGKILL)
+    while the planner waits on it: the answer names the stage within the budget; `grasp serve`
+    restarts the stage and the next call succeeds."""
+    from conftest import GraphClient
+
+    serve = Serve(ros_env, "--bag-dir", str(tmp_path / "bags"))
+    client = GraphClient("fault_client")
+    try:
+        pids = serve.pids()
+        holder = NodeProcess.__new__(NodeProcess)
+        holder.proc = serve.proc
+        cli = client.client(ifc.PLAN_GRASP, holder, timeout=90.0)
+        first = client.call(cli, plan_request(object_id="block_a", time_budget=90.0), timeout=100.0)
+        assert first.error_code == 1, first.message  # every stage is up
+
+        victim = pids["approach_planner"]
+        os.kill(victim, signal.SIGSTOP)
+        killer = threading.Timer(1.5, os.kill, (victim, signal.SIGKILL))
+        killer.start()
+        t0 = time.monotonic()
+        ans = client.call(cli, plan_request(object_id="block_a", time_budget=8.0), timeout=20.0)
+        took = time.monotonic() - t0
+        killer.join()
+        assert ans.error_code != 1 and ans.stage == "approach" and "approach" in ans.message, ans.message
+        assert took < 8.0 + 2.0, took
+
+        restarted = serve.wait_for(r"approach_planner exited with -9; restarted it \(pid (\d+)\)", 30)
+        assert int(restarted.group(1)) != victim
+        again = client.call(cli, plan_request(object_id="block_a", time_budget=90.0), timeout=100.0)
+        assert again.error_code == 1, again.message + "".join(serve.lines)
+        assert again.final_state.position.tolist() == first.final_state.position.tolist()
+    finally:
+        client.close()
+        serve.stop()
+
+
+def _poll_for_partial(folder: Path, victim: NodeProcess, stop: threading.Event, seen: list) -> None:
+    """Kill ``victim`` with SIGKILL the moment a partial bag appears in ``folder``."""
+    while not stop.is_set():
+        if any(n.endswith(".partial") for n in os.listdir(folder)):
+            victim.proc.send_signal(signal.SIGKILL)
+            seen.append(time.monotonic())
+            return
+        time.sleep(0.0005)
+
+
+@pytest.mark.slow
+def test_planner_killed_while_recording_leaves_every_bag_whole(graph, tmp_path):
+    """SIGKILL the planner while a bag is being written: no file under a final bag name is
+    truncated, every earlier bag reads back in full with rosbags, the partial file is swept
+    when the planner starts again, and planning goes on."""
+    bags = tmp_path / "bags"
+    bags.mkdir()
+    procs, cli = start_graph(graph, tmp_path, bag_dir=str(bags))
+    g = graph.client
+    for _ in range(2):  # the earlier bags
+        assert g.call(cli, plan_request(object_id="block_a", time_budget=60.0), timeout=70.0).error_code == 1
+    earlier = sorted(bags.glob("*.mcap"))
+    assert len(earlier) == 2
+    params = planner_params(tmp_path, bag_dir=str(bags))
+    kills = 0
+    for _ in range(5):  # the moment a partial bag exists is a few ms; try until it is caught
+        stop, seen = threading.Event(), []
+        watcher = threading.Thread(target=_poll_for_partial, args=(bags, procs["grasp_planner"], stop, seen))
+        watcher.start()
+        future = cli.call_async(plan_request(object_id="block_a", time_budget=60.0))
+        g.executor.spin_until_future_complete(future, timeout_sec=20.0)
+        stop.set()
+        watcher.join()
+        if seen:
+            kills += 1
+            procs["grasp_planner"].proc.wait(timeout=10)
+        for bag in bags.glob("*.mcap"):  # every final name holds a whole bag
+            assert set(_read_bag(bag)) == {t.name for t in ifc.PLAN_TOPICS}, bag
+        if seen:
+            break
+    assert kills == 1, "the planner was never caught recording"
+    assert set(earlier) <= set(bags.glob("*.mcap"))
+    for bag in earlier:
+        assert set(_read_bag(bag)) == {t.name for t in ifc.PLAN_TOPICS}
+
+    # Started again, the planner sweeps the dead recorder's partial bag and plans on.
+    procs["grasp_planner"] = graph.start("grasp_planner", "--params", str(params))
+    cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=90.0)
+    ans = g.call(cli, plan_request(object_id="block_a", time_budget=60.0), timeout=70.0)
+    assert ans.error_code == 1, ans.message
+    assert not list(bags.glob(".*.partial"))
+    assert set(_read_bag(Path(ans.bag_path))) == {t.name for t in ifc.PLAN_TOPICS}
