@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from grasp_nodes.core.cspace.search import SeedGraph, repulsion, seeded_search, wavefront
+from grasp_nodes.core.cspace.search import SeedGraph, local_control, repulsion, seeded_search, wavefront
 
 
 def _valid(path, free):
@@ -55,12 +55,34 @@ def test_one_seed_graph_answers_many_queries_exactly_when_connected(shape, densi
         cells = np.argwhere(free)
         for _ in range(40):
             s, g = (tuple(int(v) for v in cells[k]) for k in rng.choice(len(cells), 2, replace=False))
-            path, _ = graph.path(s, g)
+            path, _, _ = graph.path(s, g)
             assert (path is not None) == (comp[s] == comp[g])
             if path is not None:
                 _valid(path, free)
                 assert path[0] == s and path[-1] == g
                 assert len(set(path)) == len(path)  # no cell visited twice
+
+
+def test_local_control_between_seeds_stays_free_in_three_dimensions():
+    """The repulsion-field local control of 5.3 on 3-D grids: every cell it visits is free,
+    it runs from start to goal, and in open space it moves straight (fewer cells than the
+    face-by-face grid path)."""
+    rng = np.random.default_rng(11)
+    open_grid = np.ones((40, 20, 20), dtype=bool)
+    cells, seeds, _ = SeedGraph(open_grid, 5, 4).path((1, 1, 1), (38, 18, 18))
+    straight = local_control(open_grid, seeds, cells)
+    assert straight[0] == (1, 1, 1) and straight[-1] == (38, 18, 18) and len(straight) < len(cells)
+    for _ in range(10):
+        free = rng.uniform(size=(24, 16, 16)) > 0.3
+        comp, _ = ndimage.label(free, structure=ndimage.generate_binary_structure(3, 1))
+        graph = SeedGraph(free, 5, 4)
+        pts = np.argwhere(free)
+        s, g = (tuple(int(v) for v in pts[k]) for k in rng.choice(len(pts), 2, replace=False))
+        cells, seeds, _ = graph.path(s, g)
+        if cells is None:
+            continue
+        out = local_control(free, seeds, cells)
+        assert out[0] == s and out[-1] == g and all(free[c] for c in out)
 
 
 def test_wavefront_distance_matches_hand_count():

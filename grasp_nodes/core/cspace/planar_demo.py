@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .search import repulsion, seeded_search, wavefront
+from .search import local_control, seeded_search, wavefront
 
 
 @dataclass
@@ -125,35 +125,6 @@ class DemoResult:
     wavefront_steps: int
 
 
-def execute_between_seeds(free: np.ndarray, seeded, per_hop: int = 40) -> list[tuple[int, int]]:
-    """Straight moves from seed to seed with local control (5.3): a repulsion field two steps
-    deep pushes the motion off occupied cells; a hop that still meets one follows the
-    complete path recovered from the growth instead."""
-    field = repulsion(free, 2)
-    gy, gx = np.gradient(field)
-    cells: list[tuple[int, int]] = []
-    n = free.shape[0]
-    seeds = [seeded.seeds[k] for k in seeded.seed_path]
-    fine = seeded.path
-    for a, b in zip(seeds[:-1], seeds[1:]):
-        pa, pb = np.array(a, float), np.array(b, float)
-        pos = pa.copy()
-        hop: list[tuple[int, int]] = []
-        for k in range(1, per_hop + 1):
-            target = pa + (pb - pa) * k / per_hop
-            c = (min(max(int(round(pos[0])), 0), n - 1), min(max(int(round(pos[1])), 0), n - 1))
-            push = -np.array([gy[c], gx[c]]) * 1.5
-            pos = target + push * (1 - k / per_hop)
-            cell = (min(max(int(round(pos[0])), 0), n - 1), min(max(int(round(pos[1])), 0), n - 1))
-            hop.append(cell)
-        if all(free[c] for c in hop):
-            cells.extend(hop)
-        else:
-            ia, ib = fine.index(a), fine.index(b)
-            cells.extend(fine[ia:ib + 1])
-    return cells
-
-
 def run_demo(world: TwoLinkWorld | None = None, start_q=(math.pi / 2 - 0.15, 0.15), goal_q=(-0.5, 1.4)) -> DemoResult:
     world = world or TwoLinkWorld()
     occ = world.occupancy()
@@ -162,5 +133,5 @@ def run_demo(world: TwoLinkWorld | None = None, start_q=(math.pi / 2 - 0.15, 0.1
     s, g = world.joint_index(start_q), world.joint_index(goal_q)
     sd = seeded_search(free, s, g, spacing=10, radius=8)
     wf = wavefront(free, s, g)
-    executed = execute_between_seeds(free, sd) if sd.path is not None else []
+    executed = local_control(free, [sd.seeds[k] for k in sd.seed_path], sd.path) if sd.path is not None else []
     return DemoResult(world, occ, free, s, g, sd, executed, wf.steps)

@@ -23,7 +23,7 @@ from ..errors import GraspError
 from ..robot import RobotModel
 from ..world import Scene
 from .puma_map import CSpaceMap
-from .search import SeedGraph, wavefront
+from .search import SeedGraph, local_control, repulsion_gradient, wavefront
 
 
 class PathError(GraspError):
@@ -229,7 +229,7 @@ def verify_waypoints(checker: CollisionChecker, way: np.ndarray, config: PathCon
 
 class ArmPlanner:
     """The global planner of one scene: the free C-space (from the precomputed map and the
-    scene's occupancy) and its seed graph are computed once, at construction; each
+    scene's occupancy), its seed graph and repulsion field are computed once, at construction; each
     :meth:`plan` is then a query: join the exact start and goal to the grid, walk the seed
     graph, shortcut and verify.  ``prepare_time`` (s) is what construction took."""
 
@@ -240,6 +240,7 @@ class ArmPlanner:
         self.config = config or PathConfig()
         self.free = cmap.free_method_1(cmap.occupancy(scene)) if free is None else free
         self.graph = SeedGraph(self.free, self.config.spacing, self.config.radius)
+        self.repulsion = repulsion_gradient(self.free)
         self.prepare_time = time.perf_counter() - t0
 
     def _check_end(self, name: str, q: np.ndarray) -> None:
@@ -267,13 +268,16 @@ class ArmPlanner:
             raise PathError("unreachable", "the goal cannot be joined to the free configuration space")
         t1 = time.perf_counter()
         timings["joins"] = t1 - t0
-        grid_path, hops = self.graph.path(s_join[-1], g_join[-1])
+        grid_path, seeds, hops = self.graph.path(s_join[-1], g_join[-1])
         timings["search"] = time.perf_counter() - t1
         wf_steps = wavefront(free, s_join[-1], g_join[-1]).steps if compare_wavefront else None
         if grid_path is None:
             raise PathError("unreachable", "the goal's region of free configuration space is not connected to the start's")
         # Waypoints: exact start, grid cell centres (joints 1-3), exact goal; the other joints
         # are interpolated along the way.
+        # Straight from seed to seed under the repulsion field's local control (5.3), the
+        # complete grid path where a hop would meet an occupied cell.
+        grid_path = local_control(free, seeds, grid_path, grads=self.repulsion)
         cells = s_join[:-1] + grid_path + g_join[::-1][1:]
         centres = cmap.lo + (np.array(cells) + 0.5) * cmap.cell_size
         way = lift(np.vstack([q_start[:3], centres, q_goal[:3]]), q_start, q_goal)

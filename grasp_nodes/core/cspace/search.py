@@ -221,23 +221,26 @@ class SeedGraph:
             self._adj[a].append(b)
             self._adj[b].append(a)
 
-    def path(self, start: tuple[int, ...], goal: tuple[int, ...]) -> tuple[list[tuple[int, ...]] | None, int]:
-        """(cells from start to goal or None, hops over the seed graph).  Falls back to a
-        single-query :func:`seeded_search` when start or goal lies in a pocket of free
-        space that holds no seed."""
+    def path(self, start: tuple[int, ...], goal: tuple[int, ...]) -> tuple[list[tuple[int, ...]] | None,
+                                                                             list[tuple[int, ...]], int]:
+        """(cells from start to goal or None, the seeds passed with start and goal at the
+        ends, hops over the seed graph).  Falls back to a single-query :func:`seeded_search`
+        when start or goal lies in a pocket of free space that holds no seed."""
         g = self._g
         if not self.free[start] or not self.free[goal]:
-            return None, 0
+            return None, [], 0
         a, b = int(g.labels[start]), int(g.labels[goal])
         if a == UNSEEN or b == UNSEEN:
             found = seeded_search(self.free, start, goal)
-            return found.path, found.steps
+            seeds = [found.seeds[k] for k in found.seed_path] if found.path is not None else []
+            return found.path, seeds, found.steps
         seed_path = _graph_path(len(g.seeds), g.edges, a, b, self._adj)
         if seed_path is None:
-            return None, 0
+            return None, [], 0
         cells = _to_seed(start, g.labels, g.dist, g.offsets) + g.recover(seed_path)[1:] + \
             _to_seed(goal, g.labels, g.dist, g.offsets)[::-1][1:]
-        return _without_loops(cells), len(seed_path)
+        seeds = [start] + [g.seeds[k] for k in seed_path] + [goal]
+        return _without_loops(cells), [c for k, c in enumerate(seeds) if k == 0 or c != seeds[k - 1]], len(seed_path)
 
 
 def _without_loops(cells: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
@@ -304,6 +307,45 @@ def _recover(seed_path, edges, labels, dist, offsets) -> list[tuple[int, ...]]:
         leg = _to_seed(ca, labels, dist, offsets)[::-1] + _to_seed(cb, labels, dist, offsets)
         cells.extend(leg if not cells else leg[1:])
     return cells
+
+
+def repulsion_gradient(free: np.ndarray) -> list[np.ndarray]:
+    """The gradient of :func:`repulsion` two steps deep, one array per grid axis."""
+    field = repulsion(free, 2)
+    return np.gradient(field) if free.ndim > 1 else [np.gradient(field)]
+
+
+def local_control(free: np.ndarray, seeds: list[tuple[int, ...]], fine: list[tuple[int, ...]], per_hop: int = 40,
+                  push: float = 1.5, grads: list[np.ndarray] | None = None) -> list[tuple[int, ...]]:
+    """Straight moves from seed to seed with local control (5.3): a repulsion field two
+    steps deep (:func:`repulsion`) pushes the motion off occupied cells, less and less
+    towards the next seed (twice as many steps as the hop's longest axis, at most
+    ``per_hop``); a hop that still meets an occupied cell follows the complete path ``fine``
+    (which passes through every seed) instead.  Any grid dimension; returns
+    the cells visited, without repeats in a row.  ``grads``: :func:`repulsion_gradient` of
+    ``free``, if computed already."""
+    grads = repulsion_gradient(free) if grads is None else grads
+    hi = [n - 1 for n in free.shape]
+    where = {c: k for k, c in enumerate(fine)}
+
+    def cell_at(p):  # plain floats: a handful of dimensions, hundreds of steps
+        return tuple(min(max(int(round(x)), 0), h) for x, h in zip(p, hi))
+
+    out: list[tuple[int, ...]] = [seeds[0]]
+    for a, b in zip(seeds[:-1], seeds[1:]):
+        steps = max(per_hop // 4, min(per_hop, 2 * max(abs(x - y) for x, y in zip(a, b))))
+        pos, hop = [float(x) for x in a], []
+        for k in range(1, steps + 1):
+            t = k / steps
+            c = cell_at(pos)
+            pos = [x + (y - x) * t - push * float(gr[c]) * (1 - t) for x, y, gr in zip(a, b, grads)]
+            hop.append(cell_at(pos))
+        if not all(free[c] for c in hop):
+            if not (a in where and b in where and where[a] <= where[b]):
+                return list(fine)  # no piece of the complete path to fall back on: all of it
+            hop = fine[where[a] + 1:where[b] + 1]
+        out.extend(c for c in hop if c != out[-1])
+    return out
 
 
 def repulsion(free: np.ndarray, steps: int = 2) -> np.ndarray:
