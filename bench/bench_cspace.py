@@ -117,10 +117,18 @@ def run() -> list[Row]:
     demo = run_demo()
     rows.append(Row("6", "fig. 5.4 two-link example: parallel steps, seeded", float(demo.seeded.steps), "steps",
                     "plain wavefront", float(demo.wavefront_steps), "report: ~4x"))
-    for name in ("wall", "narrow"):
-        scene = load_scene(ROOT / "tests" / "scenes" / f"{name}.yaml", robot.lower, robot.upper)
+    # The wall and narrow scenes from the start pose to GOAL (the hand the same at both ends),
+    # and the default scene from the start pose to the approach start of its plan (the
+    # wrist and the fingers move too, as in every plan).
+    from grasp_nodes.core.pipeline import plan_grasp
+
+    plan = plan_grasp(robot, default, cmap, "block_a")
+    assert plan.ok, plan.message
+    cases = [(f"{name} scene", load_scene(ROOT / "tests" / "scenes" / f"{name}.yaml", robot.lower, robot.upper), None)
+             for name in ("wall", "narrow")] + [("default scene to its plan's approach start", default, plan.approach[0])]
+    for name, scene, goal in cases:
         checker = CollisionChecker(robot, scene)
-        qs, qg = robot.full_q(scene.start_arm), robot.full_q(GOAL)
+        qs, qg = robot.full_q(scene.start_arm), (robot.full_q(GOAL) if goal is None else goal)
         # Like OMPL's SimpleSetup, the planner is set up once per scene (free C-space and
         # seed graph); each query then joins, searches, shortcuts and verifies.
         prepare = [ArmPlanner(robot, scene, cmap, checker).prepare_time for _ in range(3)]
@@ -131,19 +139,23 @@ def run() -> list[Row]:
             t0 = time.perf_counter()
             p = planner.plan(qs, qg)
             ours.append(time.perf_counter() - t0)
+        ours_ms = statistics.median(ours) * 1e3
         our_len = float(np.linalg.norm(np.diff(p.q[:, :3], axis=0), axis=1).sum())
         times, lengths, verified = _rrtconnect(robot, scene, checker, qs, qg, 50)
-        med = statistics.median(times) if times else float("nan")
-        med_v = statistics.median(verified) if verified else float("nan")
-        rrt = f"OMPL RRTConnect median first path on the payload model ({len(times)}/50 solved)"
-        rows.append(Row("6", f"{name} scene: time to a verified 15-joint path, one query (ours, median of 20)",
-                        statistics.median(ours) * 1e3, "ms", rrt, med * 1e3, "faster than RRTConnect"))
-        rows.append(Row("6", f"{name} scene: the same query", statistics.median(ours) * 1e3, "ms",
-                        f"RRTConnect's first path lifted to 15 joints and verified the same way ({len(verified)}/50 "
-                        "verified)", med_v * 1e3, "faster than RRTConnect"))
-        rows.append(Row("6", f"{name} scene: setting the planner up once per scene (free C-space + seed graph)",
+        if not times and PayloadChecker(robot, scene).in_collision(qg[:3]):
+            why = "; its goal is inside the payload sphere's margin"
+        else:
+            why = ""
+        rrt = f"OMPL RRTConnect median first path on the payload model ({len(times)}/50 solved{why})"
+        rows.append(Row("6", f"{name}: time to a verified 15-joint path, one query (ours, median of 20)", ours_ms, "ms",
+                        rrt, statistics.median(times) * 1e3 if times else None, "faster than RRTConnect"))
+        if times:
+            rows.append(Row("6", f"{name}: the same query", ours_ms, "ms",
+                            f"RRTConnect's first path lifted to 15 joints and verified the same way ({len(verified)}/50 "
+                            "verified)", statistics.median(verified) * 1e3 if verified else None, "faster than RRTConnect"))
+        rows.append(Row("6", f"{name}: setting the planner up once per scene (free C-space + seed graph)",
                         statistics.median(prepare) * 1e3, "ms", "none (RRTConnect builds nothing ahead)", None, ""))
-        rows.append(Row("6", f"{name} scene: joint-space length of joints 1-3 (ours, shortcut grid path)", our_len, "rad",
+        rows.append(Row("6", f"{name}: joint-space length of joints 1-3 (ours, shortcut grid path)", our_len, "rad",
                         "OMPL RRTConnect median (unsimplified)",
                         statistics.median(lengths) if lengths else None, "", higher_is_better=False))
     return rows

@@ -159,3 +159,14 @@ def test_joint_reach_bounds_how_far_any_robot_point_moves(robot, rng):
             world = T[:, robot.link_index[p.link]] @ pts.T  # (200, 4, N)
             travelled = max(travelled, float(np.linalg.norm(np.diff(world[:, :3], axis=0), axis=1).sum(axis=0).max()))
         assert travelled <= np.abs(b - a) @ robot.joint_reach + 1e-9
+
+
+def test_pairs_whose_joints_do_not_move_are_computed_once_with_the_same_answer(robot, convex_scene, rng):
+    """A batch with the hand fixed (a transit): the self-collision gaps the checker computes
+    once for the whole batch equal those computed configuration by configuration."""
+    checker = CollisionChecker(robot, convex_scene)
+    Q = _near_configs(robot, rng, 50)
+    Q[:, 3:] = Q[0, 3:]  # wrist and fingers fixed: every hand pair's relative pose is constant
+    _, batch = checker.certified_clearance(Q)
+    one_by_one = np.vstack([checker.certified_clearance(q[None])[1] for q in Q])
+    assert np.allclose(batch, one_by_one, atol=1e-12)

@@ -122,19 +122,32 @@ class FreeCertificate:
             gaps[b, p, k] = gap
         return gaps.min(axis=(1, 2))
 
-    def self_clearance(self, T_prims: np.ndarray) -> np.ndarray:
+    def self_clearance(self, T_prims: np.ndarray, constant: np.ndarray | None = None) -> np.ndarray:
         """Lower bounds (B, K) m on the distance between the primitives of each self-collision
         pair; <= 0 where the pair is not separated on any of its 16 test axes (3 + 3 own
-        axes, their 9 cross products, the line between the centres)."""
+        axes, their 9 cross products, the line between the centres).  ``constant`` (K,) bool
+        marks pairs whose relative pose is the same in the whole batch (none of the joints
+        between them moves): those are computed once."""
+        if constant is not None and constant.any():
+            gaps = np.empty((T_prims.shape[0], len(self.self_pairs)))
+            gaps[:, constant] = self._pair_gaps(T_prims[:1], np.nonzero(constant)[0])[0]
+            if not constant.all():
+                gaps[:, ~constant] = self._pair_gaps(T_prims, np.nonzero(~constant)[0])
+            return gaps
+        return self._pair_gaps(T_prims, np.arange(len(self.self_pairs)))
+
+    def _pair_gaps(self, T_prims: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """:meth:`self_clearance` for the self-collision pairs ``which`` (indices), (B, len(which))."""
         B = T_prims.shape[0]
-        pairs = self.self_pairs
+        pairs = self.self_pairs[which]
         if len(pairs) == 0:
             return np.full((B, 0), np.inf)
         c = T_prims[..., :3, 3]
         i, j = pairs[:, 0], pairs[:, 1]
         # Bounding spheres first, coordinate by coordinate (5x faster than on (B, K, 3) rows).
         x, y, z = np.moveaxis(c, 2, 0)
-        gaps = np.sqrt((x[:, j] - x[:, i]) ** 2 + (y[:, j] - y[:, i]) ** 2 + (z[:, j] - z[:, i]) ** 2) - self._pair_reach
+        gaps = (np.sqrt((x[:, j] - x[:, i]) ** 2 + (y[:, j] - y[:, i]) ** 2 + (z[:, j] - z[:, i]) ** 2)
+                - self._pair_reach[which])
         b, k = np.nonzero(gaps <= 0.0)  # (B, K) near pairs
         if len(b) == 0:
             return gaps

@@ -259,36 +259,35 @@ class CollisionChecker:
         primitives of each self-collision pair (B, K) m (the pairs' moving joints are
         ``self_pair_joints``), for each configuration of Q (B, 15); <= 0 where no proof was
         found (core/certify.py; such configurations need FCL).  ``target`` excuses
-        fingertip contacts with that object, as in :meth:`contacts`."""
+        fingertip contacts with that object, as in :meth:`contacts`.  Pairs whose joints do
+        not move in the batch (the fingers of a transit, say) are computed once."""
+        Q = np.atleast_2d(Q)
         T_all = self.robot.fk_batch(Q) if T_all is None else T_all
         T_prims = self.T_world_base @ T_all[:, self._prim_link_idx] @ self._T_link_prim  # (B, P, 4, 4)
         excused = None
         if target is not None:
             excused = self._is_tip[:, None] & (np.array(self.object_ids) == target)[None, :]
-        return self.certificate.object_clearance(T_prims, excused), self.certificate.self_clearance(T_prims)
+        moving = np.ptp(Q, axis=0) > 0 if len(Q) > 1 else np.zeros(Q.shape[1], dtype=bool)
+        constant = ~(self.self_pair_joints & moving).any(axis=1)  # pairs no moving joint separates
+        return (self.certificate.object_clearance(T_prims, excused),
+                self.certificate.self_clearance(T_prims, constant))
 
     def in_collision_batch(self, Q: np.ndarray, target: str | None = None, include_self: bool = True) -> np.ndarray:
         """Yes/no for each configuration of Q (B, 15); returns (B,) bool.
 
         FK runs once for the batch; configurations the vectorised certificate
         (core/certify.py) proves free skip FCL, the rest are checked one by one."""
+        return self.groups_in_collision(Q, np.arange(len(Q)), len(Q), target, include_self)
+
+    def groups_in_collision(self, Q: np.ndarray, groups: np.ndarray, n_groups: int, target: str | None = None,
+                            include_self: bool = True) -> np.ndarray:
+        """(n_groups,) bool: whether any configuration of Q (B, 15) in each group (groups (B,)
+        ints) is in collision; once one of a group collides, its others are skipped."""
         T_all = self.robot.fk_batch(Q)
         clear_obj, clear_self = self.certified_clearance(Q, target, T_all)
         proved = (clear_obj > 0.0) & ((clear_self.min(axis=1, initial=np.inf) > 0.0) | (not include_self))
-        out = np.zeros(len(T_all), dtype=bool)
-        for b in np.nonzero(~proved)[0]:
-            out[b] = self.in_collision(None, target, include_self, T_links=T_all[b])
-        return out
-
-    def groups_in_collision(self, Q: np.ndarray, groups: np.ndarray, n_groups: int) -> np.ndarray:
-        """(n_groups,) bool: whether any configuration of Q (B, 15) in each group (groups (B,)
-        ints) is in collision.  As :meth:`in_collision_batch`, but a group's remaining
-        configurations are skipped once one of them collides."""
-        T_all = self.robot.fk_batch(Q)
-        clear_obj, clear_self = self.certified_clearance(Q, None, T_all)
-        proved = (clear_obj > 0.0) & (clear_self.min(axis=1, initial=np.inf) > 0.0)
         hit = np.zeros(n_groups, dtype=bool)
         for b in np.nonzero(~proved)[0]:
-            if not hit[groups[b]] and self.in_collision(None, T_links=T_all[b]):
+            if not hit[groups[b]] and self.in_collision(None, target, include_self, T_links=T_all[b]):
                 hit[groups[b]] = True
         return hit

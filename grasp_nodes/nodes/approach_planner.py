@@ -16,7 +16,7 @@ from ..convert import candidate_from_msg, pose_array_from_transforms, q_from_joi
 from ..core.approach import ApproachConfig, plan_approach
 from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError
-from .common import declare_float, declare_scene, load_world, run
+from .common import declare_float, declare_scene, load_world, publish_soon, run
 
 SUCCESS, FAILURE = 1, 99999
 
@@ -53,7 +53,7 @@ class ApproachPlannerNode(Node):
                 response.approach = trajectory_msg(out.q, self.robot.joint_names, stamp)
                 response.wrist_poses = pose_array_from_transforms(out.T_world_palm, stamp)
                 response.theta, response.phi = float(out.theta), float(out.phi)
-                self._pub.publish(response.approach)
+                publish_soon(self, self._pub, response.approach)
         response.planning_time = time.perf_counter() - t0
         return response
 

@@ -44,6 +44,20 @@ def accept(ok: bool = True, reason: str = "") -> SetParametersResult:
 ROS_ARGS: list[str] = []  # e.g. ["--ros-args", "--params-file", FILE], set by `grasp node --params`
 
 
+def publish_soon(node, publisher, msg) -> None:
+    """Publish ``msg`` from a one-shot timer, right after the running callback: a service's
+    answer is not held up by serialising a large message (a 600-point path) a second time
+    for its latched topic."""
+    timer = None
+
+    def fire():
+        timer.cancel()
+        node.destroy_timer(timer)
+        publisher.publish(msg)
+
+    timer = node.create_timer(0.0, fire)
+
+
 def run(factory, *args) -> None:
     """Init ROS, spin the node ``factory(*args)`` until Ctrl-C or shutdown, clean up."""
     import rclpy

@@ -15,7 +15,7 @@ from .. import interfaces as ifc
 from ..convert import candidate_msg, contacts_pose_array
 from ..core.errors import GraspError
 from ..core.stability import SynthesisConfig, synthesize
-from .common import declare_float, declare_int, declare_scene, load_world, run
+from .common import declare_float, declare_int, declare_scene, load_world, publish_soon, run
 
 SUCCESS, FAILURE = 1, 99999
 
@@ -57,7 +57,7 @@ class ContactSynthesizerNode(Node):
         if result.candidates:
             response.error_code = SUCCESS
             response.message = f"{len(result.candidates)} candidates"
-            self._contacts.publish(contacts_pose_array(result.candidates[0], self.get_clock().now().to_msg()))
+            publish_soon(self, self._contacts, contacts_pose_array(result.candidates[0], self.get_clock().now().to_msg()))
         else:
             response.error_code, response.message = FAILURE, result.reason
         return response

@@ -18,7 +18,7 @@ from ..core.cspace.planner import ArmPlanner, PathConfig, PathError
 from ..core.cspace.puma_map import load_or_build
 from ..core.errors import GraspError
 from ..core.paths import REPO_ROOT
-from .common import declare_int, declare_scene, declare_string, load_world, run
+from .common import declare_int, declare_scene, declare_string, load_world, publish_soon, run
 
 SUCCESS, FAILURE = 1, 99999
 
@@ -75,7 +75,7 @@ class CSpacePlannerNode(LifecycleNode):
         else:
             response.error_code, response.message = SUCCESS, f"{len(path.q)} points"
             response.path = trajectory_msg(path.q, self.robot.joint_names, self.get_clock().now().to_msg())
-            self._path_pub.publish(response.path)
+            publish_soon(self, self._path_pub, response.path)
         response.planning_time = time.perf_counter() - t0
         return response
 

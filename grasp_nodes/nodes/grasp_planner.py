@@ -27,7 +27,7 @@ from ..core.feasibility.stage import Rejection
 from ..core.paths import BAGS_DIR, bag_file_in
 from ..core.pipeline import PLANNING_FAILED, SUCCESS, TIMED_OUT, PlanResult, check_request
 from ..core.selection import default_target
-from .common import declare_float, declare_int, declare_scene, declare_string, load_world
+from .common import declare_float, declare_int, declare_scene, declare_string, load_world, publish_soon
 
 STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
                   "path": ifc.PLAN_ARM_PATH}
@@ -157,7 +157,7 @@ class GraspPlannerNode(Node):
             rec.abort()
             self.get_logger().error(f"bag not written: {exc}")
         for topic, msg in msgs.items():
-            self._pubs[topic].publish(msg)
+            publish_soon(self, self._pubs[topic], msg)
         res = msgs[ifc.RESULT]
         response.error_code, response.message, response.stage = res.error_code, res.message, res.stage
         response.stage_names, response.stage_times = res.stage_names, res.stage_times

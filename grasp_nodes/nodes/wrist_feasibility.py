@@ -16,7 +16,7 @@ from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q
 from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError
 from ..core.feasibility import PushConfig, WristConfig, WristGrasp, feasible_grasp
-from .common import declare_float, declare_int, declare_scene, load_world, run
+from .common import declare_float, declare_int, declare_scene, load_world, publish_soon, run
 
 SUCCESS, NO_IK, FAILURE = 1, -31, 99999
 
@@ -55,7 +55,7 @@ class WristFeasibilityNode(Node):
             response.state = joint_state_from_q(out.q, self.robot.joint_names, stamp)
             response.candidate = candidate_msg(out.candidate)
             response.iterations, response.fingertip_error = out.iterations, out.tip_error
-            self._grasp.publish(response.state)
+            publish_soon(self, self._grasp, response.state)
         else:
             response.error_code = NO_IK if out.startswith("no IK") else FAILURE
             response.message = out

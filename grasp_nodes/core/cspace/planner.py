@@ -67,77 +67,136 @@ def densify(waypoints: np.ndarray, resolution: float, reach: np.ndarray) -> np.n
     return np.array(out)
 
 
-# Pieces are first sampled this many times more coarsely than the resolution; the
-# clearance proved at each coarse sample covers the motion on either side of it.
-COARSE = 10
+# Pieces are sampled every LEVELS[0] resolutions of motion, then, where the clearance the
+# certificate proves at two neighbouring samples leaves the motion between them uncovered,
+# every LEVELS[1], and so on down to the resolution itself.
+LEVELS = (10, 3, 1)
 
 
-def _coarse_pass(checker: CollisionChecker, A: np.ndarray, B: np.ndarray,
-                 resolution: float) -> tuple[np.ndarray, list[np.ndarray | None]]:
-    """The first pass of :func:`pieces_free`: (M,) False for pieces a coarse sample already
-    shows colliding, and for each piece the fine samples (F, 15) its proofs leave to check
-    (None if nothing is left)."""
-    dQ, reach_of_joint = np.abs(B - A), checker.robot.joint_reach
-    L = dQ @ reach_of_joint  # (M,) bound on any point's motion over each piece
-    pair_rate = dQ @ (checker.self_pair_joints * reach_of_joint).T  # (M, K) bound on each pair's relative motion
-    n = np.maximum(1, np.ceil(L / (COARSE * resolution))).astype(int)
-    piece = np.repeat(np.arange(len(A)), n + 1)
-    t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
-    Q = A[piece] + t[:, None] * (B - A)[piece]
-    clear_obj, clear_self = checker.certified_clearance(Q)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # How far along its piece (a fraction of it) each sample's proof reaches.
-        reach_obj = np.where(clear_obj > 0, clear_obj / L[piece], 0.0)
-        reach_self = np.where(clear_self > 0, clear_self / pair_rate[piece], 0.0)
-    reach = np.minimum(reach_obj, reach_self.min(axis=1, initial=np.inf))
-    # A coarse sample left unproved may itself collide: ask FCL first, and give up on its
-    # piece at once if it does (most tried shortcuts fail this way).
-    unproved = (clear_obj <= 0) | (clear_self.min(axis=1, initial=np.inf) <= 0)
-    alive = np.ones(len(A), dtype=bool)
-    if unproved.any():
-        alive &= ~checker.groups_in_collision(Q[unproved], piece[unproved], len(A))
-    fine: list[np.ndarray | None] = []
-    start = 0
-    for m, k in enumerate(n):
-        r = reach[start:start + k + 1]
-        start += k + 1
-        gaps = np.nonzero(r[:-1] + r[1:] <= 1.0 / k)[0] if alive[m] else []  # gaps the two proofs leave open
-        if len(gaps) == 0:
-            fine.append(None)
-            continue
-        f = max(1, int(math.ceil(L[m] / k / resolution)))
-        tt = ((gaps[:, None] + np.linspace(0.0, 1.0, f + 1)[None]) / k).ravel()
-        fine.append(A[m] + tt[:, None] * (B[m] - A[m]))
-    return alive, fine
+def _open_gaps(m: np.ndarray, t: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Of consecutive points (piece m, position t, proof reach r) along pieces, the gaps the
+    two proofs leave open, as rows (m, ta, tb, ra, rb) (G, 5)."""
+    same = m[:-1] == m[1:]
+    open_ = same & (r[:-1] + r[1:] <= t[1:] - t[:-1])
+    k = np.nonzero(open_)[0]
+    return np.column_stack([m[k], t[k], t[k + 1], r[k], r[k + 1]])
+
+
+def _spread(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For groups of counts[g] items: each item's group (N,) and its index within it (N,)."""
+    group = np.repeat(np.arange(len(counts)), counts)
+    first = np.cumsum(counts) - counts
+    return group, np.arange(len(group)) - first[group]
+
+
+class _PieceCheck:
+    """The exact check of straight joint-space pieces A[m] to B[m] (M, 15), level by level.
+
+    The certificate's proved clearance to the objects at a sample frees every
+    configuration whose motion from it stays under that clearance (objects stand still);
+    a self-collision pair's clearance bounds the motion of the joints between its two
+    links.  A sample left unproved goes to FCL, and a collision ends its piece.  Between
+    samples whose proofs do not cover each other the piece is sampled more finely, down to
+    ``resolution``, where every sample is checked: never coarser than the resolution,
+    continuous wherever the clearance proves it."""
+
+    def __init__(self, checker: CollisionChecker, A: np.ndarray, B: np.ndarray, resolution: float):
+        self.checker, self.A, self.B, self.resolution = checker, A, B, resolution
+        dQ, reach_of_joint = np.abs(B - A), checker.robot.joint_reach
+        self.L = dQ @ reach_of_joint  # (M,) bound on any point's motion over each piece
+        self.pair_rate = dQ @ (checker.self_pair_joints * reach_of_joint).T  # (M, K) each pair's relative motion
+        self.alive = np.ones(len(A), dtype=bool)
+        self.gaps = np.zeros((0, 5))  # open gaps, rows (m, ta, tb, ra, rb)
+
+    def _check(self, m: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Certificate (then FCL) at the points t (N,) of pieces m (N,); returns how far along
+        its piece (a fraction of it) each point's proof reaches, and ends pieces that collide."""
+        Q = self.A[m] + t[:, None] * (self.B[m] - self.A[m])
+        clear_obj, clear_self = self.checker.certified_clearance(Q)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reach_obj = np.where(clear_obj > 0, clear_obj / self.L[m], 0.0)
+            reach_self = np.where(clear_self > 0, clear_self / self.pair_rate[m], 0.0)
+        unproved = (clear_obj <= 0) | (clear_self.min(axis=1, initial=np.inf) <= 0)
+        if unproved.any():
+            self.alive &= ~self.checker.groups_in_collision(Q[unproved], m[unproved], len(self.A))
+        return np.minimum(reach_obj, reach_self.min(axis=1, initial=np.inf))
+
+    def coarse(self) -> None:
+        """The first level, for every piece at once."""
+        n = np.maximum(1, np.ceil(self.L / (LEVELS[0] * self.resolution))).astype(int)
+        m, k = _spread(n + 1)
+        t = k / n[m]
+        gaps = _open_gaps(m, t, self._check(m, t))
+        self.gaps = gaps[self.alive[gaps[:, 0].astype(int)]]
+
+    def finer(self, pieces) -> None:
+        """The other levels for ``pieces`` (indices), all of them in each batch."""
+        chosen = np.zeros(len(self.A), dtype=bool)
+        chosen[list(pieces)] = True
+        mine = chosen[self.gaps[:, 0].astype(int)]
+        segs, self.gaps = self.gaps[mine], self.gaps[~mine]
+        for level in LEVELS[1:]:
+            segs = segs[self.alive[segs[:, 0].astype(int)]]
+            if len(segs) == 0:
+                return
+            m, ta, tb, ra, rb = segs.T
+            m = m.astype(int)
+            f = np.maximum(1, np.ceil((tb - ta) * self.L[m] / (level * self.resolution))).astype(int)
+            # Each gap's points: its two ends (proofs known) and f - 1 new ones between them.
+            seg, k = _spread(f + 1)
+            t = ta[seg] + (tb - ta)[seg] * k / f[seg]
+            inner = (k > 0) & (k < f[seg])
+            r = np.where(k == 0, ra[seg], rb[seg])
+            if inner.any():
+                r[inner] = self._check(m[seg][inner], t[inner])
+            if level == LEVELS[-1]:
+                return
+            # Gaps of one segment only (no pair across two segments of the same piece).
+            gaps = _open_gaps(seg, t, r)
+            gaps[:, 0] = m[gaps[:, 0].astype(int)]
+            segs = gaps
 
 
 def pieces_free(checker: CollisionChecker, A: np.ndarray, B: np.ndarray, resolution: float) -> np.ndarray:
-    """Exact check of the straight joint-space pieces A[m] to B[m] (M, 15); returns (M,) bool free.
+    """Exact check of the straight joint-space pieces A[m] to B[m] (M, 15); returns (M,) bool
+    free (see :class:`_PieceCheck`)."""
+    check = _PieceCheck(checker, np.atleast_2d(A), np.atleast_2d(B), resolution)
+    check.coarse()
+    check.finer(range(len(check.A)))
+    return check.alive
 
-    Each piece is sampled every ``COARSE * resolution`` of motion.  The certificate's
-    proved clearance to the objects at a sample frees every configuration whose motion
-    from it stays under that clearance (objects stand still); a self-collision pair's
-    clearance bounds the motion of the joints between its two links.  Between samples
-    that do not cover each other, the piece is checked at ``resolution`` (certificate,
-    then FCL): never coarser than the resolution, continuous wherever the clearance
-    proves it."""
-    A, B = np.atleast_2d(A), np.atleast_2d(B)
-    free, fine = _coarse_pass(checker, A, B, resolution)
-    todo = [m for m, f in enumerate(fine) if f is not None]
-    if todo:
-        owner = np.concatenate([np.full(len(fine[m]), m) for m in todo])
-        free &= ~checker.groups_in_collision(np.vstack([fine[m] for m in todo]), owner, len(A))
-    return free
+
+def first_free_pieces(checker: CollisionChecker, A: np.ndarray, B: np.ndarray, groups: list[int],
+                      resolution: float) -> dict[int, int | None]:
+    """For each group, the index of its first piece (in the order given) from A[m] to B[m]
+    (M, 15) that is free, or None: the coarse level for all at once, then the finer levels
+    for one candidate of every group at a time."""
+    check = _PieceCheck(checker, np.atleast_2d(A), np.atleast_2d(B), resolution)
+    check.coarse()
+    pending: dict[int, list[int]] = {}
+    for m, g in enumerate(groups):
+        pending.setdefault(g, []).append(m)
+    found: dict[int, int | None] = {}
+    while pending:
+        pick = {}
+        for g, ms in list(pending.items()):
+            ms[:] = [m for m in ms if check.alive[m]]
+            if ms:
+                pick[g] = ms.pop(0)
+            else:
+                found[g] = None
+                del pending[g]
+        check.finer(list(pick.values()))
+        for g, m in pick.items():
+            if check.alive[m]:
+                found[g] = m
+                del pending[g]
+    return found
 
 
 def first_free_piece(checker: CollisionChecker, a: np.ndarray, ends: np.ndarray, resolution: float) -> int | None:
-    """Index of the first of the pieces a (15,) to ends[m] (M, 15) that is free, or None:
-    the coarse pass for all at once, the fine checks one piece at a time in order."""
-    alive, fine = _coarse_pass(checker, np.repeat(a[None], len(ends), axis=0), ends, resolution)
-    for m in np.nonzero(alive)[0]:
-        if fine[m] is None or not checker.groups_in_collision(fine[m], np.zeros(len(fine[m]), dtype=int), 1)[0]:
-            return int(m)
-    return None
+    """Index of the first of the pieces a (15,) to ends[m] (M, 15) that is free, or None."""
+    return first_free_pieces(checker, np.repeat(a[None], len(ends), axis=0), ends, [0] * len(ends), resolution)[0]
 
 
 def piece_is_free(checker: CollisionChecker, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
@@ -145,40 +204,39 @@ def piece_is_free(checker: CollisionChecker, a: np.ndarray, b: np.ndarray, resol
     return bool(pieces_free(checker, a[None], b[None], resolution)[0])
 
 
-def _join_directly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, q: np.ndarray, resolution: float,
-                   window: int = 3, tries: int = 12) -> list[tuple[int, int, int]] | None:
-    """The first local control to try: a straight piece from q to one of the nearest free
-    cells' centres (within ``window`` cells, nearest by motion first, the first three then
-    the rest of ``tries`` checked as one batch each).  Returns [that cell] or None."""
-    lo = np.maximum(np.array(cmap.cell_of(q)) - window, 0)
-    hi = np.minimum(np.array(cmap.cell_of(q)) + window + 1, free.shape)
-    sub = np.argwhere(free[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]) + lo
-    if len(sub) == 0:
-        return None
-    centres = cmap.lo + (sub + 0.5) * cmap.cell_size
-    order = np.argsort(np.abs(centres - q[:3]) @ checker.robot.joint_reach[:3])
-    for batch in (order[:3], order[3:tries]):  # the nearest few usually do
-        if len(batch) == 0:
-            break
-        m = first_free_piece(checker, q, np.hstack([centres[batch], np.repeat(q[None, 3:], len(batch), axis=0)]),
-                             resolution)
-        if m is not None:
-            return [tuple(int(v) for v in sub[batch[m]])]
-    return None
+def _join_directly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, qs: list[np.ndarray],
+                   resolution: float, window: int = 3, tries: int = 4) -> list[list[tuple[int, int, int]] | None]:
+    """The first local control to try, for each configuration q of ``qs`` (15,): a straight
+    piece from q to one of the nearest free cells' centres (within ``window`` cells, nearest
+    by motion first, ``tries`` of them; all configurations checked together).  Returns, per
+    q, [that cell] or None."""
+    A, B, groups, cells = [], [], [], []
+    for k, q in enumerate(qs):
+        lo = np.maximum(np.array(cmap.cell_of(q)) - window, 0)
+        hi = np.minimum(np.array(cmap.cell_of(q)) + window + 1, free.shape)
+        sub = np.argwhere(free[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]) + lo
+        centres = cmap.lo + (sub + 0.5) * cmap.cell_size
+        order = np.argsort(np.abs(centres - q[:3]) @ checker.robot.joint_reach[:3])[:tries]
+        for m in order:
+            A.append(q)
+            B.append(np.r_[centres[m], q[3:]])
+            groups.append(k)
+            cells.append(tuple(int(v) for v in sub[m]))
+    if not A:
+        return [None] * len(qs)
+    found = first_free_pieces(checker, np.array(A), np.array(B), groups, resolution)
+    return [[cells[found[k]]] if found.get(k) is not None else None for k in range(len(qs))]
 
 
 def _join_exactly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, q: np.ndarray, resolution: float,
                   max_visits: int = 600) -> list[tuple[int, int, int]] | None:
-    """Local control from an exact configuration to the grid's free space: a straight piece to
-    a nearby free cell (:func:`_join_directly`), else a breadth-first walk over neighbouring
-    cells whose centres (other joints as in q) and the pieces between them the exact
-    checker finds free, until a cell the grid marks free.  Returns the cells from q's own
-    cell (or from the directly joined cell) to that free cell, or None."""
+    """Local control from an exact configuration to the grid's free space, where no straight
+    piece reaches a nearby free cell (:func:`_join_directly`): a breadth-first walk over
+    neighbouring cells whose centres (other joints as in q) and the pieces between them the
+    exact checker finds free, until a cell the grid marks free.  Returns the cells from q's
+    own cell to that free cell, or None."""
     start = cmap.cell_of(q)
     centre = lambda c: np.r_[cmap.centre_of(c), q[3:]]  # noqa: E731
-    direct = _join_directly(free, cmap, checker, q, resolution)
-    if direct is not None:
-        return direct
     if not piece_is_free(checker, q, centre(start), resolution):
         return None
     prev = {start: None}
@@ -260,8 +318,9 @@ class ArmPlanner:
         self._check_end("goal", q_goal)
         # The conservative grid may block the exact start's and goal's own cells: join them to
         # free space by local control checked exactly.
-        s_join = _join_exactly(free, cmap, checker, q_start, cfg.resolution)
-        g_join = _join_exactly(free, cmap, checker, q_goal, cfg.resolution)
+        s_join, g_join = _join_directly(free, cmap, checker, [q_start, q_goal], cfg.resolution)
+        s_join = s_join or _join_exactly(free, cmap, checker, q_start, cfg.resolution)
+        g_join = g_join or _join_exactly(free, cmap, checker, q_goal, cfg.resolution)
         if s_join is None:
             raise PathError("no_path", "the start cannot be joined to the free configuration space")
         if g_join is None:
