@@ -408,7 +408,7 @@ def cmd_call(args) -> int:
     try:
         node = rclpy.create_node("grasp_call")
         cli = ifc.client(node, ifc.PLAN_GRASP)
-        if not cli.wait_for_service(timeout_sec=args.wait):
+        if not ifc.wait_for_server(cli, args.wait):
             print(f"grasp call: error: {ifc.PLAN_GRASP.name} is not available (is `grasp serve` running?)", file=sys.stderr)
             return EXIT_BAD_INPUT
         req = ifc.interface_class(ifc.PLAN_GRASP.type).Request(object_id=args.object or "", faces=faces or [],

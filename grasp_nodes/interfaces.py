@@ -92,6 +92,25 @@ def service(node, srv: Service, callback, **kwargs):
     return node.create_service(interface_class(srv.type), srv.name, callback, qos_profile=service_qos(), **kwargs)
 
 
+# Fast DDS answers a client only once it has matched that client's response reader (it
+# waits 100 ms for it); wait_for_service can return before that match, and a first call
+# made at once then loses its answer (seen in about 1 test run in 15).
+SERVER_SETTLE_S = 0.5
+
+
+def wait_for_server(cli, timeout: float) -> bool:
+    """Whether ``cli``'s service is up within ``timeout`` s; a service that has only just
+    appeared is given SERVER_SETTLE_S more, so that the first call is answered."""
+    import time
+
+    if cli.service_is_ready():
+        return True
+    if not cli.wait_for_service(timeout_sec=timeout):
+        return False
+    time.sleep(SERVER_SETTLE_S)
+    return True
+
+
 def client(node, srv: Service, **kwargs):
     """A client of ``srv`` with :func:`service_qos`."""
     return node.create_client(interface_class(srv.type), srv.name, qos_profile=service_qos(), **kwargs)

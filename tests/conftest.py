@@ -114,7 +114,7 @@ class GraphClient:
 
         cli = ifc.client(self.node, srv)
         deadline = time.monotonic() + timeout
-        while not cli.wait_for_service(timeout_sec=0.5):
+        while not ifc.wait_for_server(cli, 0.5):
             assert process.alive(), process.proc.stdout.read()
             assert time.monotonic() < deadline, f"{srv.name} never appeared"
         return cli

@@ -56,7 +56,7 @@ def main() -> int:
     R = ifc.interface_class(ifc.PLAN_GRASP.type)
     records = []
     try:
-        if not cli.wait_for_service(timeout_sec=args.wait):
+        if not ifc.wait_for_server(cli, args.wait):
             print("/plan_grasp never appeared", file=sys.stderr)
             return 2
         deadline = time.monotonic() + args.timeout

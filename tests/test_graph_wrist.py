@@ -16,7 +16,7 @@ def test_wrist_service_after_contacts(graph, robot):
     wrist = g.client(ifc.WRIST_FEASIBILITY, wrist_node)
     S = ifc.interface_class(ifc.SYNTHESIZE_CONTACTS.type)
     W = ifc.interface_class(ifc.WRIST_FEASIBILITY.type)
-    cands = g.call(synth, S.Request(object_id="block_a")).candidates
+    cands = g.call(synth, S.Request(object_id="block_a"), timeout=30.0).candidates  # the first call imports
     assert cands
     answers = []
     for c in cands[:10]:

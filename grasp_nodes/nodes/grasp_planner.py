@@ -64,7 +64,7 @@ class GraspPlannerNode(Node):
         wait = min(self.get_parameter("stage_timeout").value, deadline - time.monotonic())
         if wait <= 0:
             raise StageTimeout(stage, f"time budget spent before the {stage} stage")
-        if not cli.wait_for_service(timeout_sec=wait):  # a stage still starting up may come within the budget
+        if not ifc.wait_for_server(cli, wait):  # a stage still starting up may come within the budget
             raise StageTimeout(stage, f"the {stage} stage ({STAGE_SERVICES[stage].name}) is not available")
         done = threading.Event()
         future = cli.call_async(request)
