@@ -132,3 +132,13 @@ def test_named_poses_include_corke_poses_with_open_hand(robot):
     assert set(robot.named_poses) >= {"qz", "qr", "qs", "qn"}
     for q in robot.named_poses.values():
         assert q.shape == (15,) and np.allclose(q[6:], robot.hand_open)
+
+
+def test_joints_between_links_follow_the_tree(robot):
+    """By hand: palm to base is the six arm joints; two fingertips are their fingers' joints;
+    a finger's own links are joined by the joints between them."""
+    names = robot.joint_names
+    between = robot.joints_between(["base_link", "left_fingertip", "palm"], ["palm", "thumb_fingertip", "left_link_2"])
+    assert [n for n, b in zip(names, between[0]) if b] == names[:6]
+    assert {n for n, b in zip(names, between[1]) if b} == {n for n in names if n.startswith(("left_", "thumb_"))}
+    assert [n for n, b in zip(names, between[2]) if b] == ["left_joint_1", "left_joint_2"]

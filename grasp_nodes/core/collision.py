@@ -113,7 +113,8 @@ class CollisionChecker:
         self._obj_lo = np.array(lo).reshape(-1, 3)
         self._obj_hi = np.array(hi).reshape(-1, 3)
         self._self_pairs = self._self_collision_pairs()
-        self.self_pair_joints = self._joints_between(self._self_pairs)
+        self.self_pair_joints = robot.joints_between([self.prim_links[i] for i in self._self_pairs[:, 0]],
+                                                     [self.prim_links[j] for j in self._self_pairs[:, 1]])
         self.certificate = FreeCertificate([(p.kind, p.dims) for p in prims], [o.solid.vertices for o in scene.objects],
                                            self._self_pairs)
 
@@ -135,21 +136,6 @@ class CollisionChecker:
                 if (a in hand and b in hand) or (a in hand and b in arm_side) or (b in hand and a in arm_side):
                     pairs.append((i, j))
         return np.array(pairs, dtype=int).reshape(-1, 2)
-
-    def _joints_between(self, pairs: np.ndarray) -> np.ndarray:
-        """(K, 15) bool: the joints whose motion changes each primitive pair's relative pose
-        (found by turning each joint in turn at a generic configuration)."""
-        q = 0.5 * (self.robot.lower + self.robot.upper) + 0.1
-        T0 = self.primitive_poses(q)
-        out = np.zeros((len(pairs), len(q)), dtype=bool)
-        for k in range(len(q)):
-            dq = np.zeros_like(q)
-            dq[k] = 1e-3
-            T1 = self.primitive_poses(q + dq)
-            rel0 = np.linalg.inv(T0[pairs[:, 0]]) @ T0[pairs[:, 1]]
-            rel1 = np.linalg.inv(T1[pairs[:, 0]]) @ T1[pairs[:, 1]]
-            out[:, k] = np.abs(rel1 - rel0).max(axis=(1, 2)) > 1e-9
-        return out
 
     # ------------------------------------------------------------ placing
     def primitive_poses(self, q: np.ndarray, T_links: np.ndarray | None = None) -> np.ndarray:

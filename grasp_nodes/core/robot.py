@@ -190,6 +190,13 @@ class RobotModel:
         self.adjacent_pairs = self._adjacency()
         self.joint_reach = self._joint_reach()
 
+    def joints_between(self, links_a: list[str], links_b: list[str]) -> np.ndarray:
+        """(K, 15) bool: for each pair of links (links_a[k], links_b[k]), the joints on the
+        tree path between them, the only ones that change their relative pose."""
+        a = self._ancestors[[self.link_index[n] for n in links_a]]
+        b = self._ancestors[[self.link_index[n] for n in links_b]]
+        return a ^ b  # the joints above both move them together
+
     def _joint_reach(self) -> np.ndarray:
         """(15,) m: for each joint, a bound on how far any point of a collision primitive it
         moves can be from its axis in any configuration, so that a joint change dq moves no
