@@ -43,13 +43,10 @@ def cmd_plan(args) -> int:
     from .core.cspace.puma_map import load_or_build
     from .core.paths import BAGS_DIR, REPO_ROOT
     from .core.pipeline import check_request, plan_grasp, result_to_json
-    from .core.selection import default_target
 
     robot, scene = _load(args.scene)
     faces = _parse_faces(args.faces)
-    check_request(scene, args.object, None)
-    target = args.object or default_target(robot, scene)
-    check_request(scene, target, faces)
+    target = check_request(robot, scene, args.object, faces)
     cmap = load_or_build(robot, REPO_ROOT / "build" / "cache")
     result = plan_grasp(robot, scene, cmap, target, faces, args.budget,
                         progress=lambda s: print(f"  {s}", file=sys.stderr))

@@ -148,20 +148,22 @@ def result_to_json(robot: RobotModel, friction: float, r: PlanResult) -> dict:
     }
 
 
-def check_request(scene: Scene, object_id: str | None, faces) -> None:
-    """Refuse a request naming an unknown object, or a face list that is not three faces of
-    that object (of the default target when no object is named) (InvalidRequestError)."""
+def check_request(robot: RobotModel, scene: Scene, object_id: str | None, faces) -> str:
+    """The target of a request (``object_id``, or the scene's default target when none is
+    named); InvalidRequestError for an unknown object, or a face list that is not three
+    faces of the target."""
     if object_id is not None and object_id not in scene.object_ids:
         raise InvalidRequestError(f"no object '{object_id}' in scene '{scene.name}' (objects: {', '.join(scene.object_ids)})")
+    target = object_id or default_target(robot, scene)
     if faces is None:
-        return
+        return target
     if len(faces) != 3:
         raise InvalidRequestError(f"give three face indices (left, right, thumb), got {len(faces)}")
-    if object_id is not None:
-        n = len(scene.object(object_id).solid.faces)
-        bad = [int(f) for f in faces if not 0 <= int(f) < n]
-        if bad:
-            raise InvalidRequestError(f"faces {bad} out of range: object '{object_id}' has faces 0..{n - 1}")
+    n = len(scene.object(target).solid.faces)
+    bad = [int(f) for f in faces if not 0 <= int(f) < n]
+    if bad:
+        raise InvalidRequestError(f"faces {bad} out of range: object '{target}' has faces 0..{n - 1}")
+    return target
 
 
 __all__ = ["PlanResult", "plan_grasp", "result_to_json", "check_request", "GraspError"]

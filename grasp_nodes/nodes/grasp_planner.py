@@ -26,7 +26,6 @@ from ..core.errors import GraspError, InvalidRequestError
 from ..core.feasibility.stage import Rejection
 from ..core.paths import BAGS_DIR, bag_file_in
 from ..core.pipeline import PLANNING_FAILED, SUCCESS, TIMED_OUT, PlanResult, check_request
-from ..core.selection import default_target
 from .common import declare_float, declare_int, declare_scene, declare_string, load_world, publish_soon
 
 STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
@@ -81,9 +80,7 @@ class GraspPlannerNode(Node):
             if not np.isfinite(budget) or budget <= 0 or budget > 3600:
                 raise InvalidRequestError(f"time_budget must be in (0, 3600] s, got {request.time_budget}")
             faces = list(request.faces) or None
-            check_request(self.scene, request.object_id or None, None)
-            target = request.object_id or default_target(self.robot, self.scene)
-            check_request(self.scene, target, faces)
+            target = check_request(self.robot, self.scene, request.object_id or None, faces)
             bag = bag_file_in(self._bag_dir(), request.bag_name) if request.bag_name else None
         except GraspError as exc:
             response.error_code, response.message = exc.code, exc.message
