@@ -146,6 +146,44 @@ class GraphClient:
         rclpy.try_shutdown()
 
 
+STAGE_NODES = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")
+
+
+def planner_params(tmp_path: Path, **values) -> Path:
+    """A grasp_planner parameter file: the shipped defaults with ``values`` over them."""
+    import yaml
+
+    params = yaml.safe_load((REPO / "config" / "nodes" / "grasp_planner.yaml").read_text())
+    params["grasp_planner"]["ros__parameters"].update(values)
+    path = tmp_path / "grasp_planner.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+def start_graph(graph, tmp_path: Path, **planner_values):
+    """The four stage nodes and grasp_planner as processes (planner parameters: the shipped
+    ones with ``planner_values`` over them), every service up before the first call;
+    returns (processes by name, a /plan_grasp client)."""
+    from grasp_nodes import interfaces as ifc
+
+    services = {"contact_synthesizer": ifc.SYNTHESIZE_CONTACTS, "wrist_feasibility": ifc.WRIST_FEASIBILITY,
+                "approach_planner": ifc.PLAN_APPROACH, "cspace_planner": ifc.PLAN_ARM_PATH}
+    procs = {n: graph.start(n) for n in STAGE_NODES}
+    procs["grasp_planner"] = graph.start("grasp_planner", "--params", str(planner_params(tmp_path, **planner_values)))
+    g = graph.client
+    cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=90.0)
+    for name in STAGE_NODES:
+        g.client(services[name], procs[name], timeout=90.0)
+    return procs, cli
+
+
+def plan_request(**fields):
+    """A grasp_msgs/srv/PlanGrasp request."""
+    from grasp_nodes import interfaces as ifc
+
+    return ifc.interface_class(ifc.PLAN_GRASP.type).Request(**fields)
+
+
 @pytest.fixture
 def graph(ros_env):
     """Start nodes with graph.start(name); a client; everything stopped afterwards."""

@@ -6,21 +6,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+from conftest import start_graph
 from test_plan_cli import _read_bag
 
 from grasp_nodes import interfaces as ifc
 
-STAGES = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
 
-
-def test_plan_grasp_through_the_graph(graph, robot, default_scene):
-    procs = {n: graph.start(n) for n in STAGES}
+def test_plan_grasp_through_the_graph(graph, robot, default_scene, tmp_path):
+    procs, cli = start_graph(graph, tmp_path)
     g = graph.client
-    cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=60.0)
-    for stage in STAGES[:-1]:  # every stage service is up before the first call
-        srv = {"contact_synthesizer": ifc.SYNTHESIZE_CONTACTS, "wrist_feasibility": ifc.WRIST_FEASIBILITY,
-               "approach_planner": ifc.PLAN_APPROACH, "cspace_planner": ifc.PLAN_ARM_PATH}[stage]
-        g.client(srv, procs[stage], timeout=90.0)
     R = ifc.interface_class(ifc.PLAN_GRASP.type)
     ans = g.call(cli, R.Request(object_id="block_a", time_budget=60.0), timeout=70.0)
     assert ans.error_code == 1, ans.message

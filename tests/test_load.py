@@ -16,9 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import REPO, plan_request, start_graph
 from graph_load_client import plan_digest
-from test_reliability import plan_request, start_graph
 
 pytestmark = pytest.mark.slow
 

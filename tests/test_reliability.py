@@ -17,39 +17,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from conftest import REPO, NodeProcess, grasp_cmd
+from conftest import REPO, NodeProcess, grasp_cmd, plan_request, planner_params, start_graph
 from test_plan_cli import _read_bag
 
 from grasp_nodes import interfaces as ifc
 from grasp_nodes.core.geometry import rot_x, transform
-
-STAGE_SERVICES = {"contact_synthesizer": ifc.SYNTHESIZE_CONTACTS, "wrist_feasibility": ifc.WRIST_FEASIBILITY,
-                  "approach_planner": ifc.PLAN_APPROACH, "cspace_planner": ifc.PLAN_ARM_PATH}
-
-
-def planner_params(tmp_path: Path, **values) -> Path:
-    """A grasp_planner parameter file: the shipped defaults with ``values`` over them."""
-    params = yaml.safe_load((REPO / "config" / "nodes" / "grasp_planner.yaml").read_text())
-    params["grasp_planner"]["ros__parameters"].update(values)
-    path = tmp_path / "grasp_planner.yaml"
-    path.write_text(yaml.safe_dump(params))
-    return path
-
-
-def start_graph(graph, tmp_path: Path, **planner_values):
-    """The five nodes as processes, every service up; returns (processes, /plan_grasp client)."""
-    procs = {n: graph.start(n) for n in STAGE_SERVICES}
-    procs["grasp_planner"] = graph.start("grasp_planner", "--params", str(planner_params(tmp_path, **planner_values)))
-    g = graph.client
-    cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=90.0)
-    for name, srv in STAGE_SERVICES.items():
-        g.client(srv, procs[name], timeout=90.0)
-    return procs, cli
-
-
-def plan_request(**fields):
-    return ifc.interface_class(ifc.PLAN_GRASP.type).Request(**fields)
 
 
 def test_bad_requests_get_one_clear_error_and_the_graph_keeps_serving(graph, tmp_path, robot, default_scene):
