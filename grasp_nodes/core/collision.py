@@ -263,17 +263,18 @@ class CollisionChecker:
 
         FK runs once for the batch; configurations the vectorised certificate
         (core/certify.py) proves free skip FCL, the rest are checked one by one."""
-        return self.groups_in_collision(Q, np.arange(len(Q)), len(Q), target, include_self)
-
-    def groups_in_collision(self, Q: np.ndarray, groups: np.ndarray, n_groups: int, target: str | None = None,
-                            include_self: bool = True) -> np.ndarray:
-        """(n_groups,) bool: whether any configuration of Q (B, 15) in each group (groups (B,)
-        ints) is in collision; once one of a group collides, its others are skipped."""
         T_all = self.robot.fk_batch(Q)
         clear_obj, clear_self = self.certified_clearance(Q, target, T_all)
-        proved = (clear_obj > 0.0) & ((clear_self.min(axis=1, initial=np.inf) > 0.0) | (not include_self))
+        unproved = np.nonzero((clear_obj <= 0.0) | ((clear_self.min(axis=1, initial=np.inf) <= 0.0) & include_self))[0]
+        return self.groups_hit(T_all[unproved], unproved, len(Q), target, include_self)
+
+    def groups_hit(self, T_all: np.ndarray, groups: np.ndarray, n_groups: int, target: str | None = None,
+                   include_self: bool = True) -> np.ndarray:
+        """(n_groups,) bool: whether FCL finds any configuration in each group (groups (B,) ints)
+        in collision, given link poses T_all (B, L, 4, 4) (configurations the certificate has
+        already left unproved); once one of a group collides, its others are skipped."""
         hit = np.zeros(n_groups, dtype=bool)
-        for b in np.nonzero(~proved)[0]:
-            if not hit[groups[b]] and self.in_collision(None, target, include_self, T_links=T_all[b]):
-                hit[groups[b]] = True
+        for T, g in zip(T_all, groups):
+            if not hit[g] and self.in_collision(None, target, include_self, T_links=T):
+                hit[g] = True
         return hit

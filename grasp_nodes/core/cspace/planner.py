@@ -112,13 +112,14 @@ class _PieceCheck:
         """Certificate (then FCL) at the points t (N,) of pieces m (N,); returns how far along
         its piece (a fraction of it) each point's proof reaches, and ends pieces that collide."""
         Q = self.A[m] + t[:, None] * (self.B[m] - self.A[m])
-        clear_obj, clear_self = self.checker.certified_clearance(Q)
+        T_all = self.checker.robot.fk_batch(Q)
+        clear_obj, clear_self = self.checker.certified_clearance(Q, T_all=T_all)
         with np.errstate(divide="ignore", invalid="ignore"):
             reach_obj = np.where(clear_obj > 0, clear_obj / self.L[m], 0.0)
             reach_self = np.where(clear_self > 0, clear_self / self.pair_rate[m], 0.0)
         unproved = (clear_obj <= 0) | (clear_self.min(axis=1, initial=np.inf) <= 0)
         if unproved.any():
-            self.alive &= ~self.checker.groups_in_collision(Q[unproved], m[unproved], len(self.A))
+            self.alive &= ~self.checker.groups_hit(T_all[unproved], m[unproved], len(self.A))
         return np.minimum(reach_obj, reach_self.min(axis=1, initial=np.inf))
 
     def coarse(self) -> None:
