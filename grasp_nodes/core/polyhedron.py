@@ -121,6 +121,7 @@ class Polyhedron:
         if extent <= 0:
             raise PolyhedronError("all vertices coincide", "vertices")
         tol = 1e-6 * max(extent, 1e-3)
+        plane_tol = 10 * tol  # 0.6 um on a 6 cm object: what a merged mesh face may deviate
         normals, offsets, areas = [], [], []
         for fi, f in enumerate(self.faces):
             if f.ndim != 1 or len(f) < 3:
@@ -137,7 +138,7 @@ class Polyhedron:
             n = area_vec / area2
             d = P @ n
             off = float(d.mean())
-            if np.abs(d - off).max() > tol:
+            if np.abs(d - off).max() > plane_tol:
                 raise PolyhedronError(
                     f"face {fi} is not planar (a vertex lies {np.abs(d - off).max():.3g} m off its plane)", f"faces[{fi}]")
             normals.append(n)
@@ -177,19 +178,31 @@ class Polyhedron:
         scale = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
         return bool(dist.max() <= tol * scale + 1e-12)
 
-    def triangles(self) -> np.ndarray:
-        """Triangulation of the faces, (T, 3) vertex indices, counter-clockwise from outside."""
+    def face_triangles(self) -> list[np.ndarray]:
+        """Triangulation of each face, a (k, 3) array of vertex indices per face,
+        counter-clockwise from outside; computed once."""
+        cached = self.__dict__.get("_face_triangles")
+        if cached is not None:
+            return cached
         out = []
         for f, n in zip(self.faces, self.normals):
             if len(f) == 3:
-                out.append(tuple(f))
+                out.append(f.reshape(1, 3).copy())
                 continue
             u, v = _plane_basis(n)
             P = self.vertices[f]
             pts2 = np.stack([P @ u, P @ v], axis=1)
-            for a, b, c in triangulate_polygon(pts2):
-                out.append((f[a], f[b], f[c]))
-        return np.array(out, dtype=int)
+            out.append(np.array([(f[a], f[b], f[c]) for a, b, c in triangulate_polygon(pts2)], dtype=int).reshape(-1, 3))
+        self.__dict__["_face_triangles"] = out
+        return out
+
+    def triangles(self) -> np.ndarray:
+        """Triangulation of the faces, (T, 3) vertex indices, counter-clockwise from outside."""
+        cached = self.__dict__.get("_triangles")
+        if cached is None:
+            cached = np.concatenate(self.face_triangles()).astype(int)
+            self.__dict__["_triangles"] = cached
+        return cached
 
     def transformed(self, T: np.ndarray) -> Polyhedron:
         """The same solid moved by the rigid transform T (4, 4)."""
@@ -208,13 +221,16 @@ class Polyhedron:
         winding = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
         return winding > 0.5
 
-    def closest_points(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def closest_points(self, points: np.ndarray, triangles=None) -> tuple[np.ndarray, np.ndarray]:
         """Nearest surface point (N, 3) to each of ``points`` (N, 3), and the distances (N,).
 
         Exact point-triangle distance (Ericson, Real-Time Collision Detection 5.1.5)
-        over the face triangulation, vectorised over points and triangles.
+        over the face triangulation (or the triangles of index array ``triangles``
+        only), vectorised over points and triangles.
         """
         tris = self.vertices[self.triangles()]
+        if triangles is not None:
+            tris = tris[triangles]
         p = np.asarray(points, dtype=float)[:, None, :]  # (N, 1, 3)
         a, b, c = tris[None, :, 0], tris[None, :, 1], tris[None, :, 2]
         ab, ac, ap = b - a, c - a, p - a
@@ -262,21 +278,51 @@ class Polyhedron:
 
     @classmethod
     def from_triangles(cls, vertices: np.ndarray, triangles: np.ndarray) -> Polyhedron:
-        """Merge coplanar edge-adjacent triangles (T, 3) into polygonal faces.
+        """Merge coplanar edge-adjacent triangles (T, 3) into polygonal faces, safely.
 
-        A merged region whose outline is not one simple loop (a face with a hole,
-        or two regions touching at a vertex) keeps its triangles as separate faces.
+        - A sliver (a triangle of no area: three collinear vertices, as CAD exporters
+          leave at T-junctions) is never dropped, which would open the surface: it joins
+          the face across its longest edge, where it only adds a collinear vertex.
+        - A merged region whose outline is not one simple loop (a face with a hole, or
+          two regions touching at a vertex) keeps its triangles.
+        - If the merged faces still fail validation (planarity drifting along a chain of
+          nearly coplanar triangles), every region keeps its triangles.
         """
         V = np.asarray(vertices, dtype=float)
-        tris = np.asarray(triangles, dtype=int)
+        tris = np.asarray(triangles, dtype=int).reshape(-1, 3)
         P = V[tris]
         nvec = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
         norms = np.linalg.norm(nvec, axis=1)
-        keep = norms > 1e-15
-        tris, nvec, norms = tris[keep], nvec[keep], norms[keep]
-        n = nvec / norms[:, None]
-        off = np.einsum("ij,ij->i", n, V[tris[:, 0]])
         scale = max(float(np.ptp(V, axis=0).max()), 1e-3)
+        sliver = norms <= 1e-12 * scale * scale
+        n = nvec / np.where(sliver, 1.0, norms)[:, None]
+        off = np.einsum("ij,ij->i", n, V[tris[:, 0]])
+        edge_owner: dict[tuple[int, int], int] = {}
+        for t, (a, b, c) in enumerate(tris.tolist()):
+            for e in ((a, b), (b, c), (c, a)):
+                edge_owner[e] = t
+        # host[t]: the non-sliver triangle a sliver t is attached to (itself otherwise)
+        host = list(range(len(tris)))
+        pending = [t for t in np.flatnonzero(sliver).tolist()]
+        for _ in range(len(pending) + 1):
+            if not pending:
+                break
+            left = []
+            for t in pending:
+                a, b, c = tris[t].tolist()
+                by_length = sorted(((a, b), (b, c), (c, a)), key=lambda e: -float(np.linalg.norm(V[e[0]] - V[e[1]])))
+                for e in by_length:
+                    u = edge_owner.get((e[1], e[0]))
+                    if u is not None and not sliver[host[u]]:
+                        host[t] = host[u]
+                        break
+                else:
+                    left.append(t)
+            if len(left) == len(pending):
+                break
+            pending = left
+        if pending:
+            raise PolyhedronError(f"triangle {pending[0]} has no area and no neighbour with area", f"faces[{pending[0]}]")
         parent = list(range(len(tris)))
 
         def find(i: int) -> int:
@@ -285,40 +331,58 @@ class Polyhedron:
                 i = parent[i]
             return i
 
-        edge_owner: dict[tuple[int, int], int] = {}
-        for t, (a, b, c) in enumerate(tris):
-            for e in ((a, b), (b, c), (c, a)):
-                edge_owner[(int(e[0]), int(e[1]))] = t
+        for t in range(len(tris)):
+            if host[t] != t:
+                parent[find(t)] = find(host[t])
         for (a, b), t in edge_owner.items():
             u = edge_owner.get((b, a))
-            if u is not None and n[t] @ n[u] > 1 - 1e-9 and abs(off[t] - off[u]) < 1e-7 * scale:
+            if u is None or sliver[t] or sliver[u]:
+                continue
+            if n[t] @ n[u] > 1 - 1e-9 and abs(off[t] - off[u]) < 1e-7 * scale:
                 parent[find(t)] = find(u)
         groups: dict[int, list[int]] = {}
         for t in range(len(tris)):
             groups.setdefault(find(t), []).append(t)
-        faces: list[list[int]] = []
-        for members in groups.values():
+
+        def outline(members: list[int]) -> list[int] | None:
+            """The boundary of the triangles as one simple loop of vertex indices, or None."""
             edges = {(int(e[0]), int(e[1])) for t in members for e in
                      ((tris[t][0], tris[t][1]), (tris[t][1], tris[t][2]), (tris[t][2], tris[t][0]))}
             boundary = [(a, b) for (a, b) in edges if (b, a) not in edges]
             nxt: dict[int, int] = {}
-            simple = True
             for a, b in boundary:
                 if a in nxt:
-                    simple = False
+                    return None
                 nxt[a] = b
+            if not boundary:
+                return None
             loop: list[int] = []
-            if simple and boundary:
-                start = boundary[0][0]
-                v = start
-                while True:
-                    loop.append(v)
-                    v = nxt[v]
-                    if v == start or len(loop) > len(boundary):
-                        break
-                simple = len(loop) == len(boundary)
-            if simple:
-                faces.append(loop)
-            else:
-                faces.extend([list(map(int, tris[t])) for t in members])
-        return cls(V, faces)
+            start = v = boundary[0][0]
+            while True:
+                loop.append(v)
+                v = nxt[v]
+                if v == start or len(loop) > len(boundary):
+                    break
+            return loop if len(loop) == len(boundary) else None
+
+        def cells(members: list[int]) -> list[list[int]]:
+            """Each triangle of a region with its slivers, as one polygon each."""
+            by_host: dict[int, list[int]] = {}
+            for t in members:
+                by_host.setdefault(host[t], []).append(t)
+            out = []
+            for h, ts in by_host.items():
+                loop = outline(ts) if len(ts) > 1 else list(map(int, tris[h]))
+                if loop is None:
+                    raise PolyhedronError(f"triangle {h} and the slivers beside it do not form one face", f"faces[{h}]")
+                out.append(loop)
+            return out
+
+        merged: list[list[int]] = []
+        for members in groups.values():
+            loop = outline(members) if len(members) > 1 else list(map(int, tris[members[0]]))
+            merged.extend([loop] if loop is not None else cells(members))
+        try:
+            return cls(V, merged)
+        except PolyhedronError:
+            return cls(V, [f for members in groups.values() for f in cells(members)])

@@ -24,7 +24,8 @@ from .polyhedron import Polyhedron, PolyhedronError
 SCENE_FIELDS = {"name", "friction", "robot", "objects"}
 ROBOT_FIELDS = {"base", "start"}
 POSE_FIELDS = {"xyz", "rpy"}
-SHAPE_FIELDS = {"box": {"size"}, "polyhedron": {"vertices", "faces"}, "mesh": {"file"}}
+SHAPE_FIELDS = {"box": {"size"}, "polyhedron": {"vertices", "faces"}, "mesh": {"file", "scale"}}
+OPTIONAL_FIELDS = {"mesh": {"scale"}}  # scale: a number or [sx, sy, sz] from the file's units to metres
 MAX_COORDINATE = 1.0e3  # m; a scene object further away than this is a typo, not a scene
 
 
@@ -182,7 +183,7 @@ def load_scene(path: str | Path, lower: np.ndarray | None = None, upper: np.ndar
             hint = _closest(str(shape), set(SHAPE_FIELDS))
             raise r.fail(f"unknown shape {shape!r}; one of {sorted(SHAPE_FIELDS)}" + (f" (did you mean '{hint}'?)" if hint else ""),
                          label, "shape")
-        r.mapping(raw, {"id", "shape", "pose"} | SHAPE_FIELDS[shape], label, None)
+        r.mapping(raw, {"id", "shape", "pose"} | SHAPE_FIELDS[shape], label, None, optional=OPTIONAL_FIELDS.get(shape, set()))
         T = r.pose(raw["pose"], label, "pose")
         objects.append(_object(r, raw, oid, shape, T, path))
     return Scene(name, path, friction, T_world_base, start, objects)
@@ -218,13 +219,18 @@ def _object(r: _Reader, raw: dict, oid: str, shape: str, T: np.ndarray, path: Pa
                     raise r.fail("must be a list of integer vertex indices", oid, f"faces[{k}]")
                 F.append(f)
             return SceneObject(oid, shape, Polyhedron(V, F), T)
-        return SceneObject(oid, shape, _load_mesh(r, raw["file"], oid, path), T, source=str(raw["file"]))
+        scale = raw.get("scale", 1.0)
+        if isinstance(scale, list):
+            scale = r.vector(scale, 3, oid, "scale", positive=True, limit=MAX_COORDINATE)
+        else:
+            scale = r.number(scale, oid, "scale", positive=True)
+        return SceneObject(oid, shape, _load_mesh(r, raw["file"], oid, path, scale), T, source=str(raw["file"]))
     except PolyhedronError as exc:
         raise r.fail(str(exc), oid, exc.field) from None
 
 
-def _load_mesh(r: _Reader, fname, oid: str, scene_path: Path) -> Polyhedron:
-    """A closed, consistently oriented triangle mesh file, its coplanar triangles merged."""
+def _load_mesh(r: _Reader, fname, oid: str, scene_path: Path, scale=1.0) -> Polyhedron:
+    """A closed, consistently wound triangle mesh file as one solid (see core/mesh_import.py)."""
     if not isinstance(fname, str) or not fname:
         raise r.fail("must be a file name relative to the scene file", oid, "file")
     folder = scene_path.resolve().parent
@@ -235,19 +241,12 @@ def _load_mesh(r: _Reader, fname, oid: str, scene_path: Path) -> Polyhedron:
         raise r.fail(f"'{fname}' points outside the scene's folder {folder}", oid, "file")
     if not target.is_file():
         raise r.fail(f"mesh file '{fname}' not found", oid, "file")
-    try:
-        import trimesh
+    from .mesh_import import load_mesh_file
 
-        mesh = trimesh.load(str(target), force="mesh", process=True)
-    except Exception as exc:  # trimesh raises a variety of errors for bad files
-        raise r.fail(f"mesh file '{fname}' cannot be read: {exc}", oid, "file") from None
-    if not hasattr(mesh, "faces") or len(mesh.faces) < 4:
-        raise r.fail(f"mesh file '{fname}' has no closed surface", oid, "file")
-    if not mesh.is_winding_consistent:
-        raise r.fail(f"mesh '{fname}' is inconsistently oriented", oid, "file")
-    if not mesh.is_watertight:
-        raise r.fail(f"mesh '{fname}' is open (not watertight)", oid, "file")
     try:
-        return Polyhedron.from_triangles(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+        solid, _ = load_mesh_file(str(target), scale)
     except PolyhedronError as exc:
-        raise r.fail(f"mesh '{fname}': {exc}", oid, "file") from None
+        raise r.fail(f"mesh '{fname}' {exc}", oid, "file") from None
+    except Exception as exc:  # trimesh raises a variety of errors for unreadable files
+        raise r.fail(f"mesh file '{fname}' cannot be read: {exc}", oid, "file") from None
+    return solid

@@ -1,0 +1,207 @@
+"""Closed triangle meshes (STL, OBJ, PLY) turned into one rigid solid (layer: core).
+
+What users bring is rarely one clean surface: CAD exports weld badly (near-duplicate
+vertices, slivers, T-junctions left by coplanar tessellation), and simulator assets
+are often several closed bodies touching face to face.  :func:`solid_from_mesh`
+accepts every mesh that is closed and consistently wound and refuses the rest with
+the edge that is open or runs the wrong way:
+
+- vertices closer than ``weld`` (1e-6 of the mesh's extent) are welded;
+- several closed bodies are united into one solid with manifold3d's robust boolean
+  union, so the faces where two bodies touch disappear instead of being kept inside
+  the solid;
+- pieces that stay apart after the union are kept together as one rigid object:
+  their shells form one :class:`Polyhedron`, collision checking sees every shell,
+  and the contact synthesizer may put fingers on different pieces (they move as one);
+- coplanar triangles are merged into polygonal faces where that is safe, and kept as
+  triangles where it is not (see :meth:`Polyhedron.from_triangles`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .polyhedron import Polyhedron, PolyhedronError
+
+
+class MeshError(PolyhedronError):
+    """A mesh that does not bound a solid; the message names the edge or the problem."""
+
+
+@dataclass
+class MeshReport:
+    """What loading did: triangles read, closed bodies found, pieces after the union."""
+
+    triangles_in: int
+    bodies: int
+    pieces: int
+    faces_out: int
+    united: bool
+
+
+def _edge_text(V: np.ndarray, a: int, b: int) -> str:
+    pa, pb = V[a], V[b]
+    return (f"edge {a}-{b} from ({pa[0]:.4g}, {pa[1]:.4g}, {pa[2]:.4g}) "
+            f"to ({pb[0]:.4g}, {pb[1]:.4g}, {pb[2]:.4g})")
+
+
+def check_closed(V: np.ndarray, F: np.ndarray) -> None:
+    """Raise MeshError naming the first edge that is open, shared by more than two triangles,
+    or runs the same way in two triangles.  ``V`` (N, 3), ``F`` (T, 3)."""
+    directed = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    owner = np.concatenate([np.arange(len(F))] * 3)
+    key = directed[:, 0].astype(np.int64) * (len(V) + 1) + directed[:, 1]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    dup = np.flatnonzero(ks[1:] == ks[:-1])
+    if len(dup):
+        a, b = directed[order[dup[0]]]
+        t1, t2 = owner[order[dup[0]]], owner[order[dup[0] + 1]]
+        raise MeshError(f"{_edge_text(V, a, b)} runs the same way in triangles {t1} and {t2}: "
+                        "the surface is inconsistently oriented (or the edge is shared by more than two triangles)", "file")
+    rev = directed[:, 1].astype(np.int64) * (len(V) + 1) + directed[:, 0]
+    pos = np.searchsorted(ks, rev)
+    found = (pos < len(ks)) & (ks[np.minimum(pos, len(ks) - 1)] == rev)
+    if not found.all():
+        i = int(np.flatnonzero(~found)[0])
+        a, b = directed[i]
+        raise MeshError(f"{_edge_text(V, a, b)} of triangle {owner[i]} has no neighbouring triangle: the surface is open",
+                        "file")
+
+
+def signed_volume(V: np.ndarray, F: np.ndarray) -> float:
+    """Volume enclosed by the triangles (T, 3), m^3; negative when they face inwards."""
+    P = V[F]
+    return float(np.einsum("ij,ij->i", P[:, 0], np.cross(P[:, 1], P[:, 2])).sum() / 6.0)
+
+
+def _weld(V: np.ndarray, F: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Weld vertices within ``tol`` of each other (on a grid of that pitch), drop the
+    triangles that collapse to a point or a repeated index."""
+    keys = np.round(V / tol).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    V2 = V[first]
+    F2 = inverse.reshape(-1)[F]
+    ok = (F2[:, 0] != F2[:, 1]) & (F2[:, 1] != F2[:, 2]) & (F2[:, 2] != F2[:, 0])
+    return V2, F2[ok]
+
+
+def _bodies(F: np.ndarray) -> list[np.ndarray]:
+    """Triangle index sets of the edge-connected components of ``F`` (T, 3)."""
+    T = len(F)
+    parent = np.arange(T)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    edges: dict[tuple[int, int], int] = {}
+    for t, (a, b, c) in enumerate(F.tolist()):
+        for e in ((a, b), (b, c), (c, a)):
+            k = (min(e), max(e))
+            u = edges.setdefault(k, t)
+            if u != t:
+                ru, rt = find(u), find(t)
+                if ru != rt:
+                    parent[ru] = rt
+    roots = np.array([find(t) for t in range(T)])
+    return [np.flatnonzero(roots == r) for r in np.unique(roots)]
+
+
+def _closed_bodies(V: np.ndarray, F: np.ndarray, tol: float):
+    """(V, F, bodies): the mesh split into closed bodies, welding only where needed.
+
+    Bodies are first taken as the file indexes them (touching bodies of an OBJ usually
+    have their own vertices, and welding them together would make edges shared by four
+    triangles); if one of those is not closed, near-duplicate vertices are welded over
+    the whole mesh and the bodies found again.  Raises MeshError naming the edge that is
+    still open or inconsistent.
+    """
+    bodies = _bodies(F)
+    try:
+        for idx in bodies:
+            check_closed(V, F[idx])
+        return V, F, bodies
+    except MeshError:
+        pass
+    V, F = _weld(V, F, tol)
+    bodies = _bodies(F)
+    for idx in bodies:
+        check_closed(V, F[idx])
+    return V, F, bodies
+
+
+def _union(V: np.ndarray, F: np.ndarray, bodies: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The boolean union of the closed bodies (manifold3d), as vertices and triangles."""
+    import manifold3d
+
+    solids = []
+    for idx in bodies:
+        sub = F[idx]
+        used, local = np.unique(sub, return_inverse=True)
+        mesh = manifold3d.Mesh(vert_properties=V[used].astype(np.float32), tri_verts=local.reshape(-1, 3).astype(np.uint32))
+        m = manifold3d.Manifold(mesh)
+        if m.status() != manifold3d.Error.NoError:
+            raise MeshError(f"one of its {len(bodies)} closed bodies is not a valid solid for the union ({m.status().name})", "file")
+        solids.append(m)
+    total = manifold3d.Manifold.batch_boolean(solids, manifold3d.OpType.Add) if len(solids) > 1 else solids[0]
+    out = total.to_mesh()
+    V2 = np.asarray(out.vert_properties, dtype=float)[:, :3]
+    F2 = np.asarray(out.tri_verts, dtype=np.int64)
+    if len(F2) < 4:
+        raise MeshError(f"the union of its {len(bodies)} closed bodies is empty", "file")
+    return V2, F2
+
+
+def solid_from_mesh(vertices: np.ndarray, triangles: np.ndarray, scale=1.0) -> tuple[Polyhedron, MeshReport]:
+    """One rigid solid from a closed, consistently wound triangle mesh.
+
+    ``vertices`` (N, 3) in the file's units, ``triangles`` (T, 3) counter-clockwise seen
+    from outside, ``scale`` a number or (3,) factors to metres.  Raises MeshError
+    (a PolyhedronError) naming the open or inconsistent edge, or saying that the mesh
+    is inverted or empty.
+    """
+    V = np.asarray(vertices, dtype=float) * np.asarray(scale, dtype=float)
+    F = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(F) < 4 or len(V) < 4:
+        raise MeshError(f"has {len(F)} triangles: not a closed surface", "file")
+    if not np.all(np.isfinite(V)):
+        raise MeshError("has a non-finite vertex coordinate", "file")
+    if np.any(F < 0) or np.any(F >= len(V)):
+        raise MeshError("has a triangle with a vertex index out of range", "file")
+    extent = float(np.ptp(V, axis=0).max())
+    if extent <= 0:
+        raise MeshError("all vertices coincide", "file")
+    n_in = len(F)
+    V, F, bodies = _closed_bodies(V, F, 1e-6 * extent)
+    united = False
+    if len(bodies) > 1:
+        for idx in bodies:
+            if signed_volume(V, F[idx]) <= 0:
+                raise MeshError(f"one of its {len(bodies)} closed bodies faces inwards (negative volume)", "file")
+        V, F = _union(V, F, bodies)  # manifold3d's output is manifold: no welding after it
+        check_closed(V, F)
+        united = True
+    vol = signed_volume(V, F)
+    if vol <= 0:
+        raise MeshError("is inverted: its triangles face inwards (the enclosed volume is negative)"
+                        if vol < 0 else "encloses no volume", "file")
+    pieces = len(_bodies(F)) if united else 1
+    poly = Polyhedron.from_triangles(V, F)
+    return poly, MeshReport(n_in, len(bodies), pieces, len(poly.faces), united)
+
+
+def load_mesh_file(path: str, scale=1.0) -> tuple[Polyhedron, MeshReport]:
+    """Read an STL, OBJ or PLY file with trimesh (as indexed in the file, no repair) and
+    make it a solid with :func:`solid_from_mesh`."""
+    import trimesh
+
+    mesh = trimesh.load(str(path), force="mesh", process=False)
+    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+        raise MeshError("holds no triangles", "file")
+    return solid_from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), scale)
+
