@@ -7,6 +7,7 @@ Exit status: 0 on success, 1 when the job ran but found no answer, 2 on bad inpu
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -159,8 +160,9 @@ def cmd_contacts(args) -> int:
     result = synthesize(scene, target, robot.fingertip_radius, _parse_faces(args.faces))
     print(f"object '{target}' in scene '{scene.name}', friction {scene.friction:g}, fingertip radius "
           f"{robot.fingertip_radius * 1000:.1f} mm")
-    exposed = ", ".join(f"{e.index}:{e.exposed_area * 1e4:.1f}/{e.area * 1e4:.1f}" for e in result.exposures)
-    print(f"faces (exposed/total cm^2): {exposed}")
+    exposed = ", ".join(f"{e.index}:{e.exposed_area * 1e4:.1f}/{e.area * 1e4:.1f}"
+                        + (f"/{math.degrees(e.spread):.1f}d" if e.spread > 0 else "") for e in result.exposures)
+    print(f"contact patches (reachable/total cm^2, normal spread where not planar): {exposed}")
     print(f"{result.mappings_considered} finger-to-face mappings; weeded: "
           + (", ".join(f"{v} {k}" for k, v in result.weeded.items() if v) or "none")
           + f"; dropped by the equilibrium certificate: {result.dropped_by_certificate}; {result.seconds * 1000:.1f} ms")

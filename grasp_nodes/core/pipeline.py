@@ -80,7 +80,7 @@ def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str 
             result.timings[stage] += time.perf_counter() - s
 
     if candidates is None:
-        contacts = timed("contacts", synthesize, scene, target, robot.fingertip_radius, faces)
+        contacts = timed("contacts", synthesize, scene, target, robot.fingertip_radius, faces, deadline=deadline)
     else:
         from .stability import SynthesisResult
 
@@ -94,21 +94,35 @@ def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str 
             result.code, result.stage = TIMED_OUT, result.stage or "wrist"
             result.message = f"time budget of {budget:g} s spent after {k} candidates"
             break
-        grasp = timed("wrist", feasible_grasp, robot, scene, checker, target, cand)
-        if isinstance(grasp, str):
-            result.rejections.append(Rejection("wrist", k, grasp))
-            result.stage, result.message = "wrist", grasp
-            continue
-        approach = timed("approach", plan_approach, robot, scene, checker, target, grasp.q, grasp.candidate)
-        if isinstance(approach, str):
-            result.rejections.append(Rejection("approach", k, approach))
-            result.stage, result.message = "approach", approach
-            continue
+        stage = "wrist"
         try:
-            path = timed("path", arm_planner.plan, q_start, approach.q[0])
-        except PathError as exc:
-            result.rejections.append(Rejection("path", k, f"{exc.which}: {exc.message}"))
-            result.stage, result.message = "path", exc.message
+            grasp = timed("wrist", feasible_grasp, robot, scene, checker, target, cand)
+            if isinstance(grasp, str):
+                result.rejections.append(Rejection("wrist", k, grasp))
+                result.stage, result.message = "wrist", grasp
+                continue
+            stage = "approach"
+            approach = timed("approach", plan_approach, robot, scene, checker, target, grasp.q, grasp.candidate)
+            if isinstance(approach, str):
+                result.rejections.append(Rejection("approach", k, approach))
+                result.stage, result.message = "approach", approach
+                continue
+            stage = "path"
+            try:
+                path = timed("path", arm_planner.plan, q_start, approach.q[0])
+            except PathError as exc:
+                result.rejections.append(Rejection("path", k, f"{exc.which}: {exc.message}"))
+                result.stage, result.message = "path", exc.message
+                continue
+        except GraspError as exc:
+            result.rejections.append(Rejection(stage, k, exc.message))
+            result.stage, result.message = stage, exc.message
+            continue
+        except (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgError) as exc:
+            # A numerical failure on one candidate's geometry rejects that candidate only.
+            why = f"internal error on this candidate: {type(exc).__name__}: {exc}"
+            result.rejections.append(Rejection(stage, k, why))
+            result.stage, result.message = stage, why
             continue
         result.code, result.stage, result.message = SUCCESS, "", f"grasp of '{target}' with candidate {k}"
         result.candidate, result.final_state = grasp.candidate, grasp.q
@@ -159,7 +173,9 @@ def check_request(robot: RobotModel, scene: Scene, object_id: str | None, faces)
         return target
     if len(faces) != 3:
         raise InvalidRequestError(f"give three face indices (left, right, thumb), got {len(faces)}")
-    n = len(scene.object(target).solid.faces)
+    from .stability.synthesizer import patch_grouping
+
+    n = len(patch_grouping(scene, target).members)
     bad = [int(f) for f in faces if not 0 <= int(f) < n]
     if bad:
         raise InvalidRequestError(f"faces {bad} out of range: object '{target}' has faces 0..{n - 1}")

@@ -1,33 +1,60 @@
-"""Exposed area of a target's faces (report 6.2.1, fig. 6.1) (layer: core).
+"""Contact patches of a target and the part of each a fingertip can reach (report 6.2.1) (layer: core).
 
-A fingertip can only use the part of a face it can reach: parts of other objects
-(and of the target itself) lying within a fingertip diameter in front of the face
-are projected onto the face plane, grown by the fingertip radius (the sphere's
-centre must stay that far from them), and removed from the face.  A face resting
-on the table is covered whole; a face half hidden by a neighbouring block keeps
-its free half.
+A *contact patch* is what the synthesizer puts a finger on.  For a polyhedron with
+planar faces every face is a patch (the report's case, numbered as the faces).  For a
+tessellated mesh, edge-adjacent faces whose outward normals lie within a cone of
+``cone`` about the patch's seed normal form one patch: its ``normal`` is the
+area-weighted mean of theirs and its ``spread`` the largest angle of a member normal
+from it.  Synthesis treats a patch as a planar face on its outer plane (the plane with
+that normal through the patch's outermost vertex), with every friction cone narrowed by
+the spread (see synthesizer.py), so that forces found for the mean normal lie inside
+the friction cone of the true normal wherever the finger lands.
+
+Reachability is decided by the fingertip sphere, exactly: a point of the patch is
+usable when the sphere of radius r touching it from outside (its centre r above the
+point) clears every other object and the target itself.  In the plane of the centres
+(r above the patch) the blocked set of a solid B is the section of B grown by the
+sphere, B (+) ball(r).  For each triangle T of B's surface within 2r in front of the
+patch that section is convex: it is the union over heights z of T's slice at z grown by
+the disk of radius sqrt(z (2r - z)), so it is the convex hull of disks centred on T's
+boundary.  To this the section of B itself at height r is added (a centre inside B).
+Convex neighbours of the target never block (they fall behind the patch plane);
+concave neighbours rising in front do.  Each convex section is bounded by its support
+lines in 32 directions (the boundary sampled at 9 heights per edge plus the height r),
+so a blocked set is exact to within 0.5 % of r outwards (conservative) on planar faces.
+
+2-D booleans run on a grid of GRID (0.1 um) and every geometry is made valid first,
+so GEOS topology errors cannot arise from nearly coincident edges.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPoint, Polygon
-from shapely.ops import unary_union
+import shapely.errors
+from shapely.geometry import Polygon
 
 from ..polyhedron import Polyhedron, _plane_basis
 
-SLAB_EPS = 1e-6  # m: what lies this close behind the face plane still touches it
+GRID = 1e-7  # m: snapping grid of every 2-D boolean
+SLAB_EPS = 1e-6  # m: what lies this close in front of the patch plane counts as lying on it
+DISK_SIDES = 32
+_EDGE_SAMPLES = np.linspace(0.0, 1.0, 9)
 
 
 @dataclass
 class FaceExposure:
-    """One face of the target in the world frame and its reachable part.
+    """One contact patch of the target in the world frame and its reachable part.
 
-    ``origin`` (3,), ``u`` and ``v`` (3,) span the face plane (u x v = normal);
-    ``polygon`` and ``exposed`` are shapely geometries in those (u, v) coordinates, m.
+    ``faces`` (K,) the solid's faces that make it; ``normal`` (3,) outward unit normal of
+    its plane ``normal . x = offset``; ``spread`` rad, the largest angle of a member
+    face's normal from ``normal`` (0 for a planar face).  ``origin`` (3,), ``u`` and
+    ``v`` (3,) span the plane (u x v = normal); ``polygon`` and ``exposed`` are shapely
+    geometries in those (u, v) coordinates, m: the patch projected onto its plane, and
+    the points of it where the fingertip sphere is clear.
     """
 
     index: int
@@ -37,7 +64,19 @@ class FaceExposure:
     u: np.ndarray
     v: np.ndarray
     polygon: Polygon
-    exposed: object  # shapely Polygon or MultiPolygon (possibly empty)
+    _exposed: object  # shapely Polygon or MultiPolygon (possibly empty); None until first asked
+    faces: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    spread: float = 0.0
+    _blockers: tuple | None = field(default=None, repr=False)  # (target, others, r) to compute it from
+
+    @property
+    def exposed(self):
+        """The reachable part of the patch, computed on first use (most patches of a
+        fine mesh are never reached by the best-first search)."""
+        if self._exposed is None:
+            target, others, r = self._blockers
+            self._exposed = _reachable(self, target, others, r)
+        return self._exposed
 
     @property
     def area(self) -> float:
@@ -87,73 +126,253 @@ class FaceExposure:
         return self.origin + uv[:, :1] * self.u + uv[:, 1:2] * self.v
 
 
-def _clip_to_slab(tri: np.ndarray, h: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Sutherland-Hodgman: the part of a planar polygon (K, 3) with heights h (K,) inside [lo, hi]."""
-    pts, hs = list(tri), list(h)
-    for bound, sign in ((lo, 1.0), (hi, -1.0)):
-        out_p, out_h = [], []
-        n = len(pts)
-        for k in range(n):
-            p, q = pts[k], pts[(k + 1) % n]
-            hp, hq = hs[k], hs[(k + 1) % n]
-            inside_p = sign * (hp - bound) >= 0
-            inside_q = sign * (hq - bound) >= 0
-            if inside_p:
-                out_p.append(p)
-                out_h.append(hp)
-            if inside_p != inside_q:
-                t = (bound - hp) / (hq - hp)
-                out_p.append(p + t * (q - p))
-                out_h.append(bound)
-        pts, hs = out_p, out_h
-        if not pts:
-            return np.zeros((0, 3))
-    return np.array(pts)
+@dataclass
+class PatchGrouping:
+    """Faces of a solid grouped into contact patches: ``members`` a list of face index
+    arrays, ``normals`` (P, 3) and ``spreads`` (P,) rad, patches in the order of their
+    lowest face."""
+
+    members: list[np.ndarray]
+    normals: np.ndarray
+    spreads: np.ndarray
 
 
-def _shadow(solid: Polyhedron, face: FaceExposure, lo: float, hi: float):
-    """Union of the projections onto the face plane of ``solid``'s surface within heights [lo, hi]."""
+def face_adjacency(solid: Polyhedron) -> list[list[int]]:
+    """For each face, the faces sharing an edge with it."""
+    owner: dict[tuple[int, int], int] = {}
+    for fi, f in enumerate(solid.faces):
+        for a, b in zip(f.tolist(), np.roll(f, -1).tolist()):
+            owner[(a, b)] = fi
+    adj: list[set[int]] = [set() for _ in solid.faces]
+    for (a, b), fi in owner.items():
+        other = owner.get((b, a))
+        if other is not None and other != fi:
+            adj[fi].add(other)
+    return [sorted(s) for s in adj]
+
+
+def group_patches(solid: Polyhedron, cone: float) -> PatchGrouping:
+    """Contact patches of ``solid``: every face its own patch when ``cone`` (rad) is 0;
+    otherwise region growing from the largest face not yet taken, over shared edges,
+    taking a face whose normal lies within ``cone`` of the seed's normal and of the
+    patch's running mean normal."""
+    F = len(solid.faces)
+    if cone <= 0:
+        return PatchGrouping([np.array([f]) for f in range(F)], solid.normals.copy(), np.zeros(F))
+    adj = face_adjacency(solid)
+    cos_cone = math.cos(cone)
+    taken = np.full(F, -1)
+    members: list[np.ndarray] = []
+    normals, spreads = [], []
+    for seed in np.argsort(-solid.areas, kind="stable").tolist():
+        if taken[seed] >= 0:
+            continue
+        k = len(members)
+        taken[seed] = k
+        group = [seed]
+        n_seed = solid.normals[seed]
+        acc = solid.normals[seed] * solid.areas[seed]
+        frontier = [seed]
+        while frontier:
+            nxt = []
+            for f in frontier:
+                for g in adj[f]:
+                    if taken[g] >= 0:
+                        continue
+                    n = solid.normals[g]
+                    mean = acc / np.linalg.norm(acc)
+                    if n @ n_seed >= cos_cone and n @ mean >= cos_cone:
+                        taken[g] = k
+                        group.append(g)
+                        acc = acc + n * solid.areas[g]
+                        nxt.append(g)
+            frontier = nxt
+        idx = np.array(sorted(group))
+        mean = acc / np.linalg.norm(acc)
+        members.append(idx)
+        normals.append(mean)
+        spreads.append(float(np.arccos(np.clip(solid.normals[idx] @ mean, -1.0, 1.0)).max()))
+    # Number patches by their lowest face: where no faces group (planar faces further
+    # apart than the cone), patch k is face k, as the request contract has it.
+    order = np.argsort([int(m.min()) for m in members], kind="stable")
+    return PatchGrouping([members[i] for i in order], np.array(normals)[order], np.array(spreads)[order])
+
+
+_DIRS = np.stack([np.cos(np.linspace(0, 2 * math.pi, DISK_SIDES, endpoint=False)),
+                  np.sin(np.linspace(0, 2 * math.pi, DISK_SIDES, endpoint=False))], axis=1)  # (D, 2)
+_NEXT = np.roll(np.arange(DISK_SIDES), -1)
+_DET = _DIRS[:, 0] * _DIRS[_NEXT, 1] - _DIRS[:, 1] * _DIRS[_NEXT, 0]
+
+
+def _grown_sections(uv: np.ndarray, h: np.ndarray, r: float) -> np.ndarray:
+    """The outer DISK_SIDES-gons (T, D, 2) of the sections, at height r, of triangles with
+    corners uv (T, 3, 2) at heights h (T, 3), clipped to heights [0, 2r] and grown by a
+    ball of radius r.
+
+    A section is the convex hull of disks of radius sqrt(z (2r - z)) about the points of
+    the clipped triangle's boundary at height z (points on the cuts at 0 and 2r have no
+    radius).  Its support in direction d is the largest c . d + rho over boundary points
+    c, sampled at 9 heights along each edge's part in the slab plus the height r, and the
+    polygon is bounded by the support lines of D directions (each touches the set, so it
+    circumscribes it: 0.5 % of r out at most).
+    """
+    P, Q = uv, np.roll(uv, -1, axis=1)  # (T, 3, 2) edges
+    hp, hq = h, np.roll(h, -1, axis=1)  # (T, 3)
+    dh = hq - hp
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0 = np.where(np.abs(dh) > 1e-15, (0.0 - hp) / dh, -np.inf)
+        t1 = np.where(np.abs(dh) > 1e-15, (2 * r - hp) / dh, np.inf)
+        tm = np.where(np.abs(dh) > 1e-15, (r - hp) / dh, -1.0)
+    lo = np.clip(np.minimum(t0, t1), 0.0, 1.0)
+    hi = np.clip(np.maximum(t0, t1), 0.0, 1.0)
+    flat = np.abs(dh) <= 1e-15
+    inside_flat = flat & (hp >= 0) & (hp <= 2 * r)
+    lo = np.where(flat, np.where(inside_flat, 0.0, 1.0), lo)
+    hi = np.where(flat, np.where(inside_flat, 1.0, 0.0), hi)
+    ok = hi >= lo  # (T, 3): the edge has a part inside the slab
+    t = lo[..., None] + (hi - lo)[..., None] * _EDGE_SAMPLES  # (T, 3, S)
+    t = np.concatenate([t, np.clip(tm, lo, hi)[..., None]], axis=2)
+    X = P[:, :, None, :] + t[..., None] * (Q - P)[:, :, None, :]  # (T, 3, S, 2)
+    H = hp[..., None] + t * dh[..., None]
+    rho = np.sqrt(np.clip(H * (2 * r - H), 0.0, None))
+    val = np.einsum("tesk,dk->tesd", X, _DIRS) + rho[..., None]
+    in_slab = ok[..., None] & (H >= -1e-12) & (H <= 2 * r + 1e-12)
+    val = np.where(in_slab[..., None], val, -np.inf)
+    support = val.reshape(len(uv), -1, DISK_SIDES).max(axis=1)  # (T, D)
+    a, b = support, support[:, _NEXT]
+    with np.errstate(invalid="ignore"):  # a triangle with no part in the slab: -inf, dropped by the caller
+        x = (a * _DIRS[_NEXT, 1] - b * _DIRS[:, 1]) / _DET
+        y = (_DIRS[:, 0] * b - _DIRS[_NEXT, 0] * a) / _DET
+    return np.stack([x, y], axis=2)
+
+
+def _slice_loops(tris: np.ndarray, H: np.ndarray, level: float, face: FaceExposure):
+    """The section of a closed surface's triangles (T, 3, 3), heights H (T, 3), at ``level``,
+    as a shapely geometry in face coordinates (even-odd over the loops), or None."""
+    above = H > level
+    cross = above.any(axis=1) & ~above.all(axis=1)
+    if not cross.any():
+        return None
+    segs = []
+    for tri, h, ab in zip(tris[cross], H[cross], above[cross]):
+        ends = []
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            if ab[i] != ab[j]:
+                # interpolate from the lower vertex index so both triangles of an edge agree
+                a, b = (i, j) if tuple(tri[i]) < tuple(tri[j]) else (j, i)
+                s = (level - h[a]) / (h[b] - h[a])
+                ends.append(tri[a] + s * (tri[b] - tri[a]))
+        if len(ends) == 2:
+            segs.append(face.to_2d(np.array(ends)))
+    if not segs:
+        return None
+    lines = shapely.set_precision(shapely.linestrings(np.array(segs)), GRID)
+    polys = list(shapely.get_parts(shapely.polygonize(lines)))
+    if not polys:
+        return None
+    out = polys[0]
+    for p in polys[1:]:
+        out = shapely.symmetric_difference(out, p, grid_size=GRID)
+    return out
+
+
+def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window) -> list:
+    """Convex pieces (shapely) of the plane r above ``face`` where a fingertip centre lies
+    within r of ``solid`` or inside it."""
     tris = solid.vertices[solid.triangles()]  # (T, 3, 3)
     H = tris @ face.normal - face.offset  # (T, 3)
-    keep = (H.max(axis=1) >= lo) & (H.min(axis=1) <= hi)
-    if not keep.any():
-        return None
-    minx, miny, maxx, maxy = face.polygon.bounds
+    keep = (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
+    minx, miny, maxx, maxy = window
     pieces = []
-    for tri, h in zip(tris[keep], H[keep]):
-        part = _clip_to_slab(tri, h, lo, hi)
-        if len(part) == 0:
-            continue
-        uv = face.to_2d(part)
-        if uv[:, 0].max() < minx - 1 or uv[:, 0].min() > maxx + 1:
-            continue
-        pieces.append(MultiPoint(uv).convex_hull)
-    return unary_union(pieces) if pieces else None
+    if keep.any():
+        UV = np.stack([(tris[keep] - face.origin) @ face.u, (tris[keep] - face.origin) @ face.v], axis=-1)
+        near = (UV[..., 0].max(1) >= minx - r) & (UV[..., 0].min(1) <= maxx + r) \
+            & (UV[..., 1].max(1) >= miny - r) & (UV[..., 1].min(1) <= maxy + r)
+        tri_k, H_k = tris[keep][near], H[keep][near]
+        if len(tri_k):
+            uv = np.stack([(tri_k - face.origin) @ face.u, (tri_k - face.origin) @ face.v], axis=-1)
+            G = _grown_sections(uv, H_k, r)  # (M, D, 2)
+            G = G[np.isfinite(G).all(axis=(1, 2))]
+            hit = (G[..., 0].max(1) >= minx) & (G[..., 0].min(1) <= maxx) & (G[..., 1].max(1) >= miny) \
+                & (G[..., 1].min(1) <= maxy)
+            if hit.any():
+                pieces.extend(shapely.polygons(G[hit]).tolist())
+    above = H > r
+    cross = above.any(axis=1) & ~above.all(axis=1)
+    near_cross = False
+    if cross.any():
+        UVc = np.stack([(tris[cross] - face.origin) @ face.u, (tris[cross] - face.origin) @ face.v], axis=-1)
+        near_cross = bool(np.any((UVc[..., 0].max(1) >= minx - r) & (UVc[..., 0].min(1) <= maxx + r)
+                                 & (UVc[..., 1].max(1) >= miny - r) & (UVc[..., 1].min(1) <= maxy + r)))
+    if near_cross:
+        inside = _slice_loops(tris, H, r, face)
+        if inside is not None:
+            pieces.append(inside)
+    elif cross.any():
+        # No boundary of the section comes near the patch: the patch's centres are all
+        # inside the solid or all outside it; one point decides.
+        centre = face.to_3d(np.array([[(minx + maxx) / 2, (miny + maxy) / 2]]))[0] + r * face.normal
+        if solid.contains(centre[None])[0]:
+            pieces.append(shapely.box(minx - r, miny - r, maxx + r, maxy + r))
+    return pieces
+
+
+def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron], r: float):
+    """The points of ``face.polygon`` where the fingertip sphere is clear of ``others`` and
+    of the target itself."""
+    if face.polygon.is_empty:
+        return Polygon()
+    try:
+        window = face.polygon.bounds
+        pieces = []
+        for solid in others:
+            pieces.extend(_blocked(solid, face, r, -SLAB_EPS, window))
+        # The target's own surface blocks only where it rises in front of the patch
+        # (a concave neighbour); faces meeting it at convex edges fall behind its plane.
+        pieces.extend(_blocked(target, face, r, 10 * SLAB_EPS, window))
+        pieces = [p for p in pieces if shapely.intersects(p, face.polygon)]
+        if not pieces:
+            return face.polygon
+        blocked = shapely.union_all(shapely.make_valid(np.array(pieces, dtype=object)), grid_size=GRID)
+        return shapely.difference(face.polygon, blocked, grid_size=GRID)
+    except shapely.errors.GEOSException:
+        # Snapping and repair make this unreachable in practice; if GEOS still fails,
+        # the patch is treated as unreachable rather than guessed at.
+        return Polygon()
+
+
+def _valid(g):
+    return shapely.set_precision(shapely.make_valid(g), GRID)
+
+
+def patch_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radius: float,
+                    grouping: PatchGrouping | None = None) -> list[FaceExposure]:
+    """Every contact patch of ``target`` (world frame) with the part a fingertip sphere of
+    that radius can touch while clear of ``others`` and of the target itself."""
+    r = fingertip_radius
+    grouping = grouping or group_patches(target, 0.0)
+    tri_of_face = target.face_triangles()
+    out = []
+    for pi, (members, n) in enumerate(zip(grouping.members, grouping.normals)):
+        u, v = _plane_basis(n)
+        member_verts = np.unique(np.concatenate([target.faces[f] for f in members]))
+        offset = float((target.vertices[member_verts] @ n).max())
+        origin = target.vertices[member_verts[0]] + (offset - float(target.vertices[member_verts[0]] @ n)) * n
+        face = FaceExposure(pi, n, offset, origin, u, v, Polygon(), None, members, float(grouping.spreads[pi]))
+        if len(members) == 1:
+            poly = Polygon(face.to_2d(target.vertices[target.faces[members[0]]]))
+        else:
+            tri = target.vertices[np.concatenate([tri_of_face[f] for f in members])]
+            poly = shapely.union_all(shapely.polygons(face.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)), grid_size=GRID)
+        try:
+            face.polygon = _valid(poly)
+        except shapely.errors.GEOSException:
+            face.polygon = Polygon()
+        face._blockers = (target, others, r)
+        out.append(face)
+    return out
 
 
 def face_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radius: float) -> list[FaceExposure]:
-    """Every face of ``target`` (world frame) with the part a fingertip of that radius can reach."""
-    reach = 2.0 * fingertip_radius
-    out = []
-    for fi, f in enumerate(target.faces):
-        n = target.normals[fi]
-        u, v = _plane_basis(n)
-        origin = target.vertices[f[0]]
-        face = FaceExposure(fi, n, float(target.offsets[fi]), origin, u, v, Polygon(), None)
-        face.polygon = shapely.make_valid(Polygon(face.to_2d(target.vertices[f])))
-        blockers = []
-        for solid in others:
-            s = _shadow(solid, face, -SLAB_EPS, reach)
-            if s is not None:
-                blockers.append(s)
-        # The target's own surface counts only where it rises in front of the face
-        # (a concave neighbour); faces meeting it at convex edges fall behind it.
-        own = _shadow(target, face, 10 * SLAB_EPS, reach)
-        if own is not None:
-            blockers.append(own)
-        exposed = face.polygon
-        if blockers:
-            exposed = face.polygon.difference(unary_union(blockers).buffer(fingertip_radius, quad_segs=4))
-        face.exposed = exposed
-        out.append(face)
-    return out
+    """Every face of ``target`` as its own patch (the report's planar case)."""
+    return patch_exposures(target, others, fingertip_radius, None)

@@ -13,8 +13,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from bisect import insort
 from dataclasses import dataclass, field
-from itertools import product
+from itertools import permutations
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from ..geometry import cross3
 from ..polyhedron import _plane_basis
 from ..world import Scene
 from .certificate import certify
-from .exposure import FaceExposure, face_exposures
+from .exposure import FaceExposure, PatchGrouping, group_patches, patch_exposures
 from .grasp_plane import Leeway, candidate_orientations, effective_friction
 from .planar import (
     Edge,
@@ -48,9 +49,12 @@ class SynthesisConfig:
     per_family: int = 4  # representative planes of a family (the report: 4 to 8)
     nearly_parallel_deg: float = 20.0  # force lines within this of their best fit: focus at infinity
     nominal_depth: float = 0.015  # m, grasp plane this far in from the approach end of the offset range
-    min_exposed_area: float | None = None  # m^2; default (2 r)^2, a fingertip's footprint
+    min_reachable_area: float = 1e-6  # m^2: a patch with less reachable area than this is not used
     max_candidates: int = 24
     certificate_margin: float = 0.9  # equilibrium forces must lie in cones of this times mu
+    patch_cone_deg: float = 10.0  # mesh triangles whose normals lie within this of a patch's form one patch
+    max_span: float = 0.12  # m: three contacts further apart than this are beyond the hand
+    max_solved_sets: int = 400  # finger-to-patch sets solved at most per request (best-first)
 
 
 @dataclass
@@ -105,7 +109,11 @@ class ContactCandidate:
     def rank_key(self) -> tuple:
         """Preferred configurations first (6.2.1), then the largest smallest region,
         then approaches from above (the table is below)."""
-        return (self.priority, -round(self.smallest_region, 6), -float(self.approach_from[2]))
+        key = self.__dict__.get("_rank_key")
+        if key is None:
+            key = (self.priority, -round(self.smallest_region, 6), -float(self.approach_from[2]))
+            self.__dict__["_rank_key"] = key
+        return key
 
 
 @dataclass
@@ -124,7 +132,13 @@ class SynthesisResult:
 
 
 def opposition_margins(N: np.ndarray) -> np.ndarray:
-    """:func:`opposition_margin` for a batch of normal triples (M, 3, 3), vectorised; (M,)."""
+    """max over unit w of min_i n_i . w for each normal triple (M, 3, 3): how far the outward
+    normals lie inside one half-space; (M,).
+
+    If it exceeds sin(atan mu) no forces inside the friction cones can sum to zero.  The
+    optimum of this smallest-enclosing-cap problem is equidistant from one, two or three
+    of the normals, so those candidates suffice.
+    """
     cands = [N[:, k] for k in range(3)]
     for i in range(3):
         for j in range(i + 1, 3):
@@ -141,26 +155,6 @@ def opposition_margins(N: np.ndarray) -> np.ndarray:
     W = np.stack(cands, axis=1)  # (M, C, 3)
     values = np.einsum("mik,mck->mci", N, W).min(axis=2)  # (M, C)
     return values.max(axis=1)
-
-
-def opposition_margin(normals: np.ndarray) -> float:
-    """max over unit w of min_i n_i . w: how far the outward normals lie inside one half-space.
-
-    If it exceeds sin(atan mu) no forces inside the friction cones can sum to zero.
-    The optimum of this smallest-enclosing-cap problem is equidistant from one, two
-    or three of the normals, so those candidates suffice.
-    """
-    N = np.asarray(normals, float)
-    cands = [n for n in N]
-    for i in range(3):
-        for j in range(i + 1, 3):
-            s = N[i] + N[j]
-            if np.linalg.norm(s) > 1e-12:
-                cands.append(s / np.linalg.norm(s))
-    if abs(np.linalg.det(N)) > 1e-12:
-        w = np.linalg.solve(N, np.ones(3))
-        cands += [w / np.linalg.norm(w), -w / np.linalg.norm(w)]
-    return float(max(min(N @ w) for w in cands))
 
 
 class _PlaneFrame:
@@ -239,6 +233,10 @@ def _solve_plane(edges: list[Edge], rank: int, cfg: SynthesisConfig, bound: floa
 
 @dataclass
 class _Context:
+    """What every mapping of one target shares: the solid, its patches (``exposures``),
+    their normals (P, 3), spreads (P,) rad and narrowed friction coefficients (P,),
+    the fingertip radius, the scene's friction and the other objects' solids."""
+
     solid: object
     exposures: list[FaceExposure]
     r: float
@@ -246,28 +244,115 @@ class _Context:
     cfg: SynthesisConfig
     centroid: np.ndarray
     object_id: str = ""
+    others: list = field(default_factory=list)
 
     def __post_init__(self):
         self.radius = float(np.linalg.norm(self.solid.vertices - self.centroid, axis=1).max())
+        self.normals = np.array([e.normal for e in self.exposures]).reshape(-1, 3)
+        self.spreads = np.array([e.spread for e in self.exposures])
+        self.mus = narrowed_friction(self.mu, self.spreads)
+
+
+def narrowed_friction(mu: float, spread) -> np.ndarray:
+    """Friction coefficient of a cone narrowed by ``spread`` (rad): tan(atan mu - spread), >= 0.
+
+    A force inside the narrowed cone about a patch's mean normal lies inside the real
+    friction cone about any normal within ``spread`` of it.
+    """
+    return np.tan(np.clip(math.atan(mu) - np.asarray(spread, dtype=float), 0.0, None))
+
+
+def _patch_data(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig):
+    """(grouping, exposures) of the target, computed once per scene, object, radius and cone."""
+    target = scene.object(object_id)
+    cone = math.radians(cfg.patch_cone_deg) if target.shape == "mesh" else 0.0
+    cache = scene.__dict__.setdefault("_patch_cache", {})
+    key = (object_id, round(fingertip_radius, 12), round(cone, 12))
+    if key not in cache:
+        grouping = group_patches(target.solid, cone)
+        others = [o.solid for o in scene.objects if o.id != object_id]
+        cache[key] = (grouping, patch_exposures(target.solid, others, fingertip_radius, grouping))
+    return cache[key]
+
+
+def patch_grouping(scene: Scene, object_id: str, config: SynthesisConfig | None = None) -> PatchGrouping:
+    """The contact patches of an object (what ``faces`` in a request index)."""
+    cfg = config or SynthesisConfig()
+    target = scene.object(object_id)
+    cone = math.radians(cfg.patch_cone_deg) if target.shape == "mesh" else 0.0
+    cache = scene.__dict__.setdefault("_grouping_cache", {})
+    if (object_id, cone) not in cache:
+        cache[(object_id, cone)] = group_patches(target.solid, cone)
+    return cache[(object_id, cone)]
+
+
+def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig) -> _Context:
+    target = scene.object(object_id)
+    _, exposures = _patch_data(scene, object_id, fingertip_radius, cfg)
+    others = [o.solid for o in scene.objects if o.id != object_id]
+    return _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others)
+
+
+def _near(solid, centres: np.ndarray, reach: float):
+    """The solid restricted to the triangles that may come within ``reach`` of the centres,
+    as a callable giving closest points and distances (exact for those within reach)."""
+    tris = solid.vertices[solid.triangles()]
+    c = tris.mean(axis=1)
+    rad = np.linalg.norm(tris - c[:, None], axis=2).max(axis=1)
+    d = np.linalg.norm(c[None] - centres[:, None], axis=2).min(axis=0)
+    keep = np.flatnonzero(d <= reach + rad)
+    if len(keep) == 0:
+        keep = np.arange(len(tris))
+    return lambda pts: solid.closest_points(pts, keep)
+
+
+def settle_on_surface(solid, centres: np.ndarray, axes: np.ndarray, r: float, iterations: int = 8):
+    """Move fingertip centres (3, 3) along their patch normals ``axes`` (3, 3) until each
+    sphere of radius r touches the real surface of ``solid``.
+
+    Returns (centres, surface points, outward unit normals at them), each (3, 3); the
+    normal is the direction from the point to the centre, which is the surface normal
+    on a face and lies in the normal cone on an edge or at a vertex.
+    """
+    c = np.array(centres, dtype=float)
+    closest = _near(solid, c, 3 * r)
+    for _ in range(iterations):
+        p, d = closest(c)
+        err = d - r
+        if np.all(np.abs(err) < 1e-9):
+            break
+        c = c - err[:, None] * axes
+    p, d = closest(c)
+    return c, p, (c - p) / np.maximum(d, 1e-15)[:, None]
+
+
+def sphere_clearance(solid, others: list, centres: np.ndarray, r: float) -> np.ndarray:
+    """Smallest gap (3,) m between each fingertip sphere (centres (3, 3), radius r) and the
+    other solids, or how far it sinks into the target (negative); an independent check
+    of reachability by exact point-triangle distances."""
+    _, d_t = _near(solid, centres, 2 * r)(centres)
+    gap = np.where(solid.contains(centres), -d_t - r, d_t - r)
+    for o in others:
+        _, d = _near(o, centres, 2 * r)(centres)
+        gap = np.minimum(gap, np.where(o.contains(centres), -d - r, d - r))
+    return gap
+
+
+def _outline_points(face: FaceExposure) -> np.ndarray:
+    """Boundary points (K, 2) of the whole patch (reachable or not)."""
+    polys = [g for g in getattr(face.polygon, "geoms", [face.polygon]) if g.geom_type == "Polygon" and not g.is_empty]
+    if not polys:
+        return np.zeros((0, 2))
+    return np.vstack([np.asarray(g.exterior.coords) for g in polys])
 
 
 def _diameter(face: FaceExposure) -> float:
-    """Largest distance between two points of the face's exposed region, m (0 if none)."""
-    rings = face.rings()
-    if not rings:
+    """Largest distance between two points of the patch, m (0 if empty): an upper bound
+    on the size of any contact region on it."""
+    P = _outline_points(face)
+    if len(P) < 2:
         return 0.0
-    P = np.vstack(rings)
     return float(np.sqrt(((P[:, None, :] - P[None, :, :]) ** 2).sum(-1)).max())
-
-
-def _preferred_mapping(N: np.ndarray, cfg: SynthesisConfig) -> bool:
-    """Two opposing nearly parallel faces, or two nearly parallel faces opposing a third (6.2.1)."""
-    score = [sum(N[i] @ N[j] for j in range(3) if j != i) for i in range(3)]
-    single = int(np.argmin(score))
-    signed = np.array([N[i] if i != single else -N[i] for i in range(3)])
-    g = signed.sum(axis=0)
-    g /= np.linalg.norm(g)
-    return bool(np.max(np.degrees(np.arccos(np.clip(signed @ g, -1, 1)))) <= cfg.nearly_parallel_deg)
 
 
 def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes=None, sides=(1.0, -1.0)) -> bool:
@@ -275,9 +360,11 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
 
     ``planes`` replaces the candidate orientations by the given (normal, label) pairs.
     """
-    solid, exposures, r, mu, cfg = ctx.solid, ctx.exposures, ctx.r, ctx.mu, ctx.cfg
-    N = solid.normals[list(mapping)]
-    rank, orientations, lw = candidate_orientations(mu, N, cfg.per_family)
+    exposures, r, cfg = ctx.exposures, ctx.r, ctx.cfg
+    N = ctx.normals[list(mapping)]
+    mu = ctx.mus[list(mapping)]  # (3,) friction narrowed by each patch's normal spread
+    curved = bool(ctx.spreads[list(mapping)].max() > 0)
+    rank, orientations, lw = candidate_orientations(float(mu.min()), N, cfg.per_family)
     if planes is not None:
         orientations = planes
     alpha_best, leeway_best = lw.best
@@ -311,10 +398,25 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
             if sizes.min() <= 1e-6:
                 continue
             centres = regions.mean(axis=1)
+            if not np.all(np.isfinite(regions)):
+                continue
+            points, inward = centres - r * N, -N.copy()
+            if curved:
+                # The patch is only nearly planar: put each fingertip on the real surface
+                # and report the real normal there; the certificate then decides on those.
+                settled, points, outward = settle_on_surface(ctx.solid, centres, N, r)
+                if np.max(np.linalg.norm(settled - centres, axis=1)) > 0.25 * r:
+                    continue  # the patch bulges too far from its plane here
+                if not (np.all(np.isfinite(settled)) and np.all(np.isfinite(points))):
+                    continue
+                regions = regions + (settled - centres)[:, None, :]
+                centres, inward = settled, -outward
+                if sphere_clearance(ctx.solid, ctx.others, centres, r).min() < -1e-3 * r:
+                    continue
             out.append(ContactCandidate(
                 ctx.object_id, tuple(mapping), cls, method, label, a.copy(), float(offset), side * a,
                 None if f2 is None else frame.to_3d(f2), None if g2 is None else frame.vec_3d(g2),
-                centres - r * N, centres, -N.copy(), regions, sizes, mu_eff.copy(),
+                points, centres, inward, regions, sizes, mu_eff.copy(),
                 float(leeway_best), lw.axis(alpha_best), approx_s, exact_s,
                 priority=priority if method == "infinity" else 1, leeway_curve=lw))
             found = True
@@ -350,10 +452,7 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     """The certified candidate of one mapping in one given plane orientation, approached from
     the side of ``approach_from``, or None (report 3.4: contacts in an adjusted grasp plane)."""
     cfg = config or SynthesisConfig()
-    target = scene.object(object_id)
-    others = [o.solid for o in scene.objects if o.id != object_id]
-    exposures = face_exposures(target.solid, others, fingertip_radius)
-    ctx = _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id)
+    ctx = _context(scene, object_id, fingertip_radius, cfg)
     a = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
     side = 1.0 if a @ approach_from >= 0 else -1.0
     found: list[ContactCandidate] = []
@@ -366,22 +465,73 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     return None
 
 
+def _patch_sets(ctx: _Context, usable: np.ndarray, span: float) -> np.ndarray:
+    """Canonical (sorted) finger-to-patch sets (S, 3) over the usable patches: (a, a, b),
+    (a, b, b) and (a, b, c), a < b < c, whose reachable regions all lie within ``span``
+    of each other (a pair of patches further apart cannot be in one grasp)."""
+    U = len(usable)
+    if U < 2:
+        return np.zeros((0, 3), dtype=int)
+    pts = [ctx.exposures[f].to_3d(_outline_points(ctx.exposures[f])) for f in usable]
+    centre = np.array([p.mean(axis=0) for p in pts])
+    rad = np.array([np.linalg.norm(p - c, axis=1).max() for p, c in zip(pts, centre)])
+    gap = np.linalg.norm(centre[:, None] - centre[None], axis=2) - rad[:, None] - rad[None]
+    near = gap <= span
+    np.fill_diagonal(near, False)
+    out = []
+    ii, jj = np.nonzero(np.triu(near, 1))
+    pairs = np.stack([ii, jj], axis=1)
+    if len(pairs):
+        out.append(np.stack([pairs[:, 0], pairs[:, 0], pairs[:, 1]], axis=1))
+        out.append(np.stack([pairs[:, 0], pairs[:, 1], pairs[:, 1]], axis=1))
+        for a, b in pairs.tolist():
+            c = np.flatnonzero(near[a] & near[b])
+            c = c[c > b]
+            if len(c):
+                out.append(np.stack([np.full(len(c), a), np.full(len(c), b), c], axis=1))
+    if not out:
+        return np.zeros((0, 3), dtype=int)
+    return usable[np.concatenate(out)]
+
+
+def _preferred_sets(N: np.ndarray, cfg: SynthesisConfig) -> np.ndarray:
+    """Whether each normal triple (S, 3, 3) is a preferred configuration (6.2.1): two opposing
+    nearly parallel faces, or two nearly parallel faces opposing a third; (S,) bool."""
+    G = np.einsum("sik,sjk->sij", N, N)
+    score = G.sum(axis=2) - np.einsum("sii->si", G)
+    single = np.argmin(score, axis=1)
+    sign = np.ones(N.shape[:2])
+    sign[np.arange(len(N)), single] = -1.0
+    signed = N * sign[..., None]
+    g = signed.sum(axis=1)
+    g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+    cosines = np.einsum("sik,sk->si", signed, g)
+    return np.degrees(np.arccos(np.clip(cosines, -1, 1))).max(axis=1) <= cfg.nearly_parallel_deg
+
+
 def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
-               config: SynthesisConfig | None = None) -> SynthesisResult:
+               config: SynthesisConfig | None = None, deadline: float | None = None) -> SynthesisResult:
     """Ranked stable contact candidates for ``object_id``.
 
-    ``faces``: three face indices (left, right, thumb) or None to enumerate.
-    Raises InvalidRequestError for an unknown object or face index; a request that
-    cannot succeed (no friction, faces that cannot oppose) gives an empty result
-    with the reason.
+    ``faces``: three patch indices (left, right, thumb) or None to enumerate; for a
+    polyhedron with planar faces the patches are its faces.  Raises InvalidRequestError
+    for an unknown object or patch index; a request that cannot succeed (no friction,
+    patches that cannot oppose) gives an empty result with the reason.
+
+    Cost: with P patches of which U are reachable, the sets of patches are O(U^3) but
+    are enumerated only among pairs within the hand's span, pruned in one vectorised
+    pass (opposition of the normals against the narrowed friction cones), and solved
+    best-first by an upper bound on their smallest region, at most
+    ``max_solved_sets`` of them; each solve is a constant number of 3-variable LPs.
+    ``deadline`` (time.perf_counter() seconds) stops solving early, keeping what was found.
     """
     t0 = time.perf_counter()
     cfg = config or SynthesisConfig()
     if object_id not in scene.object_ids:
         raise InvalidRequestError(f"no object '{object_id}' in scene '{scene.name}' (objects: {', '.join(scene.object_ids)})")
-    target = scene.object(object_id)
-    solid = target.solid
-    nf = len(solid.faces)
+    ctx = _context(scene, object_id, fingertip_radius, cfg)
+    exposures = ctx.exposures
+    nf = len(exposures)
     if faces is not None:
         faces = tuple(int(f) for f in faces)
         if len(faces) != 3:
@@ -389,49 +539,60 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         bad = [f for f in faces if not 0 <= f < nf]
         if bad:
             raise InvalidRequestError(f"face index {bad[0]} out of range: object '{object_id}' has faces 0..{nf - 1}")
-    others = [o.solid for o in scene.objects if o.id != object_id]
-    r = fingertip_radius
-    exposures = face_exposures(solid, others, r)
     result = SynthesisResult(object_id, [], exposures)
     mu = scene.friction
     if mu <= 0:
         result.reason = "friction is zero: hard fingertip contacts need friction for a non-marginal equilibrium"
         result.seconds = time.perf_counter() - t0
         return result
-    min_area = cfg.min_exposed_area if cfg.min_exposed_area is not None else (2 * r) ** 2
+    min_area = cfg.min_reachable_area
+
+    def reachable(f: int) -> bool:
+        return exposures[f].exposed_area >= min_area  # computed on first use
+
     if faces is not None:
-        mappings = [faces]
         for f in set(faces):
-            if exposures[f].exposed_area < min_area:
-                result.reason = (f"face {f} of '{object_id}' has {exposures[f].exposed_area * 1e4:.2f} cm^2 a fingertip can "
-                                 f"reach (needs {min_area * 1e4:.2f} cm^2)")
+            if not reachable(f):
+                result.reason = (f"face {f} of '{object_id}' has {exposures[f].exposed_area * 1e4:.2f} cm^2 where a fingertip "
+                                 f"sphere touches it clear of everything (needs {min_area * 1e4:.2f} cm^2)")
                 result.seconds = time.perf_counter() - t0
                 return result
+        sets = np.array([sorted(faces)])
     else:
-        usable = [f for f in range(nf) if exposures[f].exposed_area >= min_area]
-        mappings = [m for m in product(usable, repeat=3) if len(set(m)) > 1]
-        result.weeded["face with too little exposed area"] = nf - len(usable)
-    friction_sine = mu / math.sqrt(1 + mu * mu)
-    ctx = _Context(solid, exposures, r, mu, cfg, solid.centroid(), object_id)
-    preferred, others_m = [], []
-    # Opposition depends on the set of faces, not on which finger is on which: one value per set.
-    sets = sorted({tuple(sorted(m)) for m in mappings})
-    margin = dict(zip(sets, opposition_margins(solid.normals[np.array(sets, dtype=int).reshape(-1, 3)]))) if sets else {}
-    pref = {k: _preferred_mapping(solid.normals[list(k)], cfg) for k, v in margin.items() if v < friction_sine}
-    for mapping in mappings:
-        result.mappings_considered += 1
-        key = tuple(sorted(mapping))
-        if margin[key] >= friction_sine:
-            result.weed("faces cannot oppose (normals within one half-space past the friction angle)")
-            continue
-        (preferred if pref[key] else others_m).append(mapping)
-    # Preferred mappings (6.2.1) rank above all others; within a group, mappings are
-    # solved in order of an upper bound on their smallest region (no region exceeds
-    # the diameter of its face, shared between the fingers on it), and solving stops
-    # once that bound falls below the worst of the candidates already kept: the
-    # ranking is the same as if every mapping had been solved.
+        # Reachability first: a patch no fingertip sphere can touch takes no part in any set.
+        usable = np.flatnonzero([e.area >= min_area and reachable(e.index) for e in exposures])
+        result.weeded["patch no fingertip sphere can touch clear of everything"] = int(nf - len(usable))
+        sets = _patch_sets(ctx, usable, cfg.max_span)
+        n_all = len(usable) * (len(usable) - 1) * 3 + len(usable) * (len(usable) - 1) * (len(usable) - 2)
+        n_kept = int(sum(3 if len(set(x)) == 2 else 6 for x in sets.tolist())) if len(sets) else 0
+        if n_all - n_kept:
+            result.weeded["contacts further apart than the hand's span"] = n_all - n_kept
+        result.mappings_considered += n_all - n_kept
+    mult = np.array([3 if len(set(x)) == 2 else 6 for x in sets.tolist()]) if faces is None else np.array([1])
+    if len(sets):
+        N = ctx.normals[sets]
+        friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
+        opposed = opposition_margins(N) < friction_sine
+        preferred_set = _preferred_sets(N, cfg)
+    else:
+        opposed = preferred_set = np.zeros(0, dtype=bool)
+    result.mappings_considered += int(mult.sum()) if len(sets) else 0
+    n_refused = int(mult[~opposed].sum()) if len(sets) else 0
+    if n_refused:
+        result.weeded["faces cannot oppose (normals within one half-space past the friction angle)"] = n_refused
+    diameters = np.array([_diameter(e) for e in exposures])
+
+    def mappings_of(canonical) -> list[tuple[int, int, int]]:
+        if faces is not None:
+            return [faces]
+        return sorted(set(permutations(canonical)))
+
+    # Preferred sets (6.2.1) rank above all others; within a group, sets are solved in
+    # order of an upper bound on their smallest region (no region exceeds the diameter
+    # of its patch, shared between the fingers on it), and solving stops once that
+    # bound falls below the worst of the candidates already kept: the ranking is the
+    # same as if every set had been solved.
     certificates: dict = {}
-    diameters = [_diameter(e) for e in exposures]
 
     def certified(cand: ContactCandidate) -> bool:
         # Candidates that differ only in which finger takes which contact share one
@@ -448,24 +609,43 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
 
     kept: list[ContactCandidate] = []
     solved: dict = {}
-    for group, priority in ((preferred, 0), (others_m, 1)):
+    budget = cfg.max_solved_sets
+    for want_preferred, priority in ((True, 0), (False, 1)):
         need = cfg.max_candidates - len(kept)
         if need <= 0:
             break
-        bound = {m: min(diameters[f] / m.count(f) for f in m) for m in group}
-        todo = sorted(group, key=lambda m: -bound[m])
+        idx = np.flatnonzero(opposed & (preferred_set == want_preferred))
+        if not len(idx):
+            continue
+        S = sets[idx]
+        counts = np.stack([(S == S[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
+        bound = (diameters[S] / counts).min(axis=1)
+        order = np.argsort(-bound, kind="stable")
+        todo = [(float(bound[k]), tuple(int(x) for x in S[k])) for k in order]
+        pos = 0
         pool: list[ContactCandidate] = []  # solved, not yet refused by the certificate
         while True:
-            # Solve mappings until the bound of the next is below the need-th best so far.
-            while todo:
-                if len(pool) >= need:
-                    pool.sort(key=ContactCandidate.rank_key)
-                    if bound[todo[0]] < pool[need - 1].smallest_region - 1e-12:
-                        break
-                mapping = todo.pop(0)
-                if not _relabelled_candidates(mapping, priority, ctx, pool, solved):
+            # Solve sets until the bound of the next is below the need-th best so far.
+            while pos < len(todo) and budget > 0:
+                if deadline is not None and time.perf_counter() > deadline:
+                    result.weeded["sets left unsolved when the time budget ran out"] = len(todo) - pos
+                    budget = 0
+                    break
+                if len(pool) >= need and todo[pos][0] < pool[need - 1].smallest_region - 1e-12:
+                    break
+                canonical = todo[pos][1]
+                pos += 1
+                if not all(reachable(f) for f in set(canonical)):
+                    result.weed("a patch no fingertip sphere can touch clear of everything")
+                    continue
+                budget -= 1
+                fresh: list[ContactCandidate] = []
+                for mapping in mappings_of(canonical):
+                    _relabelled_candidates(mapping, priority, ctx, fresh, solved)
+                if not fresh:
                     result.weed("no grasp plane cuts all three faces with contact segments")
-            pool.sort(key=ContactCandidate.rank_key)
+                for c in fresh:
+                    insort(pool, c, key=ContactCandidate.rank_key)
             # Certify in rank order; a refusal frees a place, which may need more solving.
             before = len(pool)
             ok, k = [], 0
@@ -474,9 +654,11 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                     ok.append(pool[k])
                 k += 1
             pool = [c for c in pool if c.certified or np.isnan(c.residual)]
-            if len(ok) >= need or not todo or len(pool) == before:
+            if len(ok) >= need or pos >= len(todo) or budget <= 0 or len(pool) == before:
                 break
         kept.extend(ok[:need])
+    if budget <= 0 and "sets left unsolved when the time budget ran out" not in result.weeded:
+        result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
     result.candidates = sorted(kept, key=ContactCandidate.rank_key)
     if not result.candidates and not result.reason:
         if faces is not None and result.weeded:
