@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 DEPS := $(VENV)/.deps.stamp
 MSGS := $(VENV)/.grasp_msgs.stamp
 
-.PHONY: setup demo test test-slow bench lint clean
+.PHONY: setup demo test test-slow bench eval-objects lint clean
 
 setup: $(MSGS)
 
@@ -33,6 +33,11 @@ test-slow: setup
 
 bench: setup
 	$(BIN)/python -m bench
+
+# Plan on 104 pybullet_data meshes (the wheel is downloaded once into build/cache) and
+# check every plan independently; the table goes to build/eval_objects/RESULTS.md.
+eval-objects: setup
+	$(BIN)/python -m bench.eval_objects
 
 lint: setup
 	$(BIN)/ruff check grasp_nodes tests bench tools

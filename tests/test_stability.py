@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog
+from independent import equilibrium_by_linprog
 from shapes import box, face_with_normal, prism, scene_of
 
 from grasp_nodes.core.errors import InvalidRequestError
@@ -16,33 +16,6 @@ from grasp_nodes.core.stability.grasp_plane import effective_friction, leeway, n
 from grasp_nodes.core.stability.synthesizer import _contact_edge, _PlaneFrame
 
 R = 0.01  # fingertip radius of our hand, m
-
-
-def equilibrium_by_linprog(points, normals_in, mu, margin=0.99, sides=12):
-    """Independent check: an LP (HiGHS) over 12-sided pyramids with their edges on cones of
-    0.99 mu, so forces found lie strictly inside the real friction cones.
-
-    Find forces f_i = sum_j w_ij g_ij, w >= 0, each finger's weights summing to >= 1,
-    with zero total force and zero total torque about the origin.
-    """
-    cols, rows_sum = [], []
-    for i, (p, n) in enumerate(zip(points, normals_in)):
-        a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
-        u = np.cross(n, a)
-        u /= np.linalg.norm(u)
-        v = np.cross(n, u)
-        for k in range(sides):
-            ang = 2 * math.pi * k / sides
-            g = n + margin * mu * (math.cos(ang) * u + math.sin(ang) * v)
-            cols.append(np.r_[g, np.cross(p, g)])
-            rows_sum.append(i)
-    G = np.array(cols).T  # (6, K)
-    A_ub = np.zeros((3, G.shape[1]))
-    for j, i in enumerate(rows_sum):
-        A_ub[i, j] = -1.0
-    res = linprog(np.zeros(G.shape[1]), A_ub=A_ub, b_ub=-np.ones(3), A_eq=G, b_eq=np.zeros(6), bounds=(0, None),
-                  method="highs")
-    return res.status == 0
 
 
 def _best(result, faces=None, cls=None, orientation=None):

@@ -1,0 +1,262 @@
+"""``python -m bench.eval_objects``: plan grasps on real meshes and check every plan independently.
+
+The object set is fixed and seeded: meshes from ``pybullet_data`` (shipped inside the
+``pybullet`` wheel on PyPI; the wheel is downloaded once and the meshes extracted into
+``build/cache/pybullet_data``, nothing is committed and pybullet is never imported).
+Each object is scaled so that its largest side is 4-8 cm and rests on the default
+scene's table in front of the arm (x 0.55-0.68 m, y within 0.12 m, random yaw), with a
+5 x 5 x 10 cm box beside it, friction 0.5.  Each plan is checked by
+``tests/independent.py``, which shares no code with the planner:
+
+- contacts on the mesh surface within 1.5 mm (trimesh proximity on the raw triangles);
+- inward normals within 3 degrees of the surface normal cone at the point;
+- equilibrium at 0.9 mu by an LP (HiGHS);
+- fingertip spheres clear of the other objects and outside the target;
+- final configuration, approach and arm path (every joint step at most 0.01 rad)
+  free of the objects: yourdfpy FK, sampled primitive surfaces, trimesh inside tests.
+
+It prints verified / planned but failing a check / no plan / errors, with median and
+p95 times, and writes ``build/eval_objects/summary.jsonl`` and ``RESULTS.md`` there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+CACHE = REPO / "build" / "cache"
+PYBULLET = "pybullet==3.2.7"
+TABLE_TOP = 0.4  # m, the default scene's table: size [0.6, 1.0, 0.05] centred at z 0.375
+# Closed meshes from the top level of pybullet_data, besides the random blobs.
+NAMED = ["bunny.obj", "duck_vhacd.obj", "teddy2_VHACD_CHs.obj", "objects/mug_col.obj", "cube.obj",
+         "sphere_smooth.obj", "soccerball.obj", "stone.obj"]
+
+
+def pybullet_data() -> Path:
+    """The extracted meshes of pybullet_data (downloaded once, cached)."""
+    root = CACHE / "pybullet_data"
+    if (root / ".complete").exists():
+        return root
+    wheels = CACHE / "wheels"
+    wheels.mkdir(parents=True, exist_ok=True)
+    if not list(wheels.glob("pybullet-*.whl")):
+        print(f"downloading {PYBULLET} (about 100 MB, once) ...", file=sys.stderr, flush=True)
+        subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--no-deps", PYBULLET, "-d", str(wheels)], check=True)
+    wheel = sorted(wheels.glob("pybullet-*.whl"))[-1]
+    tmp = root.with_suffix(".part")
+    shutil.rmtree(tmp, ignore_errors=True)
+    with zipfile.ZipFile(wheel) as z:
+        for name in z.namelist():
+            if name.startswith("pybullet_data/") and name.endswith(".obj"):
+                z.extract(name, tmp.parent / "pb_extract")
+    shutil.rmtree(root, ignore_errors=True)
+    (tmp.parent / "pb_extract" / "pybullet_data").rename(root)
+    shutil.rmtree(tmp.parent / "pb_extract", ignore_errors=True)
+    (root / ".complete").write_text(wheel.name)
+    return root
+
+
+def object_set(n: int, seed: int) -> list[str]:
+    """``n`` mesh files relative to pybullet_data: the named closed meshes, then seeded blobs."""
+    rng = np.random.default_rng(seed)
+    blobs = [f"random_urdfs/{i:03d}/{i:03d}.obj" for i in rng.permutation(1000)]
+    return (NAMED + blobs)[:n]
+
+
+SCENE = """# object evaluation scene {k}: {mesh}
+name: eval_{k:03d}
+friction: 0.5
+robot:
+  base: {{xyz: [0, 0, 0], rpy: [0, 0, 0]}}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: table
+    shape: box
+    size: [0.6, 1.0, 0.05]
+    pose: {{xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}}
+  - id: obj
+    shape: mesh
+    file: {file}
+    scale: {scale:.9g}
+    pose: {{xyz: [{x:.6f}, {y:.6f}, {z:.6f}], rpy: [0, 0, {yaw:.6f}]}}
+  - id: box
+    shape: box
+    size: [0.05, 0.05, 0.1]
+    pose: {{xyz: [{bx:.6f}, {by:.6f}, 0.45], rpy: [0, 0, {byaw:.6f}]}}
+"""
+
+
+def make_scene(k: int, mesh_rel: str, data: Path, out: Path, rng) -> Path:
+    """Write scene k for one mesh into ``out`` (the mesh copied beside it)."""
+    import trimesh
+
+    src = data / mesh_rel
+    mesh = trimesh.load(str(src), force="mesh", process=True)
+    ext = np.asarray(mesh.extents, float)
+    scale = float(rng.uniform(0.04, 0.08) / ext.max())
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    x, y = float(rng.uniform(0.55, 0.68)), float(rng.uniform(-0.12, 0.12))
+    lo = np.asarray(mesh.bounds[0]) * scale
+    hi = np.asarray(mesh.bounds[1]) * scale
+    z = TABLE_TOP - lo[2]
+    # the box beside it: outside the object's circle in the table plane, 1-4 cm away
+    corners = np.array([[a, b] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])])
+    radius = float(np.linalg.norm(corners, axis=1).max())
+    side = float(rng.uniform(-math.pi, math.pi))
+    dist = radius + 0.0354 + float(rng.uniform(0.01, 0.04))
+    bx, by = x + dist * math.cos(side), y + dist * math.sin(side)
+    folder = out / f"{k:03d}"
+    folder.mkdir(parents=True, exist_ok=True)
+    fname = f"{k:03d}.obj"
+    shutil.copyfile(src, folder / fname)
+    path = folder / "scene.yaml"
+    path.write_text(SCENE.format(k=k, mesh=mesh_rel, file=fname, scale=scale, x=x, y=y, z=z, yaw=yaw, bx=bx, by=by,
+                                 byaw=float(rng.uniform(0, math.pi))))
+    return path
+
+
+def verify(plan: dict, scene, scene_path: Path, urdf, rng) -> list[str]:
+    """Independent checks of one plan; the list of failures (empty when verified)."""
+    import yaml
+    from independent import MeshTruth, densify, equilibrium_by_linprog, robot_points
+
+    doc = yaml.safe_load(scene_path.read_text())
+    raw = next(o for o in doc["objects"] if o["id"] == plan["object"])
+    target = scene.object(plan["object"])
+    truth = MeshTruth(scene_path.parent / raw["file"], raw["scale"], target.T_world_object)
+    fails = []
+    c = plan["contacts"]
+    P, N_in = np.array(c["points"]), np.array(c["normals"])
+    r = plan["fingertip_radius"]
+    d, _ = truth.distance(P)
+    if d.max() > 1.5e-3:
+        fails.append(f"contact {int(np.argmax(d))} lies {d.max() * 1000:.2f} mm off the surface")
+    for i in range(3):
+        err = truth.normal_error_deg(P[i], -N_in[i])
+        if err > 3.0:
+            fails.append(f"contact {i}'s normal is {err:.1f} deg off the surface's")
+    if not equilibrium_by_linprog(P, N_in, plan["friction"], margin=0.9):
+        fails.append("no equilibrium at 0.9 mu (HiGHS)")
+    centres = P - r * N_in
+    dc, _ = truth.distance(centres)
+    if truth.inside(centres).any() or dc.min() < r - 5e-4:
+        fails.append(f"a fingertip sphere sinks {max(0.0, r - dc.min()) * 1000:.2f} mm into the target")
+    others = [o for o in scene.objects if o.id != plan["object"]]
+    for o in others:
+        gap = (centres @ o.solid.normals.T - o.solid.offsets).max(axis=1)  # boxes: convex
+        if gap.min() < r - 5e-4:
+            fails.append(f"a fingertip sphere is {gap.min() * 1000:.2f} mm from '{o.id}'")
+    configs = np.vstack([densify(np.array(plan["arm_path"])), densify(np.array(plan["approach"])),
+                         np.array(plan["final_state"])[None]])
+    names = plan["joint_names"]
+    T = scene.T_world_base
+    for q in configs[:: max(1, len(configs) // 400)]:
+        pts, links = robot_points(urdf, dict(zip(names, q)), rng)
+        W = pts @ T[:3, :3].T + T[:3, 3]
+        for o in others:
+            inside = np.all(W @ o.solid.normals.T - o.solid.offsets < -5e-4, axis=1)
+            if inside.any():
+                fails.append(f"link {links[int(np.argmax(inside))]} inside '{o.id}'")
+                break
+        inside = truth.inside(W)
+        if inside.any():
+            dd, _ = truth.distance(W[inside])
+            if dd.max() > 1e-3:
+                fails.append(f"link {links[int(np.flatnonzero(inside)[np.argmax(dd)])]} {dd.max() * 1000:.1f} mm inside the target")
+        if fails:
+            break
+    return fails
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bench.eval_objects", description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=104, help="objects (default 104)")
+    ap.add_argument("--seed", type=int, default=20261215)
+    ap.add_argument("--budget", type=float, default=30.0, help="time budget of each plan, s")
+    ap.add_argument("--out", default=str(REPO / "build" / "eval_objects"))
+    ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
+    args = ap.parse_args(argv)
+    import yourdfpy
+
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.errors import GraspError
+    from grasp_nodes.core.pipeline import plan_grasp, result_to_json
+    from grasp_nodes.core.robot import RobotModel
+    from grasp_nodes.core.world import load_scene
+
+    data = pybullet_data()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    robot = RobotModel()
+    cmap = load_or_build(robot, CACHE)
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False)
+    rng = np.random.default_rng(args.seed)
+    meshes = object_set(args.n, args.seed)
+    rows = []
+    summary = (out / "summary.jsonl").open("w")
+    for k, mesh_rel in enumerate(meshes):
+        scene_rng = np.random.default_rng([args.seed, k])
+        path = make_scene(k, mesh_rel, data, out / "scenes", scene_rng)
+        if args.only and k not in args.only:
+            continue
+        row = {"k": k, "mesh": mesh_rel, "scene": str(path)}
+        t0 = time.perf_counter()
+        try:
+            scene = load_scene(path, robot.lower, robot.upper)
+            res = plan_grasp(robot, scene, cmap, "obj", budget=args.budget)
+            plan = result_to_json(robot, scene.friction, res)
+            row.update(seconds=time.perf_counter() - t0, code=plan["code"], stage=plan["stage"], message=plan["message"],
+                       timings=plan["timings"], faces=len(scene.object("obj").solid.faces))
+            if res.ok:
+                fails = verify(plan, scene, path, urdf, rng)
+                row["outcome"] = "verified" if not fails else "failed check"
+                row["checks"] = fails
+            else:
+                row["outcome"] = "no plan"
+        except GraspError as exc:
+            row.update(seconds=time.perf_counter() - t0, outcome="error", message=exc.message, code=exc.code)
+        except Exception as exc:  # an evaluation reports a crash as a row, it does not stop
+            row.update(seconds=time.perf_counter() - t0, outcome="error", message=f"{type(exc).__name__}: {exc}", code=99999)
+        rows.append(row)
+        summary.write(json.dumps(row) + "\n")
+        summary.flush()
+        print(f"[{len(rows):3d}/{len(args.only or meshes)}] {mesh_rel:34s} {row['outcome']:12s} {row['seconds']:6.2f} s  "
+              f"{row.get('stage', '')} {row.get('message', '')[:90]} {'; '.join(row.get('checks', []))}", file=sys.stderr, flush=True)
+    summary.close()
+    table = results_table(rows)
+    print(table)
+    (out / "RESULTS.md").write_text(table + "\n")
+    return 0
+
+
+def results_table(rows: list[dict]) -> str:
+    t = np.array([r["seconds"] for r in rows]) if rows else np.zeros(1)
+    count = {k: sum(r["outcome"] == k for r in rows) for k in ("verified", "failed check", "no plan", "error")}
+    lines = ["| objects | verified | planned but failing a check | no plan | errors | median | p95 |",
+             "|---|---|---|---|---|---|---|",
+             f"| {len(rows)} | {count['verified']} ({100 * count['verified'] / max(1, len(rows)):.0f} %) | "
+             f"{count['failed check']} | {count['no plan']} | {count['error']} | {np.median(t):.2f} s | "
+             f"{np.percentile(t, 95):.2f} s |"]
+    stages: dict[str, int] = {}
+    for r in rows:
+        if r["outcome"] == "no plan":
+            stages[r.get("stage") or "?"] = stages.get(r.get("stage") or "?", 0) + 1
+    if stages:
+        lines.append("")
+        lines.append("No plan, by stage: " + ", ".join(f"{k} {v}" for k, v in sorted(stages.items())))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,226 @@
+"""Real meshes (issue 12): import of closed meshes, contact patches, reachability, no traceback.
+
+Truths used: volumes and face counts computed by hand for boxes; trimesh's own
+watertightness, volume and proximity code; an LP (HiGHS) for equilibrium.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import write_scene
+from independent import equilibrium_by_linprog, normal_cone_error_deg
+
+from grasp_nodes.core.errors import SceneError
+from grasp_nodes.core.mesh_import import MeshError, solid_from_mesh
+from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.stability.exposure import group_patches
+from grasp_nodes.core.stability.synthesizer import narrowed_friction
+from grasp_nodes.core.world import load_scene
+
+R = 0.01
+
+HEAD = """
+friction: 0.5
+robot:
+  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: table
+    shape: box
+    size: [0.6, 1.0, 0.05]
+    pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}
+"""
+
+
+def _boxes(*specs):
+    """One mesh of several closed boxes: each spec (size (3,), centre (3,))."""
+    V, F = [], []
+    for size, centre in specs:
+        b = trimesh.creation.box(size)
+        F.append(np.asarray(b.faces) + sum(len(v) for v in V))
+        V.append(np.asarray(b.vertices) + centre)
+    return np.vstack(V), np.vstack(F)
+
+
+def test_touching_boxes_are_united_without_inner_faces():
+    # Two 2 cm cubes face to face: the union is a 4 x 2 x 2 cm box, 6 faces, 16 cm^3.
+    V, F = _boxes(((0.02, 0.02, 0.02), (0.0, 0, 0)), ((0.02, 0.02, 0.02), (0.02, 0, 0)))
+    poly, rep = solid_from_mesh(V, F)
+    assert rep.bodies == 2 and rep.pieces == 1 and rep.united
+    assert len(poly.faces) == 6
+    assert math.isclose(poly.volume(), 16e-6, rel_tol=1e-6)
+    # the face where they touched is gone: no point of the plane x = 0.01 inside is on a face
+    _, d = poly.closest_points(np.array([[0.01, 0.0, 0.0]]))
+    assert d[0] > 0.0099
+
+
+def test_disjoint_bodies_stay_one_rigid_object():
+    V, F = _boxes(((0.02, 0.02, 0.02), (0.0, 0, 0)), ((0.01, 0.01, 0.01), (0.05, 0, 0)))
+    poly, rep = solid_from_mesh(V, F)
+    assert rep.bodies == 2 and rep.pieces == 2
+    assert math.isclose(poly.volume(), 8e-6 + 1e-6, rel_tol=1e-6)
+    assert poly.contains(np.array([[0, 0, 0], [0.05, 0, 0], [0.025, 0, 0]])).tolist() == [True, True, False]
+
+
+def test_overlapping_bodies_are_united():
+    # A cube and a bar through it: volumes by hand, 8 + 3 x 1 x 1 - 2 x 1 x 1 (the part inside) cm^3
+    V, F = _boxes(((0.02, 0.02, 0.02), (0, 0, 0)), ((0.04, 0.01, 0.01), (0.01, 0, 0)))
+    poly, rep = solid_from_mesh(V, F)
+    assert rep.pieces == 1
+    assert math.isclose(poly.volume(), 8e-6 + (0.04 - 0.02 + 0.01) * 1e-4 - 0.01 * 1e-4, rel_tol=1e-6)
+
+
+def _sliver_box():
+    """A 4 cm cube whose top face is split at the midpoint m of one top edge, the
+    T-junction closed by a zero-area triangle (a, b, m), as CAD exporters leave it."""
+    b = trimesh.creation.box((0.04, 0.04, 0.04))
+    V = np.asarray(b.vertices).tolist()
+    F = [list(f) for f in b.faces]
+    top = [f for f in F if all(V[i][2] > 0 for i in f)]
+    tri = top[0]
+    sides = {(f[i], f[(i + 1) % 3]) for f in F if f not in top for i in range(3)}
+    k = next(k for k in range(3) if (tri[(k + 1) % 3], tri[k]) in sides)  # an outline edge, not the diagonal
+    a, c, o = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
+    m = len(V)
+    V.append(list((np.array(V[a]) + np.array(V[c])) / 2))
+    F.remove(tri)
+    F += [[a, m, o], [m, c, o], [c, m, a]]  # the last one has no area
+    return np.array(V), np.array(F)
+
+
+def test_a_sliver_at_a_t_junction_keeps_the_surface_closed():
+    V, F = _sliver_box()
+    assert trimesh.Trimesh(V, F, process=False).is_watertight  # closed as trimesh counts edges
+    poly, _ = solid_from_mesh(V, F)
+    assert math.isclose(poly.volume(), 0.04 ** 3, rel_tol=1e-9)
+    assert len(poly.faces) == 6
+
+
+def test_open_and_inverted_meshes_name_the_problem():
+    b = trimesh.creation.box((0.04, 0.04, 0.04))
+    with pytest.raises(MeshError, match=r"edge \d+-\d+ from \(.*\) .* has no neighbouring triangle: the surface is open"):
+        solid_from_mesh(b.vertices, b.faces[:-1])
+    with pytest.raises(MeshError, match="inverted"):
+        solid_from_mesh(b.vertices, b.faces[:, ::-1])
+    flipped = np.array(b.faces)
+    flipped[0] = flipped[0][::-1]
+    with pytest.raises(MeshError, match="inconsistently oriented"):
+        solid_from_mesh(b.vertices, flipped)
+
+
+def test_near_duplicate_vertices_are_welded():
+    b = trimesh.creation.box((0.04, 0.04, 0.04))
+    # every triangle with its own vertex copies, moved by 1e-9 m: trimesh calls it open
+    V = np.asarray(b.vertices)[np.asarray(b.faces).reshape(-1)]
+    V = V + np.random.default_rng(3).uniform(-1e-9, 1e-9, V.shape)
+    F = np.arange(len(V)).reshape(-1, 3)
+    assert not trimesh.Trimesh(V, F, process=False).is_watertight
+    poly, _ = solid_from_mesh(V, F)
+    assert len(poly.faces) == 6 and math.isclose(poly.volume(), 0.04 ** 3, rel_tol=1e-6)
+
+
+def _mesh_scene(tmp_path, mesh: trimesh.Trimesh, z: float, scale=None, name="m.stl"):
+    mesh.export(str(tmp_path / name))
+    extra = f"\n    scale: {scale}" if scale is not None else ""
+    return write_scene(tmp_path, HEAD + f"""  - id: m
+    shape: mesh
+    file: {name}{extra}
+    pose: {{xyz: [0.6, 0.0, {z}], rpy: [0, 0, 0.4]}}
+""")
+
+
+def test_scale_field_converts_the_file_units(tmp_path, robot):
+    mm = trimesh.creation.box((40.0, 40.0, 60.0))  # millimetres, as CAD exports
+    scene = load_scene(_mesh_scene(tmp_path, mm, 0.43, scale=0.001), robot.lower, robot.upper)
+    assert math.isclose(scene.object("m").local.volume(), 0.04 * 0.04 * 0.06, rel_tol=1e-9)
+    with pytest.raises(SceneError, match="field 'scale'"):
+        load_scene(_mesh_scene(tmp_path, mm, 0.43, scale=-1), robot.lower, robot.upper)
+
+
+def test_planar_faces_are_their_own_patches_and_meshes_group_by_normal():
+    cyl = trimesh.creation.cylinder(radius=0.02, height=0.06, sections=72)
+    poly, _ = solid_from_mesh(cyl.vertices, cyl.faces)
+    flat = group_patches(poly, 0.0)
+    assert len(flat.members) == len(poly.faces) and np.all(flat.spreads == 0)
+    g = group_patches(poly, math.radians(10))
+    # two caps and side strips of at most 10 degrees either side of their mean: 72 facets
+    # of 5 degrees make strips of up to 5 facets (spread 10 deg)
+    assert len(g.members) < len(poly.faces) / 2
+    assert g.spreads.max() <= math.radians(10) + 1e-9
+    caps = [k for k, n in enumerate(g.normals) if abs(n[2]) > 0.999]
+    assert len(caps) == 2 and all(g.spreads[k] < 1e-9 for k in caps)
+
+
+def test_narrowed_friction_by_hand():
+    assert math.isclose(float(narrowed_friction(0.5, math.radians(5))), math.tan(math.atan(0.5) - math.radians(5)))
+    assert float(narrowed_friction(0.5, math.radians(40))) == 0.0
+
+
+def test_contacts_on_a_curved_mesh_lie_on_the_surface_with_its_normals(tmp_path, robot):
+    cyl = trimesh.creation.cylinder(radius=0.025, height=0.07, sections=96)
+    scene = load_scene(_mesh_scene(tmp_path, cyl, 0.4 + 0.035), robot.lower, robot.upper)
+    target = scene.object("m")
+    result = synthesize(scene, "m", R)
+    assert result.candidates, result.reason
+    T = target.T_world_object
+    world = trimesh.Trimesh(np.asarray(cyl.vertices) @ T[:3, :3].T + T[:3, 3], cyl.faces)
+    for c in result.candidates[:8]:
+        _, d, tri = trimesh.proximity.closest_point(world, c.points)
+        assert d.max() < 1e-6  # on the faceted surface
+        for p, n in zip(c.points, c.normals):  # the real normal, or in the cone at an edge
+            assert normal_cone_error_deg(world, p, -n, radius=1e-6) < 0.01
+        assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
+        # each fingertip sphere clear of the table and outside the cylinder
+        centres = c.points - R * c.normals
+        assert centres[:, 2].min() >= 0.4 + R - 1e-6
+        _, dc, _ = trimesh.proximity.closest_point(world, centres)
+        assert dc.min() >= R - 1e-6 and not world.contains(centres).any()
+
+
+def test_stepped_solid_keeps_the_faces_beside_a_step(tmp_path, robot):
+    # An L of two boxes (as random_urdfs blobs are): the inner corner's faces are reachable
+    # except within a fingertip radius of the step; the old footprint rule is gone.
+    V, F = _boxes(((0.06, 0.03, 0.02), (0, 0, 0.01)), ((0.03, 0.03, 0.03), (-0.015, 0, 0.035)))
+    mesh = trimesh.Trimesh(V, F, process=False)  # OBJ keeps each box's own vertices
+    scene = load_scene(_mesh_scene(tmp_path, mesh, 0.4, name="ell.obj"), robot.lower, robot.upper)
+    result = synthesize(scene, "m", R)
+    tops = [e for e in result.exposures if e.normal[2] > 0.999]
+    low = min(tops, key=lambda e: e.offset)  # the lower step: 3 x 3 cm, beside a 3 cm wall
+    assert math.isclose(low.area, 9e-4, rel_tol=1e-6)
+    # a sphere of 1 cm touching the step's top keeps 1 cm from the wall: 2 x 3 cm reachable
+    assert math.isclose(low.exposed_area, 0.02 * 0.03, rel_tol=5e-3)
+    assert result.candidates
+
+
+@pytest.mark.parametrize("case", ["convex_hull", "perturbed", "tiny", "needles", "blobs"])
+def test_mesh_fuzz_never_tracebacks(tmp_path, case):
+    """grasp plan on odd meshes exits 0, 1 or 2, with a JSON on 0 and 1."""
+    from grasp_nodes.cli import main
+
+    rng = np.random.default_rng(abs(hash(case)) % 2**32)
+    if case == "convex_hull":
+        mesh = trimesh.convex.convex_hull(rng.normal(size=(30, 3)) * [0.02, 0.015, 0.025])
+    elif case == "perturbed":
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.025)
+        mesh.vertices += rng.normal(scale=0.002, size=mesh.vertices.shape)
+    elif case == "tiny":
+        mesh = trimesh.creation.box((0.004, 0.004, 0.004))
+    elif case == "needles":
+        mesh = trimesh.creation.cylinder(radius=0.02, height=0.06, sections=200)  # long thin side triangles
+    else:
+        V, F = _boxes(*[((rng.uniform(0.01, 0.03, 3)), rng.uniform(-0.015, 0.015, 3)) for _ in range(4)])
+        mesh = trimesh.Trimesh(V, F, process=False)
+    lo = mesh.bounds[0][2]
+    path = _mesh_scene(tmp_path, mesh, 0.4 - lo, name="fuzz.obj")
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--scene", str(path), "--object", "m", "--budget", "20", "--json", str(out),
+                 "--bag", str(tmp_path / "plan.mcap")])
+    assert code in (0, 1, 2)
+    if code in (0, 1):
+        plan = json.loads(out.read_text())
+        assert plan["code"] == (1 if code == 0 else plan["code"])
