@@ -23,18 +23,17 @@ def surface_points(geom, rng, n=150):
 
 def links_inside_objects(urdf, scene, q, rng, tol=5e-4, skip=()) -> list[tuple[str, str]]:
     """(link, object) pairs where a sampled surface point of the link lies inside a convex object."""
-    urdf.update_cfg(q)
+    pts, names = robot_points(urdf, q, rng, n=150)
+    W = pts @ scene.T_world_base[:3, :3].T + scene.T_world_base[:3, 3]
+    names = np.array(names)
     hits = []
-    for link in urdf.robot.links:
-        T_wl = scene.T_world_base @ urdf.get_transform(link.name, "base_link")
-        for col in link.collisions:
-            P = surface_points(col.geometry, rng) @ col.origin[:3, :3].T + col.origin[:3, 3]
-            W = P @ T_wl[:3, :3].T + T_wl[:3, 3]
-            for obj in scene.objects:
-                if (link.name, obj.id) in skip:
-                    continue
-                if np.all(W @ obj.solid.normals.T - obj.solid.offsets < -tol, axis=1).any():
-                    hits.append((link.name, obj.id))
+    for link in dict.fromkeys(names):
+        mine = W[names == link]
+        for obj in scene.objects:
+            if (link, obj.id) in skip:
+                continue
+            if np.all(mine @ obj.solid.normals.T - obj.solid.offsets < -tol, axis=1).any():
+                hits.append((link, obj.id))
     return hits
 
 

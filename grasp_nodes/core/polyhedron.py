@@ -204,13 +204,31 @@ class Polyhedron:
             self.__dict__["_triangles"] = cached
         return cached
 
+    def triangle_corners(self) -> np.ndarray:
+        """Corners (T, 3, 3) of the triangulation, m; computed once."""
+        cached = self.__dict__.get("_triangle_corners")
+        if cached is None:
+            cached = self.vertices[self.triangles()]
+            self.__dict__["_triangle_corners"] = cached
+        return cached
+
+    def triangle_spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centroids (T, 3) and bounding radii (T,) of the triangles, m; computed once."""
+        cached = self.__dict__.get("_triangle_spheres")
+        if cached is None:
+            tris = self.triangle_corners()
+            c = tris.mean(axis=1)
+            cached = (c, np.linalg.norm(tris - c[:, None], axis=2).max(axis=1))
+            self.__dict__["_triangle_spheres"] = cached
+        return cached
+
     def transformed(self, T: np.ndarray) -> Polyhedron:
         """The same solid moved by the rigid transform T (4, 4)."""
         return Polyhedron(self.vertices @ T[:3, :3].T + T[:3, 3], [f.copy() for f in self.faces])
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Whether each of ``points`` (N, 3) lies inside the solid (generalised winding number)."""
-        tris = self.vertices[self.triangles()]  # (T, 3, 3)
+        tris = self.triangle_corners()  # (T, 3, 3)
         a = tris[None, :, 0, :] - points[:, None, :]
         b = tris[None, :, 1, :] - points[:, None, :]
         c = tris[None, :, 2, :] - points[:, None, :]
@@ -228,7 +246,7 @@ class Polyhedron:
         over the face triangulation (or the triangles of index array ``triangles``
         only), vectorised over points and triangles.
         """
-        tris = self.vertices[self.triangles()]
+        tris = self.triangle_corners()
         if triangles is not None:
             tris = tris[triangles]
         p = np.asarray(points, dtype=float)[:, None, :]  # (N, 1, 3)

@@ -71,8 +71,8 @@ class FaceExposure:
 
     @property
     def exposed(self):
-        """The reachable part of the patch, computed on first use (most patches of a
-        fine mesh are never reached by the best-first search)."""
+        """The reachable part of the patch, computed on first use: a request that names
+        its faces, and the wrist stage's adjusted planes, compute only those patches."""
         if self._exposed is None:
             target, others, r = self._blockers
             self._exposed = _reachable(self, target, others, r)
@@ -279,7 +279,7 @@ def _slice_loops(tris: np.ndarray, H: np.ndarray, level: float, face: FaceExposu
 def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window) -> list:
     """Convex pieces (shapely) of the plane r above ``face`` where a fingertip centre lies
     within r of ``solid`` or inside it."""
-    tris = solid.vertices[solid.triangles()]  # (T, 3, 3)
+    tris = solid.triangle_corners()  # (T, 3, 3)
     H = tris @ face.normal - face.offset  # (T, 3)
     keep = (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
     minx, miny, maxx, maxy = window
@@ -372,7 +372,3 @@ def patch_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radi
         out.append(face)
     return out
 
-
-def face_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radius: float) -> list[FaceExposure]:
-    """Every face of ``target`` as its own patch (the report's planar case)."""
-    return patch_exposures(target, others, fingertip_radius, None)

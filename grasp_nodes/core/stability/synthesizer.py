@@ -262,47 +262,41 @@ def narrowed_friction(mu: float, spread) -> np.ndarray:
     return np.tan(np.clip(math.atan(mu) - np.asarray(spread, dtype=float), 0.0, None))
 
 
-def _patch_data(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig):
-    """(grouping, exposures) of the target, computed once per scene, object, radius and cone."""
-    target = scene.object(object_id)
-    cone = math.radians(cfg.patch_cone_deg) if target.shape == "mesh" else 0.0
-    cache = scene.__dict__.setdefault("_patch_cache", {})
-    key = (object_id, round(fingertip_radius, 12), round(cone, 12))
-    if key not in cache:
-        grouping = group_patches(target.solid, cone)
-        others = [o.solid for o in scene.objects if o.id != object_id]
-        cache[key] = (grouping, patch_exposures(target.solid, others, fingertip_radius, grouping))
-    return cache[key]
+def _cone(scene: Scene, object_id: str, cfg: SynthesisConfig) -> float:
+    """The patch cone (rad) of an object: the configured one for meshes, 0 (every face its
+    own patch) for polyhedra and boxes."""
+    return math.radians(cfg.patch_cone_deg) if scene.object(object_id).shape == "mesh" else 0.0
 
 
 def patch_grouping(scene: Scene, object_id: str, config: SynthesisConfig | None = None) -> PatchGrouping:
-    """The contact patches of an object (what ``faces`` in a request index)."""
-    cfg = config or SynthesisConfig()
-    target = scene.object(object_id)
-    cone = math.radians(cfg.patch_cone_deg) if target.shape == "mesh" else 0.0
+    """The contact patches of an object (what ``faces`` in a request index), once per scene."""
+    cone = _cone(scene, object_id, config or SynthesisConfig())
     cache = scene.__dict__.setdefault("_grouping_cache", {})
     if (object_id, cone) not in cache:
-        cache[(object_id, cone)] = group_patches(target.solid, cone)
+        cache[(object_id, cone)] = group_patches(scene.object(object_id).solid, cone)
     return cache[(object_id, cone)]
 
 
 def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig) -> _Context:
+    """The shared context of a target; its patches' exposures are made once per scene,
+    object, radius and cone (the wrist stage asks again for every adjusted plane)."""
     target = scene.object(object_id)
-    _, exposures = _patch_data(scene, object_id, fingertip_radius, cfg)
     others = [o.solid for o in scene.objects if o.id != object_id]
-    return _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others)
+    cache = scene.__dict__.setdefault("_patch_cache", {})
+    key = (object_id, round(fingertip_radius, 12), round(_cone(scene, object_id, cfg), 12))
+    if key not in cache:
+        cache[key] = patch_exposures(target.solid, others, fingertip_radius, patch_grouping(scene, object_id, cfg))
+    return _Context(target.solid, cache[key], fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others)
 
 
 def _near(solid, centres: np.ndarray, reach: float):
     """The solid restricted to the triangles that may come within ``reach`` of the centres,
     as a callable giving closest points and distances (exact for those within reach)."""
-    tris = solid.vertices[solid.triangles()]
-    c = tris.mean(axis=1)
-    rad = np.linalg.norm(tris - c[:, None], axis=2).max(axis=1)
+    c, rad = solid.triangle_spheres()
     d = np.linalg.norm(c[None] - centres[:, None], axis=2).min(axis=0)
     keep = np.flatnonzero(d <= reach + rad)
     if len(keep) == 0:
-        keep = np.arange(len(tris))
+        keep = np.arange(len(c))
     return lambda pts: solid.closest_points(pts, keep)
 
 
@@ -328,8 +322,8 @@ def settle_on_surface(solid, centres: np.ndarray, axes: np.ndarray, r: float, it
 
 def sphere_clearance(solid, others: list, centres: np.ndarray, r: float) -> np.ndarray:
     """Smallest gap (3,) m between each fingertip sphere (centres (3, 3), radius r) and the
-    other solids, or how far it sinks into the target (negative); an independent check
-    of reachability by exact point-triangle distances."""
+    other solids, or how far it sinks into the target (negative), by exact point-triangle
+    distances: the check of a settled contact, which the plane-based regions only approximate."""
     _, d_t = _near(solid, centres, 2 * r)(centres)
     gap = np.where(solid.contains(centres), -d_t - r, d_t - r)
     for o in others:
@@ -548,7 +542,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     min_area = cfg.min_reachable_area
 
     def reachable(f: int) -> bool:
-        return exposures[f].exposed_area >= min_area  # computed on first use
+        return exposures[f].exposed_area >= min_area
 
     if faces is not None:
         for f in set(faces):
@@ -563,12 +557,14 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         usable = np.flatnonzero([e.area >= min_area and reachable(e.index) for e in exposures])
         result.weeded["patch no fingertip sphere can touch clear of everything"] = int(nf - len(usable))
         sets = _patch_sets(ctx, usable, cfg.max_span)
+    # ordered mappings each set stands for: 3 when two fingers share a patch, else 6
+    mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6)) if faces is None else np.array([1])
+    if faces is None:
         n_all = len(usable) * (len(usable) - 1) * 3 + len(usable) * (len(usable) - 1) * (len(usable) - 2)
-        n_kept = int(sum(3 if len(set(x)) == 2 else 6 for x in sets.tolist())) if len(sets) else 0
-        if n_all - n_kept:
-            result.weeded["contacts further apart than the hand's span"] = n_all - n_kept
-        result.mappings_considered += n_all - n_kept
-    mult = np.array([3 if len(set(x)) == 2 else 6 for x in sets.tolist()]) if faces is None else np.array([1])
+        n_far = n_all - int(mult.sum())
+        if n_far:
+            result.weeded["contacts further apart than the hand's span"] = n_far
+        result.mappings_considered += n_far
     if len(sets):
         N = ctx.normals[sets]
         friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
@@ -635,9 +631,6 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                     break
                 canonical = todo[pos][1]
                 pos += 1
-                if not all(reachable(f) for f in set(canonical)):
-                    result.weed("a patch no fingertip sphere can touch clear of everything")
-                    continue
                 budget -= 1
                 fresh: list[ContactCandidate] = []
                 for mapping in mappings_of(canonical):
