@@ -33,7 +33,7 @@ def _load(scene_path: str):
     from .core.robot import RobotModel
     from .core.world import load_scene
 
-    robot = RobotModel()
+    robot = RobotModel.cached()
     return robot, load_scene(scene_path, robot.lower, robot.upper)
 
 
@@ -61,7 +61,10 @@ def cmd_plan(args) -> int:
         print(f"path     {len(result.arm_path)} arm-path points, {len(result.approach)} approach points")
     else:
         print(f"no plan  ({result.stage}): {result.message}")
-    print(f"rejected {len(result.rejections)} candidates on the way")
+    if result.ok:
+        print(f"held    candidate {result.index} ({result.realisation})")
+    print(f"rejected {len(result.rejections)} ways to hold {len({r.candidate for r in result.rejections if r.candidate >= 0})} "
+          f"candidates on the way ({result.tried} reached the wrist stage)")
     print("times    " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in result.timings.items()))
     print(f"bag      {bag}")
     if args.json:
@@ -204,10 +207,10 @@ def cmd_wrist(args) -> int:
         return EXIT_NO_PLAN
     result = wrist_stage(robot, scene, target, contacts.candidates)
     for rej in result.rejections:
-        print(f"candidate {rej.candidate:2d} rejected: {rej.reason}")
+        print(f"candidate {rej.candidate:2d} ({rej.realisation}) rejected [{rej.code_name}]: {rej.reason}")
     g = result.grasp
     if g is not None:
-        print(f"candidate {result.index} feasible: {g.iterations} push-out iterations, {g.adjusted} grasp-plane "
+        print(f"candidate {result.index} feasible ({result.realisation}): {g.iterations} push-out iterations, {g.adjusted} grasp-plane "
               f"adjustments, fingertip error {g.tip_error * 1000:.3f} mm, {result.seconds * 1000:.0f} ms")
         print("q = " + ", ".join(f"{v:.4f}" for v in g.q))
         for k, h in enumerate(h for p in g.pushes for h in p.history):
@@ -289,6 +292,7 @@ def cmd_approach(args) -> int:
     from .core.approach import plan_approach
     from .core.approach.direction import DirectionSearch, wrist_frame
     from .core.collision import CollisionChecker
+    from .core.errors import Rejection
     from .core.feasibility import wrist_stage
     from .core.selection import default_target
     from .core.stability import synthesize
@@ -302,8 +306,8 @@ def cmd_approach(args) -> int:
         print("no feasible grasp: " + "; ".join(r.reason for r in wrist.rejections[-3:]))
         return EXIT_NO_PLAN
     ap = plan_approach(robot, scene, checker, target, wrist.grasp.q, wrist.grasp.candidate)
-    if isinstance(ap, str):
-        print(f"no approach: {ap}")
+    if isinstance(ap, Rejection):
+        print(f"no approach [{ap.code_name}]: {ap.reason}")
         return EXIT_NO_PLAN
     print(f"approach direction theta {np.degrees(ap.theta):.0f} deg, phi {np.degrees(ap.phi):.0f} deg"
           + (" (origin moved out of a grown object)" if ap.moved_origin else ""))
@@ -447,7 +451,7 @@ def cmd_call(args) -> int:
         from .core.pipeline import result_to_json
         from .core.robot import RobotModel
 
-        _write_json(args.json, result_to_json(RobotModel(), got[-1].friction, result_from_answer(ans, got[-1])))
+        _write_json(args.json, result_to_json(RobotModel.cached(), got[-1].friction, result_from_answer(ans, got[-1])))
         print(f"json {args.json}")
     if ans.error_code == -4:
         return EXIT_BAD_INPUT

@@ -243,7 +243,7 @@ def plan_markers(robot, scene, result, palm_path=None):
 
 def plan_messages(robot, scene, result, stamp=None) -> dict:
     """Every message of a plan, by topic (the same for the graph's topics and for bags)."""
-    from grasp_msgs.msg import GraspResult, StageRejection
+    from grasp_msgs.msg import GraspResult
     from std_msgs.msg import String
 
     from . import interfaces as ifc
@@ -252,8 +252,7 @@ def plan_messages(robot, scene, result, stamp=None) -> dict:
     res = GraspResult(error_code=int(result.code), message=result.message, stage=result.stage, scene=result.scene,
                       object_id=result.object_id, stage_names=list(result.timings),
                       stage_times=[float(v) for v in result.timings.values()],
-                      rejections=[StageRejection(stage=r.stage, candidate=int(r.candidate), reason=r.reason)
-                                  for r in result.rejections], friction=float(scene.friction))
+                      rejections=[rejection_msg(r) for r in result.rejections], friction=float(scene.friction))
     palm_path = None
     res.contacts.region_sizes = [0.0] * 3  # no empty float64 sequences (see joint_state_from_q)
     res.contacts.effective_friction = [0.0] * 3
@@ -277,8 +276,7 @@ def plan_messages(robot, scene, result, stamp=None) -> dict:
 def result_from_answer(answer, result_msg):
     """A core PlanResult from a /plan_grasp answer and the latched /grasp/result (for the
     JSON of `grasp call`, written by the same code as `grasp plan`'s)."""
-    from .core.feasibility.stage import Rejection
-    from .core.pipeline import PlanResult
+    from .core.walk import PlanResult
 
     def rows(traj):
         return np.array([p.positions for p in traj.points]) if traj.points else None
@@ -289,4 +287,19 @@ def result_from_answer(answer, result_msg):
         dict(zip(answer.stage_names, answer.stage_times)),
         candidate_from_msg(result_msg.contacts, result_msg.object_id) if ok else None,
         np.array(answer.final_state.position) if ok else None, rows(answer.approach), rows(answer.arm_path),
-        [Rejection(r.stage, r.candidate, r.reason) for r in answer.rejections])
+        [rejection_from_msg(r) for r in answer.rejections])
+
+
+def rejection_msg(r):
+    """grasp_msgs/StageRejection from a core Rejection."""
+    from grasp_msgs.msg import StageRejection
+
+    return StageRejection(stage=r.stage, candidate=int(r.candidate), reason=r.reason, code=int(r.code),
+                          realisation=r.realisation)
+
+
+def rejection_from_msg(m):
+    """A core Rejection from grasp_msgs/StageRejection."""
+    from .core.errors import Rejection
+
+    return Rejection(m.stage, int(m.code), m.reason, int(m.candidate), m.realisation)

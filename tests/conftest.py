@@ -160,16 +160,17 @@ def planner_params(tmp_path: Path, **values) -> Path:
     return path
 
 
-def start_graph(graph, tmp_path: Path, **planner_values):
-    """The four stage nodes and grasp_planner as processes (planner parameters: the shipped
-    ones with ``planner_values`` over them), every service up before the first call;
-    returns (processes by name, a /plan_grasp client)."""
+def start_graph(graph, tmp_path: Path, scene: Path | None = None, **planner_values):
+    """The four stage nodes and grasp_planner as processes on ``scene`` (default: the default
+    scene; planner parameters: the shipped ones with ``planner_values`` over them), every
+    service up before the first call; returns (processes by name, a /plan_grasp client)."""
     from grasp_nodes import interfaces as ifc
 
     services = {"contact_synthesizer": ifc.SYNTHESIZE_CONTACTS, "wrist_feasibility": ifc.WRIST_FEASIBILITY,
                 "approach_planner": ifc.PLAN_APPROACH, "cspace_planner": ifc.PLAN_ARM_PATH}
-    procs = {n: graph.start(n) for n in STAGE_NODES}
-    procs["grasp_planner"] = graph.start("grasp_planner", "--params", str(planner_params(tmp_path, **planner_values)))
+    where = ("--scene", str(scene)) if scene is not None else ()
+    procs = {n: graph.start(n, *where) for n in STAGE_NODES}
+    procs["grasp_planner"] = graph.start("grasp_planner", *where, "--params", str(planner_params(tmp_path, **planner_values)))
     g = graph.client
     cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=90.0)
     for name in STAGE_NODES:

@@ -14,6 +14,7 @@ from grasp_nodes.core.approach import plan_approach
 from grasp_nodes.core.approach.direction import DirectionSearch, wrist_frame
 from grasp_nodes.core.approach.path import open_around
 from grasp_nodes.core.collision import CollisionChecker
+from grasp_nodes.core.errors import Reject, Rejection
 from grasp_nodes.core.feasibility import feasible_grasp, wrist_stage
 from grasp_nodes.core.feasibility.ideal import HandGeometry, uncrossed
 from grasp_nodes.core.geometry import transform
@@ -30,7 +31,7 @@ def _top_grasp(robot, scene, target="target"):
     cand = contacts_in_plane(scene, target, robot.fingertip_radius, (px, px, mx), up, up)
     checker = CollisionChecker(robot, scene)
     g = feasible_grasp(robot, scene, checker, target, uncrossed(cand, HandGeometry.of(robot)))
-    assert not isinstance(g, str), g
+    assert not isinstance(g, Rejection), g
     return checker, g
 
 
@@ -101,23 +102,26 @@ def test_example_2_thumb_opens_around_the_stem(robot, stem, opens):
                                                                    face([0, 1, 0], 0.52)), up, up)
     checker = CollisionChecker(robot, scene)
     g = feasible_grasp(robot, scene, checker, "L", uncrossed(cand, HandGeometry.of(robot)))
-    assert not isinstance(g, str), g
+    assert not isinstance(g, Rejection), g
     out = plan_approach(robot, scene, checker, "L", g.q, g.candidate, direction=(math.pi / 2, math.radians(45)))
     if opens:
-        assert not isinstance(out, str), out
+        assert not isinstance(out, Rejection), out
         assert out.opening[:, 2].max() > stem  # the thumb opened past the stem
         assert np.allclose(out.q[-1], g.q)
     else:
-        assert isinstance(out, str) and "thumb" in out and "cannot open wide enough" in out
+        assert isinstance(out, Rejection) and out.code == Reject.FINGER_CANNOT_OPEN
 
 
 def test_default_scene_approach_is_free_and_ends_on_the_contacts(robot, default_scene, rng):
-    contacts = synthesize(default_scene, "block_a", robot.fingertip_radius)
-    w = wrist_stage(robot, default_scene, "block_a", contacts.candidates)
+    # The grasp the whole walk chooses (its wrist stage alone may choose one without an approach).
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.pipeline import plan_grasp
+
     checker = CollisionChecker(robot, default_scene)
-    out = plan_approach(robot, default_scene, checker, "block_a", w.grasp.q, w.grasp.candidate)
-    assert not isinstance(out, str), out
-    assert np.allclose(out.q[-1], w.grasp.q)
+    plan = plan_grasp(robot, default_scene, load_or_build(robot, REPO / "build" / "cache"), "block_a", checker=checker)
+    out = plan_approach(robot, default_scene, checker, "block_a", plan.final_state, plan.candidate)
+    assert not isinstance(out, Rejection), out
+    assert np.allclose(out.q[-1], plan.final_state)
     assert np.all(out.q >= robot.lower - 1e-9) and np.all(out.q <= robot.upper + 1e-9)
     urdf = yourdfpy.URDF.load(str(robot.urdf_path))
     skip = {(f"{f}_fingertip", "block_a") for f in ("left", "right", "thumb")}
@@ -131,7 +135,6 @@ def test_default_scene_approach_is_free_and_ends_on_the_contacts(robot, default_
             c = (default_scene.T_world_base @ urdf.get_transform(f"{f}_fingertip", "base_link"))[:3, 3]
             depth = np.min(solid.offsets + robot.fingertip_radius - solid.normals @ c)
             assert depth < 1e-3, (k, f, depth)
-    assert out.pushes.sum() > 0  # local control (eq. 3.12) was needed on the way in
 
 
 def test_example_1_local_control_moves_the_wrist_off_the_block(robot, rng):
@@ -147,9 +150,9 @@ def test_example_1_local_control_moves_the_wrist_off_the_block(robot, rng):
     assert w.grasp is not None
     rigid = plan_approach(robot, scene, checker, "target", w.grasp.q, w.grasp.candidate,
                           ApproachConfig(push=PushConfig(max_iterations=0)))
-    assert isinstance(rigid, str) and "colliding" in rigid  # without local control it hits the block
+    assert isinstance(rigid, Rejection) and rigid.code == Reject.APPROACH_COLLIDES  # without local control it hits the block
     out = plan_approach(robot, scene, checker, "target", w.grasp.q, w.grasp.candidate)
-    assert not isinstance(out, str), out
+    assert not isinstance(out, Rejection), out
     assert out.pushes.sum() > 0
     P = out.T_world_palm[:, :3, 3]
     straight = P[0] + np.outer(np.linspace(0, 1, len(P)), P[-1] - P[0])

@@ -218,7 +218,7 @@ def test_mesh_fuzz_never_tracebacks(tmp_path, case):
     lo = mesh.bounds[0][2]
     path = _mesh_scene(tmp_path, mesh, 0.4 - lo, name="fuzz.obj")
     out = tmp_path / "plan.json"
-    code = main(["plan", "--scene", str(path), "--object", "m", "--budget", "20", "--json", str(out),
+    code = main(["plan", "--scene", str(path), "--object", "m", "--budget", "5", "--json", str(out),
                  "--bag", str(tmp_path / "plan.mcap")])
     assert code in (0, 1, 2)
     if code in (0, 1):

@@ -21,6 +21,7 @@ from conftest import REPO, NodeProcess, grasp_cmd, plan_request, planner_params,
 from test_plan_cli import _read_bag
 
 from grasp_nodes import interfaces as ifc
+from grasp_nodes.core.errors import Reject
 from grasp_nodes.core.geometry import rot_x, transform
 
 
@@ -75,9 +76,9 @@ def test_bad_requests_get_one_clear_error_and_the_graph_keeps_serving(graph, tmp
     into_table = robot.full_q(robot.arm_ik(transform(rot_x(np.pi), [0.6, -0.3, 0.375]))[0])
     for s, q, code, failure, words in [
         (nan_start, goal, -4, "", "non-finite"),
-        (past_limit, goal, 99999, "start", "joint limits"),
-        (into_table, goal, 99999, "start", "in collision"),
-        (start, into_table, 99999, "goal", "in collision"),
+        (past_limit, goal, Reject.PATH_START, "start", "joint limits"),
+        (into_table, goal, Reject.PATH_START, "start", "in collision"),
+        (start, into_table, Reject.PATH_GOAL, "goal", "in collision"),
     ]:
         ans = g.call(path_cli, P.Request(start=joint_state_from_q(s, names), goal=joint_state_from_q(q, names)))
         assert ans.error_code == code and ans.failure == failure and words in ans.message, (ans.failure, ans.message)
@@ -86,24 +87,44 @@ def test_bad_requests_get_one_clear_error_and_the_graph_keeps_serving(graph, tmp
     assert all(p.alive() for p in procs.values())
 
 
-def test_same_request_same_plan_through_the_graph_and_in_process(graph, tmp_path, ros_env):
-    """Determinism: /plan_grasp twice through the graph and `grasp plan` in one process give
-    the same JSON, timings apart."""
-    start_graph(graph, tmp_path, bag_dir=str(tmp_path / "bags"))
+def _same_plans(tmp_path, ros_env, scene, target, calls):
     plans = []
-    for k in range(2):
-        out = tmp_path / f"call{k}.json"
-        r = grasp_cmd("call", "--object", "block_a", "--json", str(out), "--wait", "60", env=ros_env, timeout=120)
+    for k in range(calls):
+        out = tmp_path / f"{target}_call{k}.json"
+        r = grasp_cmd("call", "--object", target, "--json", str(out), "--wait", "60", env=ros_env, timeout=120)
         assert r.returncode == 0, r.stdout + r.stderr
         plans.append(json.loads(out.read_text()))
-    out = tmp_path / "plan.json"
-    r = grasp_cmd("plan", "--object", "block_a", "--bag", str(tmp_path / "plan.mcap"), "--json", str(out), timeout=300)
+    out = tmp_path / f"{target}_plan.json"
+    r = grasp_cmd("plan", "--scene", str(scene), "--object", target, "--bag", str(tmp_path / f"{target}.mcap"),
+                  "--json", str(out), timeout=300)
     assert r.returncode == 0, r.stderr
     plans.append(json.loads(out.read_text()))
     for p in plans:
         p.pop("timings")
-    assert plans[0] == plans[1]
-    assert plans[0] == plans[2]
+    for p in plans[1:]:
+        assert p == plans[0]
+    return plans[0]
+
+
+def test_same_request_same_plan_through_the_graph_and_in_process(graph, tmp_path, ros_env):
+    """Determinism and one walk: /plan_grasp twice through the graph and `grasp plan` in one
+    process give the same JSON, timings apart."""
+    start_graph(graph, tmp_path, bag_dir=str(tmp_path / "bags"))
+    _same_plans(tmp_path, ros_env, REPO / "config" / "scenes" / "default.yaml", "block_a", 2)
+
+
+def test_graph_and_process_agree_where_the_best_candidate_is_rejected(graph, tmp_path, ros_env):
+    """The same walk through the graph as in process, on targets where the walk goes past
+    rejections: 'edge' is held by a later way of its best contacts, 'prism' by a later
+    candidate after the first ones die in the wrist stage."""
+    scene = REPO / "tests" / "scenes" / "walk_graph.yaml"
+    start_graph(graph, tmp_path, scene, bag_dir=str(tmp_path / "bags"))
+    edge = _same_plans(tmp_path, ros_env, scene, "edge", 1)
+    assert edge["code"] == 1 and any(r["candidate"] == 0 and r["realisation"] == "the ideal grasp"
+                                     for r in edge["rejections"])
+    prism = _same_plans(tmp_path, ros_env, scene, "prism", 1)
+    assert prism["code"] == 1 and any(r["candidate"] == 0 and r["code"] == Reject.STILL_COLLIDING
+                                      for r in prism["rejections"])
 
 
 class Serve:

@@ -1,139 +1,50 @@
 """The whole plan (layer: core): contacts, wrist, approach, arm path, in the report's order.
 
-The ranked contact candidates are walked through wrist feasibility, the approach and the
-global path; a stage that rejects a candidate sends the walk to the next one, within a time
-budget.  The result is the plan or the failure, with every rejection and its reason.
+``plan_grasp`` checks the request and runs the one candidate walk (:mod:`.walk`) on the
+stages in this process.  The grasp_planner node runs the same walk on the stage nodes.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from .approach import plan_approach
 from .collision import CollisionChecker
-from .cspace.planner import ArmPlanner, PathError
+from .cspace.planner import ArmPlanner
 from .cspace.puma_map import CSpaceMap
 from .errors import GraspError, InvalidRequestError
-from .feasibility import feasible_grasp
-from .feasibility.stage import Rejection
 from .robot import RobotModel
 from .selection import default_target
-from .stability import synthesize
 from .stability.synthesizer import ContactCandidate
+from .walk import INVALID_REQUEST, PLANNING_FAILED, STAGES, SUCCESS, TIMED_OUT, InProcessStages, PlanResult, WalkLimits, walk
 from .world import Scene
-
-SUCCESS, PLANNING_FAILED, INVALID_REQUEST, TIMED_OUT = 1, -1, -4, -6
-STAGES = ("contacts", "wrist", "approach", "path")
-
-
-@dataclass
-class PlanResult:
-    scene: str
-    object_id: str
-    code: int
-    message: str
-    stage: str = ""
-    timings: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in (*STAGES, "total")})
-    candidate: ContactCandidate | None = None
-    final_state: np.ndarray | None = None
-    approach: np.ndarray | None = None
-    arm_path: np.ndarray | None = None
-    rejections: list[Rejection] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return self.code == SUCCESS
 
 
 def plan_grasp(robot: RobotModel, scene: Scene, cmap: CSpaceMap, object_id: str | None = None, faces=None,
                budget: float = 30.0, checker: CollisionChecker | None = None, arm_planner: ArmPlanner | None = None,
-               progress=None,
-               candidates: list[ContactCandidate] | None = None) -> PlanResult:
+               progress=None, candidates: list[ContactCandidate] | None = None,
+               limits: WalkLimits | None = None) -> PlanResult:
     """Plan a grasp of ``object_id`` (default: the scene's default target) within ``budget`` s.
 
     ``candidates`` replaces the contact synthesizer's ranking (they are walked in that order).
+    InvalidRequestError for a bad budget or a start pose in collision.
     """
-    t0 = time.perf_counter()
-    say = progress or (lambda s: None)
     if not np.isfinite(budget) or budget <= 0:
         raise InvalidRequestError(f"the time budget must be a positive number of seconds, got {budget}")
     target = object_id or default_target(robot, scene)
-    result = PlanResult(scene.name, target, PLANNING_FAILED, "")
-    deadline = t0 + budget
     checker = checker or CollisionChecker(robot, scene)
-    q_start = robot.full_q(scene.start_arm)
-    start_contacts = checker.contacts(q_start)
+    check_start(robot, scene, checker)
+    if arm_planner is None:
+        arm_planner = ArmPlanner(robot, scene, cmap, checker)
+    stages = InProcessStages(robot, scene, checker, arm_planner)
+    return walk(stages, robot, scene, checker, target, faces, budget, candidates, progress=progress, limits=limits)
+
+
+def check_start(robot: RobotModel, scene: Scene, checker: CollisionChecker) -> None:
+    """InvalidRequestError when the scene's start pose is in collision."""
+    start_contacts = checker.contacts(robot.full_q(scene.start_arm))
     if start_contacts:
         c = start_contacts[0]
         raise InvalidRequestError(f"the start pose of scene '{scene.name}' is in collision ({c.link} with {c.other})")
-    if arm_planner is None:
-        arm_planner = ArmPlanner(robot, scene, cmap, checker)
-
-    def timed(stage, fn, *args, **kw):
-        s = time.perf_counter()
-        try:
-            return fn(*args, **kw)
-        finally:
-            result.timings[stage] += time.perf_counter() - s
-
-    if candidates is None:
-        contacts = timed("contacts", synthesize, scene, target, robot.fingertip_radius, faces, deadline=deadline)
-    else:
-        from .stability import SynthesisResult
-
-        contacts = SynthesisResult(target, list(candidates), [])
-    say(f"contacts: {len(contacts.candidates)} candidates in {result.timings['contacts'] * 1000:.0f} ms")
-    if not contacts.candidates:
-        result.stage, result.message = "contacts", contacts.reason or "no stable contacts"
-        result.rejections.append(Rejection("contacts", -1, result.message))
-    for k, cand in enumerate(contacts.candidates):
-        if time.perf_counter() > deadline:
-            result.code, result.stage = TIMED_OUT, result.stage or "wrist"
-            result.message = f"time budget of {budget:g} s spent after {k} candidates"
-            break
-        stage = "wrist"
-        try:
-            grasp = timed("wrist", feasible_grasp, robot, scene, checker, target, cand)
-            if isinstance(grasp, str):
-                result.rejections.append(Rejection("wrist", k, grasp))
-                result.stage, result.message = "wrist", grasp
-                continue
-            stage = "approach"
-            approach = timed("approach", plan_approach, robot, scene, checker, target, grasp.q, grasp.candidate)
-            if isinstance(approach, str):
-                result.rejections.append(Rejection("approach", k, approach))
-                result.stage, result.message = "approach", approach
-                continue
-            stage = "path"
-            try:
-                path = timed("path", arm_planner.plan, q_start, approach.q[0])
-            except PathError as exc:
-                result.rejections.append(Rejection("path", k, f"{exc.which}: {exc.message}"))
-                result.stage, result.message = "path", exc.message
-                continue
-        except GraspError as exc:
-            result.rejections.append(Rejection(stage, k, exc.message))
-            result.stage, result.message = stage, exc.message
-            continue
-        except (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgError) as exc:
-            # A numerical failure on one candidate's geometry rejects that candidate only.
-            why = f"internal error on this candidate: {type(exc).__name__}: {exc}"
-            result.rejections.append(Rejection(stage, k, why))
-            result.stage, result.message = stage, why
-            continue
-        result.code, result.stage, result.message = SUCCESS, "", f"grasp of '{target}' with candidate {k}"
-        result.candidate, result.final_state = grasp.candidate, grasp.q
-        result.approach, result.arm_path = approach.q, path.q
-        say(f"candidate {k}: feasible, approach {len(approach.q)} points, arm path {len(path.q)} points")
-        break
-    else:
-        if contacts.candidates:
-            result.message = f"no candidate of {len(contacts.candidates)} survived; last: {result.message}"
-    result.timings["total"] = time.perf_counter() - t0
-    return result
 
 
 def result_to_json(robot: RobotModel, friction: float, r: PlanResult) -> dict:
@@ -158,7 +69,7 @@ def result_to_json(robot: RobotModel, friction: float, r: PlanResult) -> dict:
         "final_state": [] if r.final_state is None else np.round(r.final_state, 9).tolist(),
         "approach": rows(r.approach),
         "arm_path": rows(r.arm_path),
-        "rejections": [{"stage": x.stage, "candidate": x.candidate, "reason": x.reason} for x in r.rejections],
+        "rejections": [x.to_dict() for x in r.rejections],
     }
 
 
@@ -182,4 +93,5 @@ def check_request(robot: RobotModel, scene: Scene, object_id: str | None, faces)
     return target
 
 
-__all__ = ["PlanResult", "plan_grasp", "result_to_json", "check_request", "GraspError"]
+__all__ = ["PlanResult", "plan_grasp", "result_to_json", "check_request", "check_start",
+           "GraspError", "SUCCESS", "PLANNING_FAILED", "INVALID_REQUEST", "TIMED_OUT", "STAGES"]

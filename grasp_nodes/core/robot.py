@@ -19,7 +19,7 @@ import yaml
 
 from .errors import NoIKSolutionError, URDFError
 from .geometry import rot_x, rot_z, transform
-from .paths import DEFAULT_ROBOT_CONFIG, DEFAULT_URDF
+from .paths import DEFAULT_ROBOT_CONFIG, DEFAULT_URDF, REPO_ROOT
 
 ARM_JOINTS = tuple(f"joint_{k}" for k in range(1, 7))
 FINGERS = ("left", "right", "thumb")
@@ -97,6 +97,44 @@ class RobotModel:
         self.urdf_path = Path(urdf_path)
         self._load_urdf(self.urdf_path)
         self._load_config(Path(config_path))
+
+    @classmethod
+    def cached(cls, cache_dir: Path | None = None, urdf_path: str | Path = DEFAULT_URDF,
+               config_path: str | Path = DEFAULT_ROBOT_CONFIG) -> RobotModel:
+        """The model, from a pickle beside the C-space map when one was made from the same
+        URDF, robot configuration and model code (keyed by their SHA-256), else parsed and
+        cached.  Parsing the URDF with yourdfpy is most of a cold command's start-up."""
+        import hashlib
+        import os
+        import pickle
+
+        cache_dir = Path(cache_dir) if cache_dir is not None else REPO_ROOT / "build" / "cache"
+        urdf_path, config_path = Path(urdf_path), Path(config_path)
+        try:
+            h = hashlib.sha256()
+            for f in (urdf_path, config_path, Path(__file__)):
+                h.update(f.read_bytes())
+        except OSError:
+            return cls(urdf_path, config_path)  # the constructor names the missing file
+        path = cache_dir / f"robot_{h.hexdigest()[:16]}.pickle"
+        if path.is_file():
+            try:
+                with path.open("rb") as f:
+                    model = pickle.load(f)
+                if isinstance(model, cls) and model.urdf_path == urdf_path:
+                    return model
+            except Exception:  # a damaged or foreign pickle: parse again and replace it
+                pass
+        model = cls(urdf_path, config_path)
+        try:
+            cache_dir.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            with tmp.open("wb") as f:
+                pickle.dump(model, f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)  # whole or absent, never half-written
+        except OSError:
+            pass  # a read-only checkout still plans, only slower to start
+        return model
 
     # ---------------------------------------------------------------- loading
     def _load_urdf(self, path: Path) -> None:
@@ -490,6 +528,26 @@ class RobotModel:
                         sols.append(qs)
         sols.sort(key=lambda s: float(np.linalg.norm(s - ref)))
         return sols
+
+    def wrist_reach_margin(self, T_base_flange: np.ndarray) -> float:
+        """How far (m) the wrist centre of a flange pose lies inside the arm's workspace
+        (negative: outside it), whatever the joint limits: the distance from shoulder to wrist
+        centre must lie between |a2 - L| and a2 + L, L the forearm to the wrist centre, for
+        one of the two shoulder branches.  The first and cheapest test of a wrist pose."""
+        T = np.asarray(T_base_flange, dtype=float)
+        d, a = self.dh_d, self.dh_a
+        px, py, pz = T[:3, 3] - d[5] * T[:3, 2]
+        r = math.hypot(px, py)
+        off = d[1] + d[2]
+        if r < abs(off):
+            return float(r - abs(off))
+        L = math.hypot(a[2], d[3])
+        lateral = math.sqrt(r * r - off * off)
+        best = -math.inf
+        for x in (lateral - a[0], -lateral - a[0]):
+            rho = math.hypot(x, pz - d[0])
+            best = max(best, min(rho - abs(a[1] - L), a[1] + L - rho))
+        return float(best)
 
     def finger_tip_in_palm(self, finger: str, q_finger) -> np.ndarray:
         """Fingertip centre (3,) in the palm frame for the finger's joints (3,)."""

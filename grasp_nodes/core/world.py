@@ -196,7 +196,7 @@ def _default_model():
     from .robot import RobotModel
 
     if "m" not in _MODEL_CACHE:
-        _MODEL_CACHE["m"] = RobotModel()
+        _MODEL_CACHE["m"] = RobotModel.cached()
     return _MODEL_CACHE["m"]
 
 

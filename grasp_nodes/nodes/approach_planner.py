@@ -15,10 +15,10 @@ from .. import interfaces as ifc
 from ..convert import candidate_from_msg, pose_array_from_transforms, q_from_joint_state, trajectory_msg
 from ..core.approach import ApproachConfig, plan_approach
 from ..core.collision import CollisionChecker
-from ..core.errors import GraspError, InvalidRequestError
+from ..core.errors import GraspError, InvalidRequestError, Rejection
 from .common import declare_float, declare_scene, load_world, publish_soon, run
 
-SUCCESS, FAILURE = 1, 99999
+SUCCESS = 1
 
 
 class ApproachPlannerNode(Node):
@@ -45,8 +45,8 @@ class ApproachPlannerNode(Node):
         except GraspError as exc:
             response.error_code, response.message = exc.code, exc.message
         else:
-            if isinstance(out, str):
-                response.error_code, response.message = FAILURE, out
+            if isinstance(out, Rejection):
+                response.error_code, response.message = out.code, out.reason
             else:
                 stamp = self.get_clock().now().to_msg()
                 response.error_code, response.message = SUCCESS, f"{len(out.q)} points"

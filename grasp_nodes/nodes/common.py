@@ -33,7 +33,7 @@ def load_world(node):
     from ..core.robot import RobotModel
     from ..core.world import load_scene
 
-    robot = RobotModel()
+    robot = RobotModel.cached()
     return robot, load_scene(node.get_parameter("scene").value, robot.lower, robot.upper)
 
 
@@ -56,6 +56,38 @@ def publish_soon(node, publisher, msg) -> None:
         publisher.publish(msg)
 
     timer = node.create_timer(0.0, fire)
+
+
+class BoundedCallbackGroup:
+    """A callback group that lets at most ``limit`` of its callbacks run at once (rclpy has
+    one for 1 and one for any number).  Built on demand so this module imports without rclpy."""
+
+    def __new__(cls, limit: int):
+        import threading
+
+        from rclpy.callback_groups import CallbackGroup
+
+        class _Bounded(CallbackGroup):
+            def __init__(self):
+                super().__init__()
+                self._lock, self._running, self.limit = threading.Lock(), 0, limit
+
+            def can_execute(self, entity):
+                with self._lock:
+                    return self._running < self.limit
+
+            def beginning_execution(self, entity):
+                with self._lock:
+                    if self._running < self.limit:
+                        self._running += 1
+                        return True
+                return False
+
+            def ending_execution(self, entity):
+                with self._lock:
+                    self._running -= 1
+
+        return _Bounded()
 
 
 def run(factory, *args) -> None:

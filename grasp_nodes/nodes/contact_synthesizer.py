@@ -13,11 +13,11 @@ from rclpy.node import Node
 
 from .. import interfaces as ifc
 from ..convert import candidate_msg, contacts_pose_array
-from ..core.errors import GraspError
+from ..core.errors import GraspError, Reject
 from ..core.stability import SynthesisConfig, synthesize
 from .common import declare_float, declare_int, declare_scene, load_world, publish_soon, run
 
-SUCCESS, FAILURE = 1, 99999
+SUCCESS = 1
 
 
 class ContactSynthesizerNode(Node):
@@ -59,7 +59,7 @@ class ContactSynthesizerNode(Node):
             response.message = f"{len(result.candidates)} candidates"
             publish_soon(self, self._contacts, contacts_pose_array(result.candidates[0], self.get_clock().now().to_msg()))
         else:
-            response.error_code, response.message = FAILURE, result.reason
+            response.error_code, response.message = Reject.NO_CONTACTS, result.reason
         return response
 
 

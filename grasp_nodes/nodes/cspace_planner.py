@@ -16,11 +16,12 @@ from ..convert import q_from_joint_state, trajectory_msg
 from ..core.collision import CollisionChecker
 from ..core.cspace.planner import ArmPlanner, PathConfig, PathError
 from ..core.cspace.puma_map import load_or_build
-from ..core.errors import GraspError
+from ..core.errors import GraspError, Reject
 from ..core.paths import REPO_ROOT
+from ..core.walk import PATH_CODES
 from .common import declare_int, declare_scene, declare_string, load_world, publish_soon, run
 
-SUCCESS, FAILURE = 1, 99999
+SUCCESS = 1
 
 
 class CSpacePlannerNode(LifecycleNode):
@@ -69,7 +70,8 @@ class CSpacePlannerNode(LifecycleNode):
             q1 = q_from_joint_state(request.goal, self.robot.joint_names)
             path = self.planner.plan(q0, q1)
         except PathError as exc:
-            response.error_code, response.failure, response.message = FAILURE, exc.which, exc.message
+            response.error_code = PATH_CODES.get(exc.which, Reject.PATH_NOT_CONNECTED)
+            response.failure, response.message = exc.which, exc.message
         except GraspError as exc:
             response.error_code, response.message = exc.code, exc.message
         else:

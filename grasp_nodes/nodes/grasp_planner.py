@@ -1,12 +1,17 @@
 """grasp_planner node: "plan grasp for object X" through the stage nodes (layer: ROS).
 
-Service /plan_grasp (grasp_msgs/srv/PlanGrasp).  It calls the contact synthesizer, then for
-each candidate the wrist feasibility, approach and C-space planner services, every call
-with a timeout inside the request's time budget, so a stuck or dead stage gives an error
-answer naming it, never a hang.  Clients live in their own reentrant callback group and the
-node spins in a multi-threaded executor: the service callback waits on events, not on
-spin_until_future_complete.  Every plan is latched on the /grasp/* topics and recorded to
-a bag.
+Service /plan_grasp (grasp_msgs/srv/PlanGrasp).  It runs the core's one candidate walk
+(:mod:`grasp_nodes.core.walk`, the same as ``grasp plan``) with stages that are service
+calls to the contact synthesizer, wrist feasibility, approach and C-space planner nodes,
+every call with a timeout inside the request's time budget, so a stuck or dead stage gives
+an error answer naming it, never a hang.
+
+Several requests are in flight at once (``max_in_flight``): while one request's wrist
+stage works, another's approach or arm path can, so the stage processes form a pipeline.
+The plan service sits in a callback group that admits that many callbacks; the clients'
+answers come in on their own reentrant group, on executor threads kept free for them, so
+a full pipeline never starves its own answers.  Every plan is latched on the /grasp/*
+topics and recorded to a bag.
 """
 
 from __future__ import annotations
@@ -16,49 +21,103 @@ import time
 from pathlib import Path
 
 import numpy as np
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from .. import interfaces as ifc
 from ..bag import BagRecorder, sweep_partial_bags
-from ..convert import candidate_from_msg, joint_state_from_q, plan_messages
-from ..core.errors import GraspError, InvalidRequestError
-from ..core.feasibility.stage import Rejection
+from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q, plan_messages
+from ..core.collision import CollisionChecker
+from ..core.errors import GraspError, InvalidRequestError, Rejection
+from ..core.feasibility import WristGrasp
 from ..core.paths import BAGS_DIR, bag_file_in
-from ..core.pipeline import PLANNING_FAILED, SUCCESS, TIMED_OUT, PlanResult, check_request
-from .common import declare_float, declare_int, declare_scene, declare_string, load_world, publish_soon
+from ..core.pipeline import SUCCESS, check_request, check_start
+from ..core.walk import JointPath, StageTimeout, walk
+from .common import BoundedCallbackGroup, declare_float, declare_int, declare_scene, declare_string, load_world, publish_soon
 
 STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
                   "path": ifc.PLAN_ARM_PATH}
+INVALID_REQUEST = -4
 
 
-class StageTimeout(GraspError):
-    code = TIMED_OUT
+class GraphStages:
+    """The walk's four stages as calls to the stage nodes' services (messages in and out)."""
 
-    def __init__(self, stage: str, message: str):
-        super().__init__(message)
-        self.stage = stage
+    def __init__(self, node: GraspPlannerNode):
+        self.node, self.robot = node, node.robot
+        self.S, self.W, self.A, self.P = (ifc.interface_class(s.type) for s in STAGE_SERVICES.values())
+
+    def _answer(self, stage: str, ans, reason: str | None = None):
+        if ans.error_code == INVALID_REQUEST:  # a stage refusing what we sent it is our bug, said plainly
+            raise InvalidRequestError(f"the {stage} stage refused the request: {ans.message}")
+        return Rejection(stage, int(ans.error_code), reason or ans.message)
+
+    def contacts(self, target, faces, max_candidates, deadline):
+        ans = self.node.call("contacts", self.S.Request(object_id=target, faces=list(faces or []),
+                                                        max_candidates=max_candidates), deadline)
+        if ans.error_code != SUCCESS:
+            return self._answer("contacts", ans)
+        return [candidate_from_msg(m, target) for m in ans.candidates]
+
+    def wrist(self, target, realisation, deadline):
+        h = realisation.hold
+        ans = self.node.call("wrist", self.W.Request(object_id=target, candidate=candidate_msg(realisation.candidate),
+                                                     palm_turn=h.palm_turn, height_fraction=h.height_fraction,
+                                                     arm_branch=h.arm_branch), deadline)
+        if ans.error_code != SUCCESS:
+            return self._answer("wrist", ans)
+        q = np.array(ans.state.position)
+        T_world_palm = self.node.scene.T_world_base @ self.robot.fk(q)[self.robot.link_index["palm"]]
+        return WristGrasp(q, candidate_from_msg(ans.candidate, target), realisation.q0, T_world_palm, [],
+                          float(ans.fingertip_error))
+
+    def approach(self, target, grasp, deadline):
+        ans = self.node.call("approach", self.A.Request(object_id=target, candidate=candidate_msg(grasp.candidate),
+                                                        final_state=joint_state_from_q(grasp.q, self.robot.joint_names)),
+                             deadline)
+        if ans.error_code != SUCCESS:
+            return self._answer("approach", ans)
+        return JointPath(np.array([p.positions for p in ans.approach.points]))
+
+    def path(self, q_start, q_goal, deadline):
+        names = self.robot.joint_names
+        ans = self.node.call("path", self.P.Request(start=joint_state_from_q(q_start, names),
+                                                    goal=joint_state_from_q(q_goal, names)), deadline)
+        if ans.error_code != SUCCESS:
+            return self._answer("path", ans, f"{ans.failure}: {ans.message}")
+        return JointPath(np.array([p.positions for p in ans.path.points]))
 
 
 class GraspPlannerNode(Node):
-    def __init__(self, scene_path: str | None = None):
+    def __init__(self, scene_path: str | None = None, max_in_flight: int = 3):
         super().__init__("grasp_planner")
         declare_scene(self, scene_path)
         declare_string(self, "bag_dir", str(BAGS_DIR), "where plans are recorded")
         declare_float(self, "default_budget", 30.0, 0.1, 600.0, "time budget of a request that gives none, s")
         declare_float(self, "stage_timeout", 20.0, 0.1, 600.0, "longest wait for one stage call, s")
-        declare_int(self, "max_candidates", 12, 1, 200, "contact candidates tried per plan")
+        declare_int(self, "max_in_flight", max_in_flight, 1, 16, "requests planned at once (read at start)",
+                    read_only=True)
         self.robot, self.scene = load_world(self)
-        group = ReentrantCallbackGroup()
-        self._stage_clients = {s: ifc.client(self, srv, callback_group=group) for s, srv in STAGE_SERVICES.items()}
+        self._local = threading.local()  # a collision checker per executor thread (FCL objects are not shared)
+        clients = ReentrantCallbackGroup()
+        self._stage_clients = {s: ifc.client(self, srv, callback_group=clients) for s, srv in STAGE_SERVICES.items()}
         self._pubs = {t: ifc.publisher(self, t) for t in ifc.PLAN_TOPICS}
-        self._service = ifc.service(self, ifc.PLAN_GRASP, self.on_plan, callback_group=MutuallyExclusiveCallbackGroup())
+        self.in_flight = self.get_parameter("max_in_flight").value
+        self._service = ifc.service(self, ifc.PLAN_GRASP, self.on_plan, callback_group=BoundedCallbackGroup(self.in_flight))
         for p in sweep_partial_bags(self._bag_dir()):
             self.get_logger().warning(f"removed a partial bag left by a killed recorder: {p.name}")
-        self.get_logger().info(f"grasp planner ready on scene '{self.scene.name}'")
+        self.get_logger().info(f"grasp planner ready on scene '{self.scene.name}', {self.in_flight} requests at once")
+
+    @property
+    def checker(self) -> CollisionChecker:
+        if not hasattr(self._local, "checker"):
+            self._local.checker = CollisionChecker(self.robot, self.scene)
+        return self._local.checker
 
     # ------------------------------------------------------------- calls
-    def _call(self, stage: str, request, deadline: float):
+    def call(self, stage: str, request, deadline: float):
+        """One stage call, answered within the stage timeout and the request's deadline
+        (time.monotonic()), or StageTimeout naming the stage."""
         cli = self._stage_clients[stage]
         wait = min(self.get_parameter("stage_timeout").value, deadline - time.monotonic())
         if wait <= 0:
@@ -81,67 +140,21 @@ class GraspPlannerNode(Node):
                 raise InvalidRequestError(f"time_budget must be in (0, 3600] s, got {request.time_budget}")
             faces = list(request.faces) or None
             target = check_request(self.robot, self.scene, request.object_id or None, faces)
+            check_start(self.robot, self.scene, self.checker)
             bag = bag_file_in(self._bag_dir(), request.bag_name) if request.bag_name else None
         except GraspError as exc:
             response.error_code, response.message = exc.code, exc.message
             return response
-        result = PlanResult(self.scene.name, target, PLANNING_FAILED, "")
-        try:
-            self._plan(result, target, faces, t0 + budget)
-        except StageTimeout as exc:
-            result.code, result.stage, result.message = TIMED_OUT, exc.stage, exc.message
+        result = walk(GraphStages(self), self.robot, self.scene, self.checker, target, faces,
+                      budget - (time.monotonic() - t0))
         result.timings["total"] = time.monotonic() - t0
         self._answer(result, response, bag)
         return response
 
-    def _plan(self, result: PlanResult, target: str, faces, deadline: float) -> None:
-        S, W, A, P = (ifc.interface_class(s.type) for s in STAGE_SERVICES.values())
-        timings = result.timings
-
-        def timed(stage, req):
-            s = time.monotonic()
-            try:
-                return self._call(stage, req, deadline)
-            finally:
-                timings[stage] += time.monotonic() - s
-
-        ans = timed("contacts", S.Request(object_id=target, faces=faces or [],
-                                          max_candidates=self.get_parameter("max_candidates").value))
-        if ans.error_code != SUCCESS:
-            result.stage, result.message = "contacts", ans.message
-            result.rejections.append(Rejection("contacts", -1, ans.message))
-            return
-        start = self.robot.full_q(self.scene.start_arm)
-        for k, cmsg in enumerate(ans.candidates):
-            w = timed("wrist", W.Request(object_id=target, candidate=cmsg))
-            if w.error_code != SUCCESS:
-                result.rejections.append(Rejection("wrist", k, w.message))
-                result.stage, result.message = "wrist", w.message
-                continue
-            a = timed("approach", A.Request(object_id=target, final_state=w.state, candidate=w.candidate))
-            if a.error_code != SUCCESS:
-                result.rejections.append(Rejection("approach", k, a.message))
-                result.stage, result.message = "approach", a.message
-                continue
-            approach = np.array([p.positions for p in a.approach.points])
-            p = timed("path", P.Request(start=joint_state_from_q(start, self.robot.joint_names),
-                                        goal=joint_state_from_q(approach[0], self.robot.joint_names)))
-            if p.error_code != SUCCESS:
-                result.rejections.append(Rejection("path", k, f"{p.failure}: {p.message}"))
-                result.stage, result.message = "path", p.message
-                continue
-            result.code, result.stage, result.message = SUCCESS, "", f"grasp of '{target}' with candidate {k}"
-            result.candidate = candidate_from_msg(w.candidate, target)
-            result.final_state = np.array(w.state.position)
-            result.approach = approach
-            result.arm_path = np.array([pt.positions for pt in p.path.points])
-            return
-        result.message = f"no candidate of {len(ans.candidates)} survived; last: {result.message}"
-
     def _bag_dir(self) -> Path:
         return Path(self.get_parameter("bag_dir").value)
 
-    def _answer(self, result: PlanResult, response, bag: Path | None) -> None:
+    def _answer(self, result, response, bag: Path | None) -> None:
         msgs = plan_messages(self.robot, self.scene, result, self.get_clock().now().to_msg())
         bag = bag or self._bag_dir() / (
             f"{self.scene.name}_{result.object_id}_{time.strftime('%Y%m%d-%H%M%S')}_{time.monotonic_ns() % 10**6:06d}.mcap")
@@ -177,8 +190,10 @@ def main(scene_path: str | None = None) -> None:
 
     rclpy.init(args=["grasp", *ROS_ARGS] if ROS_ARGS else None)
     try:
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(GraspPlannerNode(scene_path))
+        node = GraspPlannerNode(scene_path)
+        # One thread per request in flight, and two more for the stages' answers and timers.
+        executor = MultiThreadedExecutor(num_threads=node.in_flight + 2)
+        executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

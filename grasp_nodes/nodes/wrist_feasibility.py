@@ -16,9 +16,10 @@ from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q
 from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError
 from ..core.feasibility import PushConfig, WristConfig, WristGrasp, feasible_grasp
+from ..core.feasibility.realise import WristHold
 from .common import declare_float, declare_int, declare_scene, load_world, publish_soon, run
 
-SUCCESS, NO_IK, FAILURE = 1, -31, 99999
+SUCCESS = 1
 
 
 class WristFeasibilityNode(Node):
@@ -43,7 +44,8 @@ class WristFeasibilityNode(Node):
             if request.object_id not in self.scene.object_ids:
                 raise InvalidRequestError(f"no object '{request.object_id}' in scene '{self.scene.name}'")
             cand = candidate_from_msg(request.candidate, request.object_id)
-            out = feasible_grasp(self.robot, self.scene, self.checker, request.object_id, cand, cfg)
+            hold = hold_from_request(request)
+            out = feasible_grasp(self.robot, self.scene, self.checker, request.object_id, cand, cfg, hold)
         except GraspError as exc:
             response.error_code, response.message = exc.code, exc.message
             response.planning_time = time.perf_counter() - t0
@@ -57,9 +59,21 @@ class WristFeasibilityNode(Node):
             response.iterations, response.fingertip_error = out.iterations, out.tip_error
             publish_soon(self, self._grasp, response.state)
         else:
-            response.error_code = NO_IK if out.startswith("no IK") else FAILURE
-            response.message = out
+            response.error_code, response.message = out.code, out.reason
         return response
+
+
+def hold_from_request(request) -> WristHold:
+    """The hold of a WristFeasibility request; InvalidRequestError naming a bad field."""
+    import math
+
+    if not math.isfinite(request.palm_turn) or abs(request.palm_turn) > math.pi:
+        raise InvalidRequestError(f"palm_turn must be finite and within [-pi, pi] rad, got {request.palm_turn}")
+    if not math.isfinite(request.height_fraction) or not 0.0 <= request.height_fraction <= 1.0:
+        raise InvalidRequestError(f"height_fraction must be in [0, 1], got {request.height_fraction}")
+    if not 0 <= request.arm_branch < 8:
+        raise InvalidRequestError(f"arm_branch must be in 0..7 (the Puma has at most 8 IK branches), got {request.arm_branch}")
+    return WristHold(float(request.palm_turn), float(request.height_fraction), int(request.arm_branch))
 
 
 def main(scene_path: str | None = None) -> None:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..collision import CollisionChecker
-from ..errors import NoIKSolutionError
+from ..errors import NoIKSolutionError, Reject, Rejection
 from ..feasibility.ideal import HandGeometry
 from ..feasibility.pushout import PushConfig, fingertip_centres, push_out
 from ..geometry import invert_transform, transform
@@ -27,6 +27,10 @@ from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import ContactCandidate
 from ..world import Scene
 from .direction import APPROACH_DISTANCE, DirectionSearch, wrist_frame
+
+
+def _rejected(code: int, reason: str) -> Rejection:
+    return Rejection("approach", code, reason)
 
 
 @dataclass
@@ -100,8 +104,8 @@ def open_around(solid, tip: np.ndarray, outward: np.ndarray, clearance: float, l
 
 def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, object_id: str, q_final: np.ndarray,
                   cand: ContactCandidate, config: ApproachConfig | None = None,
-                  direction: tuple[float, float] | None = None) -> Approach | str:
-    """The approach into the final grasp q_final (15,) holding ``cand``, or the rejection reason.
+                  direction: tuple[float, float] | None = None) -> Approach | Rejection:
+    """The approach into the final grasp q_final (15,) holding ``cand``, or why there is none.
 
     ``direction`` (theta, phi) in rad overrides the search for a clear direction.
     """
@@ -112,7 +116,8 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     if direction is None:
         found = search.search(cfg.direction_step_deg)
         if found is None:
-            return "no clear approach direction: the hand cylinder meets an object in every direction up to 90 degrees"
+            return _rejected(Reject.NO_DIRECTION, "no clear approach direction: the hand cylinder meets an object in "
+                             "every direction up to 90 degrees")
         theta, phi, d, _clear = found
     else:
         theta, phi = direction
@@ -155,25 +160,28 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
                 for i in range(3):
                     o = open_around(solid, tips[i], outward[i], clearance, limit=hand.reach)
                     if o is None:
-                        return (f"the {FINGERS[i]} finger cannot open wide enough to pass the target "
-                                f"({(1 - s) * cfg.distance * 1000:.0f} mm before the contact)")
+                        return _rejected(Reject.FINGER_CANNOT_OPEN,
+                                         f"the {FINGERS[i]} finger cannot open wide enough to pass the target "
+                                         f"({(1 - s) * cfg.distance * 1000:.0f} mm before the contact)")
                     opened[i] = o
                     tips[i] = tips[i] + o * outward[i]
             # Wrist point: on the line from the goal wrist point towards the start's, fully extended.
             q_step, lam = _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
                                       q_prev if q_prev is not None else q_final, (1 - s) * w_len, knuckles2, extension)
             if q_step is None:
-                return f"no IK for the hand {(1 - s) * cfg.distance * 1000:.0f} mm before the contact"
+                return _rejected(Reject.APPROACH_NO_IK, f"no IK for the hand {(1 - s) * cfg.distance * 1000:.0f} mm before the contact")
             n_push = 0
             if checker.contacts(q_step, target=object_id):
                 res = push_out(robot, checker, q_step, tips, object_id, cfg.push)
                 n_push = res.iterations
                 if not res.free:
-                    return (f"still colliding {(1 - s) * cfg.distance * 1000:.0f} mm before the contact after "
-                            f"{cfg.push.max_iterations} push-out iterations")
+                    return _rejected(Reject.APPROACH_COLLIDES,
+                                     f"still colliding {(1 - s) * cfg.distance * 1000:.0f} mm before the contact after "
+                                     f"{cfg.push.max_iterations} push-out iterations")
                 q_step = res.q
             if k < steps and checker.fingertip_contacts(q_step, object_id):
-                return f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact"
+                return _rejected(Reject.APPROACH_TOUCHES,
+                                 f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact")
             qs.append(q_step)
             palms.append(T_wb @ robot.fk(q_step)[robot.link_index["palm"]])
             tips_log.append(fingertip_centres(robot, T_wb, robot.fk(q_step)))
@@ -188,7 +196,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     # moves more than the step between constructed points.
     for factor in (1, 2):
         built = build(steps * factor)
-        if isinstance(built, str):
+        if isinstance(built, Rejection):
             return built
         qs, palms, tips_log, openings, pushes, remaining = built
         moves = np.linalg.norm(np.diff(np.concatenate([np.array(tips_log), np.array(palms)[:, None, :3, 3]], axis=1),
@@ -196,7 +204,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
         if moves.max() <= 2 * cfg.step:  # the checked interpolation below covers the rest
             break
     dense = densify_checked(robot, checker, object_id, np.array(qs), cfg.step)
-    if isinstance(dense, str):
+    if isinstance(dense, Rejection):
         return dense
     return Approach(dense, np.array(palms), theta, phi, d, np.array(remaining), np.array(tips_log),
                     np.array(openings), np.array(pushes), search.moved_origin)
@@ -250,7 +258,7 @@ def _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, tota
 
 
 def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str, Q: np.ndarray,
-                    resolution: float) -> np.ndarray | str:
+                    resolution: float) -> np.ndarray | Rejection:
     """Joint-space interpolation between approach steps so no fingertip or the wrist moves more
     than ``resolution`` between checked points; every inserted point is checked (a fingertip
     grazing its target by under 1 mm between two envelope points is not a collision)."""
@@ -277,6 +285,7 @@ def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str
             hit = checker.contacts(q, target=object_id) or tips
             if hit:
                 c = max(hit, key=lambda c: c.depth)
-                return f"a point between approach steps collides ({c.link} with {c.other}, {c.depth * 1000:.1f} mm)"
+                return _rejected(Reject.APPROACH_COLLIDES,
+                                 f"a point between approach steps collides ({c.link} with {c.other}, {c.depth * 1000:.1f} mm)")
         out.extend(qs[1:])
     return np.array(out)

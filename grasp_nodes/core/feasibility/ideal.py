@@ -11,17 +11,20 @@ fingers reach.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from itertools import permutations
 
 import numpy as np
 
-from ..errors import NoIKSolutionError
-from ..geometry import invert_transform, transform
+from ..errors import NoIKSolutionError, Reject, Rejection
+from ..geometry import cross3, invert_transform, transform
 from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import ContactCandidate
 from ..world import SceneObject
 
+_X, _Y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
 REACH_FRACTION = 0.95  # of l2 + l3: a fully stretched finger is singular for the push-out
 
 
@@ -58,12 +61,12 @@ def circle_through(points: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, 
     """Centre (3,) and radius of the circle through three points (3, 3) in a plane with ``normal``."""
     a, b, c = points
     ab, ac = b - a, c - a
-    n = np.cross(ab, ac)
+    n = cross3(ab, ac)
     if np.linalg.norm(n) < 1e-12:  # collinear: the centre of the longest chord
         pairs = [(a, b), (a, c), (b, c)]
         p, q = max(pairs, key=lambda pq: np.linalg.norm(pq[0] - pq[1]))
         return (p + q) / 2, float(np.linalg.norm(p - q) / 2)
-    centre = a + (np.cross(n, ab) * (ac @ ac) + np.cross(ac, n) * (ab @ ab)) / (2 * (n @ n))
+    centre = a + (cross3(n, ab) * (ac @ ac) + cross3(ac, n) * (ab @ ab)) / (2 * (n @ n))
     return centre, float(np.linalg.norm(centre - a))
 
 
@@ -88,9 +91,9 @@ def _turn(cand_centres: np.ndarray, approach_from: np.ndarray, hand: HandGeometr
     a = approach_from / np.linalg.norm(approach_from)
     z = -a
     centre, _ = circle_through(cand_centres, a)
-    e1 = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
+    e1 = cross3(z, _X if abs(z[0]) < 0.9 else _Y)
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(z, e1)
+    e2 = cross3(z, e1)
     d = cand_centres - centre
     phi = np.arctan2(d @ e2, d @ e1)
     psi0 = np.arctan2(hand.knuckles[:, 1], hand.knuckles[:, 0])
@@ -101,36 +104,49 @@ def _turn(cand_centres: np.ndarray, approach_from: np.ndarray, hand: HandGeometr
     return e1, e2, z, centre, theta, residual
 
 
+def reordered(cand: ContactCandidate, order) -> ContactCandidate:
+    """The candidate with its rows taken in ``order``: finger i holds contact order[i]."""
+    if tuple(order) == (0, 1, 2):
+        return cand
+    o = list(order)
+    return dataclasses.replace(cand, faces=tuple(cand.faces[i] for i in o), points=cand.points[o],
+                               centres=cand.centres[o], normals=cand.normals[o], regions=cand.regions[o],
+                               region_sizes=cand.region_sizes[o], eff_friction=cand.eff_friction[o])
+
+
+def finger_orders(cand: ContactCandidate, hand: HandGeometry) -> list[tuple[int, int, int]]:
+    """Orders that swap fingers over shared faces only (other orders are other candidates),
+    the one whose contacts lie nearest their fingers' rays first."""
+    orders = {p for p in permutations(range(3)) if all(cand.faces[p[i]] == cand.faces[i] for i in range(3))}
+
+    def cost(p):
+        return float(np.sum(_turn(cand.centres[list(p)], cand.approach_from, hand)[5] ** 2))
+
+    return sorted(orders, key=lambda p: (round(cost(p), 12), p != (0, 1, 2), p))
+
+
 def uncrossed(cand: ContactCandidate, hand: HandGeometry) -> ContactCandidate:
     """The candidate with fingers that share a face swapped when that brings each contact
     closer to its finger's ray (stability does not care which finger is which)."""
-    import dataclasses
-
-    best, best_cost = cand, float(np.sum(_turn(cand.centres, cand.approach_from, hand)[5] ** 2))
-    for i, j in ((0, 1), (0, 2), (1, 2)):
-        if cand.faces[i] != cand.faces[j]:
-            continue
-        perm = [0, 1, 2]
-        perm[i], perm[j] = j, i
-        swapped = dataclasses.replace(cand, points=cand.points[perm], centres=cand.centres[perm],
-                                      normals=cand.normals[perm], regions=cand.regions[perm],
-                                      region_sizes=cand.region_sizes[perm], eff_friction=cand.eff_friction[perm])
-        cost = float(np.sum(_turn(swapped.centres, swapped.approach_from, hand)[5] ** 2))
-        if cost < best_cost - 1e-12:
-            best, best_cost = swapped, cost
-    return best
+    return reordered(cand, finger_orders(cand, hand)[0])
 
 
-def starting_palm_pose(cand: ContactCandidate, hand: HandGeometry, height: float | None = None) -> tuple[np.ndarray, float]:
+def starting_palm_pose(cand: ContactCandidate, hand: HandGeometry, height: float | None = None,
+                       turn: float = 0.0) -> tuple[np.ndarray, float]:
     """T_world_palm (4, 4) of the ideal grasp for the candidate's fingertip centres, and the
-    height (m) of the first-joint plane above the grasp plane (step 4: as far as the fingers reach)."""
+    height (m) of the first-joint plane above the grasp plane (step 4: as far as the fingers reach).
+
+    ``turn`` (rad) turns the palm about its axis away from step 3's turn: another way for
+    the same fingers to hold the same contacts, the knuckles elsewhere on their circle.
+    """
     a = cand.approach_from / np.linalg.norm(cand.approach_from)
     # Steps 1-3: palm axis along the grasp plane normal through the contact circle's centre,
     # turned so the signed angles between the rays to contacts and to knuckles sum to zero.
     e1, e2, z, centre, theta, _ = _turn(cand.centres, a, hand)
+    theta += turn
     d = cand.centres - centre
     x = math.cos(theta) * e1 + math.sin(theta) * e2
-    y = np.cross(z, x)
+    y = cross3(z, x)
     R = np.column_stack([x, y, z])
     if height is None:
         # Step 4: the largest height at which every finger reaches its contact.
@@ -150,17 +166,21 @@ def starting_palm_pose(cand: ContactCandidate, hand: HandGeometry, height: float
 
 
 def ik_for_palm(robot: RobotModel, T_world_base: np.ndarray, T_world_palm: np.ndarray, centres: np.ndarray,
-                q_ref: np.ndarray) -> tuple[np.ndarray | None, str]:
+                q_ref: np.ndarray, branch: int = 0) -> tuple[np.ndarray | None, Rejection | None]:
     """All 15 joints putting the palm at T_world_palm and the fingertip centres (3, 3) on their
-    contacts: Puma IK nearest ``q_ref`` (15,), finger IK nearest the open hand.  (q, "") or (None, why)."""
+    contacts: the ``branch``-th Puma IK solution nearest ``q_ref`` (15,), finger IK nearest the
+    open hand.  (q, None) or (None, the rejection)."""
     T_base_palm = invert_transform(T_world_base) @ T_world_palm
     arms = robot.arm_ik(T_base_palm, q_ref[:6])
     if not arms:
-        return None, "no IK: the arm cannot put the wrist there within its joint limits"
+        return None, Rejection("wrist", Reject.NO_IK, "no IK: the arm cannot put the wrist there within its joint limits")
+    if branch >= len(arms):
+        return None, Rejection("wrist", Reject.NO_IK, f"no IK: the arm has {len(arms)} solutions within its joint "
+                               f"limits here, not a branch {branch}")
     T_palm_world = invert_transform(T_world_palm)
     tips = (T_palm_world[:3, :3] @ centres.T).T + T_palm_world[:3, 3]
     try:
         hand = robot.hand_ik(tips, q_ref[6:])
     except NoIKSolutionError as exc:  # it names the finger
-        return None, f"no IK: {exc}"
-    return np.concatenate([arms[0], hand]), ""
+        return None, Rejection("wrist", Reject.NO_HAND_IK, f"no IK: {exc}")
+    return np.concatenate([arms[branch], hand]), None

@@ -18,7 +18,7 @@ def wrist_to_dict(robot: RobotModel, scene_name: str, object_id: str, result: Wr
         "feasible": g is not None,
         "candidate": result.index,
         "seconds": round(result.seconds, 6),
-        "rejections": [{"stage": r.stage, "candidate": r.candidate, "reason": r.reason} for r in result.rejections],
+        "rejections": [r.to_dict() for r in result.rejections],
     }
     if g is not None:
         out.update({

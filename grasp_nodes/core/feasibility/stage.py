@@ -10,6 +10,7 @@ stage walks the ranked candidates until one succeeds, keeping every rejection.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -17,12 +18,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..collision import CollisionChecker
+from ..errors import Reject, Rejection
 from ..geometry import invert_transform
 from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import ContactCandidate, contacts_in_plane
 from ..world import Scene
 from .ideal import HandGeometry, ik_for_palm, prune_reason, starting_palm_pose, uncrossed
 from .pushout import PushConfig, PushResult, fingertip_centres, push_out
+from .realise import HEIGHT_FRACTIONS, WristHold
 
 TIP_TOLERANCE = 1e-3  # m: fingertip centres this close to their contacts count as on them
 
@@ -54,18 +57,12 @@ class WristGrasp:
 
 
 @dataclass
-class Rejection:
-    stage: str
-    candidate: int
-    reason: str
-
-
-@dataclass
 class WristStageResult:
     grasp: WristGrasp | None
     index: int  # of the candidate that succeeded, -1 if none
     rejections: list[Rejection]
     seconds: float
+    realisation: str = ""  # how the grasp holds the candidate
 
 
 def _polish(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, float]:
@@ -83,42 +80,59 @@ def _polish(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, centres
     return q2, err
 
 
-def _check_final(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target: str) -> str | None:
+def _check_final(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target: str) -> Rejection | None:
     if not robot.within_limits(q):
-        return "joint limits: the final configuration is outside the joint limits"
+        return Rejection("wrist", Reject.JOINT_LIMITS, "joint limits: the final configuration is outside the joint limits")
     contacts = checker.contacts(q, target=target)
     if contacts:
         c = max(contacts, key=lambda c: c.depth)
-        return f"{len(contacts)} contacts remain after the IK polish ({c.link} with {c.other}, {c.depth * 1000:.1f} mm)"
+        return Rejection("wrist", Reject.FINAL_COLLISION, f"{len(contacts)} contacts remain after the IK polish "
+                         f"({c.link} with {c.other}, {c.depth * 1000:.1f} mm)")
     return None
 
 
+def _ideal_configuration(robot: RobotModel, scene: Scene, hand: HandGeometry, cand: ContactCandidate, q_ref: np.ndarray,
+                         hold: WristHold) -> tuple[np.ndarray | None, Rejection | None]:
+    """Steps 1-4 of 3.2 and the IK, as ``hold`` says: (q0, None) or (None, the rejection)."""
+    T_palm0, height = starting_palm_pose(cand, hand, turn=hold.palm_turn)
+    fractions = HEIGHT_FRACTIONS if hold.height_fraction <= 0 else (hold.height_fraction,)
+    why = None
+    for frac in fractions:
+        if frac != 1.0:  # closer in, the fingers bend more
+            T_palm0, _ = starting_palm_pose(cand, hand, height=hand.l1 + frac * (height - hand.l1), turn=hold.palm_turn)
+        q0, why = ik_for_palm(robot, scene.T_world_base, T_palm0, cand.centres, q_ref, hold.arm_branch)
+        if q0 is not None:
+            return q0, None
+    return None, why
+
+
 def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, object_id: str,
-                   cand: ContactCandidate, config: WristConfig | None = None) -> WristGrasp | str:
-    """A feasible grasp for one candidate, or the reason there is none."""
+                   cand: ContactCandidate, config: WristConfig | None = None,
+                   hold: WristHold | None = None) -> WristGrasp | Rejection:
+    """A feasible grasp for one candidate, or why there is none.
+
+    ``hold`` None is the report's single placement: fingers uncrossed over shared faces,
+    the ideal palm turn, the first IK branch.  A :class:`WristHold` (from the walk's
+    realisations) takes the candidate's finger order as given and places the hand as it says.
+    """
     cfg = config or WristConfig()
     hand = HandGeometry.of(robot)
     obj = scene.object(object_id)
     why = prune_reason(obj, cand, hand, robot.fingertip_radius)
     if why:
-        return why
+        return Rejection("wrist", Reject.PRUNED, why)
     q_ref = robot.full_q(scene.start_arm)
     pushes: list[PushResult] = []
-    current = uncrossed(cand, hand)
+    current = uncrossed(cand, hand) if hold is None else cand
+    hold = hold or WristHold()
     adjusted = 0
-    last_reason = ""
+    last: Rejection | None = None
     for _round in range(cfg.adjust_rounds + 1):
-        T_palm0, _height = starting_palm_pose(current, hand)
-        q0, why = ik_for_palm(robot, scene.T_world_base, T_palm0, current.centres, q_ref)
+        q0, why = _ideal_configuration(robot, scene, hand, current, q_ref, hold)
         if q0 is None:
-            # Closer in, the fingers bend more: try a lower first-joint plane before giving up.
-            for frac in (0.8, 0.6):
-                T_palm0, _ = starting_palm_pose(current, hand, height=hand.l1 + frac * (_height - hand.l1))
-                q0, why2 = ik_for_palm(robot, scene.T_world_base, T_palm0, current.centres, q_ref)
-                if q0 is not None:
-                    break
-            if q0 is None:
-                return why
+            return last if last is not None and _round else why
+        # Later rounds (3.4) keep to the branch the first one took.
+        q_ref, hold = q0, dataclasses.replace(hold, arm_branch=0)
         pushed = push_out(robot, checker, q0, current.centres, object_id, cfg.push)
         pushes.append(pushed)
         q, err = _polish(robot, checker, pushed.q, current.centres)
@@ -127,13 +141,14 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
             if bad is None:
                 T = checker.T_world_base @ robot.fk(q)[robot.link_index["palm"]]
                 return WristGrasp(q, current, q0, T, pushes, err, adjusted)
-            last_reason = bad
+            last = bad
         elif not pushed.free:
             h = pushed.history[-1]
-            last_reason = (f"still colliding after {cfg.push.max_iterations} iterations "
-                           f"({h.arm_contacts} arm and {sum(h.finger_contacts.values())} finger contacts)")
+            last = Rejection("wrist", Reject.STILL_COLLIDING,
+                             f"still colliding after {cfg.push.max_iterations} iterations "
+                             f"({h.arm_contacts} arm and {sum(h.finger_contacts.values())} finger contacts)")
         else:
-            last_reason = f"fingertips {err * 1000:.1f} mm off their contacts after the IK polish"
+            last = Rejection("wrist", Reject.TIPS_OFF, f"fingertips {err * 1000:.1f} mm off their contacts after the IK polish")
         # 3.4: turn the grasp plane towards the first-joint plane of where the wrist went.
         T_now = checker.T_world_base @ robot.fk(pushed.q)[robot.link_index["palm"]]
         toward = -T_now[:3, 2]  # the palm axis, as an approach_from direction
@@ -153,22 +168,20 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
         nxt.leeway = max(0.0, current.leeway - turn)
         current = uncrossed(nxt, hand)
         adjusted += 1
-    return last_reason
+    return last
 
 
 def wrist_stage(robot: RobotModel, scene: Scene, object_id: str, candidates: list[ContactCandidate],
                 config: WristConfig | None = None, checker: CollisionChecker | None = None,
                 deadline: float | None = None) -> WristStageResult:
-    """Walk the ranked candidates until one gives a feasible grasp; every rejection is kept."""
+    """Walk the ranked candidates and their realisations through the wrist stage alone
+    (the plan's own walk, stopped after this stage) until one gives a feasible grasp."""
+    from ..walk import InProcessStages, walk
+
     t0 = time.perf_counter()
     checker = checker or CollisionChecker(robot, scene)
-    rejections: list[Rejection] = []
-    for k, cand in enumerate(candidates):
-        if deadline is not None and time.monotonic() > deadline:
-            rejections.append(Rejection("wrist", k, "time budget spent before this candidate"))
-            break
-        out = feasible_grasp(robot, scene, checker, object_id, cand, config)
-        if isinstance(out, WristGrasp):
-            return WristStageResult(out, k, rejections, time.perf_counter() - t0)
-        rejections.append(Rejection("wrist", k, out))
-    return WristStageResult(None, -1, rejections, time.perf_counter() - t0)
+    stages = InProcessStages(robot, scene, checker, wrist_config=config)
+    budget = 1e9 if deadline is None else max(1e-3, deadline - time.perf_counter())
+    out = walk(stages, robot, scene, checker, object_id, candidates=candidates, budget=budget, through="wrist")
+    rejections = [r for r in out.rejections if r.stage == "wrist"]
+    return WristStageResult(out.grasp, out.index, rejections, time.perf_counter() - t0, out.realisation)

@@ -1,0 +1,258 @@
+"""Ways to hold one contact candidate, made lazily, cheapest tests first (layer: core).
+
+The report (3.2) places the wrist once per contact candidate.  The same contacts can be
+held in other ways, and when the first is blocked another often is not:
+
+- fingers that share a face may swap: stability does not care which finger is which;
+- the palm may come from either side of the grasp plane;
+- the grasp plane may turn within its leeway (3.4) before the candidate is given up;
+- the palm may turn about its axis, the knuckles elsewhere on their circle (the thumb
+  opposite another point of the contact circle);
+- the Puma reaches most wrist poses in several IK branches (shoulder, elbow, wrist flips).
+
+Each way is tried only after tests that cost microseconds to a millisecond: the wrist
+centre against the Puma's workspace, the arm's IK within its limits, the fingers' IK, and
+the palm against the other objects (the table).  What passes gets a score, lower first:
+
+    score = W_RANK * rank                                  the synthesizer's order
+          + W_REGION * (1 - region / best region)          contact quality
+          + W_ORDER * finger order + W_SIDE * [other side] + W_TILT * |tilt| / leeway
+          + W_TURN * |palm turn| / 25 deg                  how far from the report's ideal
+          + W_TRAVEL * |q_arm - q_start|                   rad, the IK branch's distance
+          + W_LIMIT * max(0, 1 - limit margin / 0.2 rad)   joints near their limits
+          + W_REACH * max(0, 1 - reach margin / 5 cm)      wrist centre near the workspace's edge
+          + W_TOUCH * contacts of the ideal configuration  what eq. 3.12 will have to push out
+          + W_FAILED * the candidate's failures so far     its other ways failed the expensive stages
+
+All the terms but the first are >= 0, so a best-first walk can leave candidates it has not
+reached unexpanded: none of their ways can score below their rank term.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+
+from ..collision import CollisionChecker
+from ..errors import Reject, Rejection
+from ..geometry import invert_transform
+from ..robot import FINGERS, RobotModel
+from ..stability.synthesizer import ContactCandidate, contacts_in_plane
+from ..world import Scene
+from .ideal import HandGeometry, finger_orders, prune_reason, reordered, starting_palm_pose
+
+W_RANK, W_REGION = 0.2, 0.5
+W_ORDER, W_SIDE, W_TILT, W_TURN = 0.15, 0.3, 0.3, 0.15
+W_TRAVEL, W_LIMIT, W_REACH, W_TOUCH = 0.1, 0.5, 0.5, 0.1
+W_FAILED = 0.3  # added to a candidate's other ways each time one of them fails an expensive stage
+TURNS_RAD = tuple(math.radians(t) for t in (0.0, 25.0, -25.0, 50.0, -50.0))
+TILT_FRACTIONS = (0.0, 0.6, -0.6)  # of the plane's leeway, when it has real leeway
+MIN_TILT_LEEWAY = math.radians(10.0)  # the report turns only planes with real leeway
+HEIGHT_FRACTIONS = (1.0, 0.8, 0.6)  # of step 4's height: lower, the fingers bend more
+LIMIT_SCALE, REACH_SCALE = 0.2, 0.05  # rad, m: margins beyond these cost nothing
+# Tests whose outcome no palm turn changes: the wrist centre does not move when the palm turns.
+TURN_INDEPENDENT = frozenset({Reject.NO_CONTACTS, Reject.PRUNED, Reject.OUT_OF_REACH})
+
+
+@dataclass(frozen=True)
+class WristHold:
+    """How the wrist stage places the hand for a candidate (the part that crosses the wire).
+
+    ``palm_turn`` (rad) about the palm axis from the ideal turn; ``height_fraction`` of step
+    4's height (0: try 1, 0.8, 0.6 in turn); ``arm_branch`` the index of the Puma IK solution,
+    nearest the start first.  ``WristHold()`` is the report's single placement.
+    """
+
+    palm_turn: float = 0.0
+    height_fraction: float = 0.0
+    arm_branch: int = 0
+
+
+@dataclass(frozen=True)
+class HoldSpec:
+    """One way to hold a candidate's contacts, before any test: finger ``order`` (rows of the
+    candidate for left, right, thumb), palm ``side`` (+1 the candidate's) and plane ``tilt``
+    (rad about the leeway axis).  The palm turns and IK branches are made by
+    :meth:`Holder.realise`: turning the palm about its axis does not move the wrist centre,
+    so one workspace test serves them all."""
+
+    order: tuple[int, int, int]
+    side: int
+    tilt: float
+    order_rank: int = 0
+    leeway: float = 1.0
+    turns: tuple[float, ...] = (0.0,)  # palm turns (rad) made together
+
+    @property
+    def prior(self) -> float:
+        return (W_ORDER * self.order_rank + W_SIDE * (self.side < 0)
+                + (W_TILT * abs(self.tilt) / self.leeway if self.tilt else 0.0)
+                + W_TURN * min(abs(t) for t in self.turns) / math.radians(25))
+
+    def label(self, turn: float = 0.0, branch: int = 0) -> str:
+        parts = []
+        if self.order != (0, 1, 2):
+            parts.append("fingers " + "/".join(FINGERS[i] for i in self.order))
+        if self.side < 0:
+            parts.append("palm on the other side")
+        if self.tilt:
+            parts.append(f"plane turned {math.degrees(self.tilt):+.0f} deg")
+        if turn:
+            parts.append(f"palm turned {math.degrees(turn):+.0f} deg")
+        if branch:
+            parts.append(f"IK branch {branch}")
+        return ", ".join(parts) or "the ideal grasp"
+
+
+@dataclass
+class Realisation:
+    """A way to hold a candidate that passed the cheap tests: the contacts as held (rows in
+    finger order, plane as turned), the wrist stage's ``hold``, the ideal configuration ``q0``
+    (15,) the tests found, its ``score`` (lower first) and a ``label`` for people."""
+
+    candidate: ContactCandidate
+    hold: WristHold
+    q0: np.ndarray
+    score: float
+    label: str
+
+
+class Holder:
+    """Makes the ways to hold candidates of one target, with the cheap tests (one per request).
+
+    ``q_start`` (15,) is where the arm stands: IK branches are taken nearest it.
+    """
+
+    def __init__(self, robot: RobotModel, scene: Scene, checker: CollisionChecker, target: str,
+                 q_start: np.ndarray | None = None):
+        self.robot, self.scene, self.checker, self.target = robot, scene, checker, target
+        self.hand = HandGeometry.of(robot)
+        self.q_start = robot.full_q(scene.start_arm) if q_start is None else np.asarray(q_start, float)
+        self.T_base_world = invert_transform(scene.T_world_base)
+        self.hand_links = [n for n in robot.link_names if n == "palm" or n.startswith(FINGERS)]
+        self._held: dict = {}
+        self._dead: set = set()
+        self.best_region = 0.0
+
+    # ------------------------------------------------------------- specs
+    def specs(self, cand: ContactCandidate) -> list[HoldSpec]:
+        """Every way to hold ``cand``, by prior (the part of the score known before any test)."""
+        tilts = [0.0]
+        if cand.leeway >= MIN_TILT_LEEWAY:
+            tilts = [f * cand.leeway for f in TILT_FRACTIONS]
+        # The palm turns of a way come as a second, later spec: made only if the walk needs them.
+        out = [HoldSpec(order, side, tilt, k, max(cand.leeway, 1e-9), turns)
+               for (k, order), side, tilt, turns in product(enumerate(finger_orders(cand, self.hand)), (1, -1), tilts,
+                                                             ((0.0,), TURNS_RAD[1:]))]
+        return sorted(out, key=lambda s: s.prior)
+
+    def held(self, cand: ContactCandidate, spec: HoldSpec) -> ContactCandidate | None:
+        """The contacts of ``cand`` held as ``spec`` says (cached per candidate, order, side
+        and tilt, shared by the palm turns); None when the turned plane has no certified contacts."""
+        key = (id(cand), spec.order, spec.side, round(spec.tilt, 9))
+        if key not in self._held:
+            base = reordered(cand, spec.order)
+            if spec.side > 0 and spec.tilt == 0.0:
+                self._held[key] = base
+            else:
+                a = base.plane_normal * np.sign(base.plane_normal @ base.approach_from)  # towards the palm
+                if spec.tilt:
+                    k = base.leeway_axis / np.linalg.norm(base.leeway_axis)
+                    a = a * math.cos(spec.tilt) + np.cross(k, a) * math.sin(spec.tilt) + k * (k @ a) * (1 - math.cos(spec.tilt))
+                approach = a * spec.side
+                nxt = contacts_in_plane(self.scene, self.target, self.robot.fingertip_radius, base.faces, a, approach)
+                if nxt is not None:
+                    nxt.leeway = max(0.0, base.leeway - abs(spec.tilt))
+                    nxt.priority = base.priority
+                self._held[key] = nxt
+        return self._held[key]
+
+    # ------------------------------------------------------------- tests
+    def realise(self, cand: ContactCandidate, spec: HoldSpec, base_score: float) -> list[Realisation] | Rejection | None:
+        """The palm turns and IK branches of one way to hold ``cand`` that pass the cheap
+        tests, scored, or the rejection of the test that stopped the last of them; None when
+        another spec with the same contacts already failed a test no palm turn can change."""
+        key = (id(cand), spec.order, spec.side, round(spec.tilt, 9))
+        if key in self._dead:
+            return None
+        out = self._realise(cand, spec, base_score)
+        if isinstance(out, Rejection) and out.code in TURN_INDEPENDENT:
+            self._dead.add(key)
+        return out
+
+    def _realise(self, cand: ContactCandidate, spec: HoldSpec, base_score: float) -> list[Realisation] | Rejection:
+        held = self.held(cand, spec)
+        label = spec.label()
+        if held is None:
+            return Rejection("wrist", Reject.NO_CONTACTS, "the turned grasp plane has no certified contacts", realisation=label)
+        why = prune_reason(self.scene.object(self.target), held, self.hand, self.robot.fingertip_radius)
+        if why:
+            return Rejection("wrist", Reject.PRUNED, why, realisation=label)
+        robot, hand = self.robot, self.hand
+        base = base_score + spec.prior + W_REGION * (1 - min(1.0, held.smallest_region / max(self.best_region, 1e-12)))
+        _, height = starting_palm_pose(held, hand)
+        last: Rejection | None = None
+        out: list[Realisation] = []
+        for frac in HEIGHT_FRACTIONS:
+            h = None if frac == 1.0 else hand.l1 + frac * (height - hand.l1)
+            T_palm, _ = starting_palm_pose(held, hand, height=h)
+            reach = robot.wrist_reach_margin(self.T_base_world @ T_palm)  # the same for every palm turn
+            if reach < 0:
+                last = Rejection("wrist", Reject.OUT_OF_REACH, f"the wrist centre lies {-reach * 1000:.0f} mm outside the "
+                                 "arm's workspace", realisation=label)
+                continue
+            for turn in spec.turns:
+                T_palm, _ = starting_palm_pose(held, hand, height=h, turn=turn)
+                made = self._branches(held, spec, frac, turn, T_palm, reach, base)
+                if isinstance(made, Rejection):
+                    last = made
+                else:
+                    out.extend(made)
+            if out:  # lower first-joint planes only when the fingers cannot reach from this one
+                return out
+        return last
+
+    def _branches(self, held: ContactCandidate, spec: HoldSpec, frac: float, turn: float, T_palm: np.ndarray,
+                  reach: float, base: float) -> list[Realisation] | Rejection:
+        robot = self.robot
+        label = spec.label(turn)
+        arms = robot.arm_ik(self.T_base_world @ T_palm, self.q_start[:6])
+        if not arms:
+            return Rejection("wrist", Reject.NO_IK, "no IK: the arm cannot put the wrist there within its joint limits",
+                             realisation=label)
+        T_palm_world = invert_transform(T_palm)
+        tips = (T_palm_world[:3, :3] @ held.centres.T).T + T_palm_world[:3, 3]
+        q_hand = np.empty(9)
+        for i, f in enumerate(FINGERS):
+            sols = robot.finger_ik(f, tips[i], self.q_start[6 + 3 * i:9 + 3 * i])
+            if not sols:
+                return Rejection("wrist", Reject.NO_HAND_IK, f"no IK: the {f} finger cannot reach its contact from this "
+                                 "palm pose", realisation=label)
+            q_hand[3 * i:3 * i + 3] = sols[0]
+        centre = T_palm[:3, 3] + T_palm[:3, 2] * hand_centre_height(self.hand)
+        for obj in self.scene.objects:
+            # A hand whose middle is inside another object (a palm under the table) is beyond
+            # eq. 3.12, which moves the wrist only as far as the held fingertips allow.
+            if obj.id != self.target and obj.solid.contains(centre[None])[0]:
+                return Rejection("wrist", Reject.HAND_HITS_OBSTACLE, f"the middle of the hand is inside '{obj.id}'",
+                                 realisation=label)
+        out = []
+        for b, q_arm in enumerate(arms):
+            q0 = np.concatenate([q_arm, q_hand])
+            # What eq. 3.12 will have to push out: its failures start from many contacts.
+            touching = len(self.checker.contacts(q0, target=self.target))
+            limit = float(np.min(np.minimum(q0 - robot.lower, robot.upper - q0)))
+            score = (base + W_TURN * abs(turn) / math.radians(25)
+                     + W_TRAVEL * float(np.linalg.norm(q_arm - self.q_start[:6]))
+                     + W_LIMIT * max(0.0, 1 - limit / LIMIT_SCALE) + W_REACH * max(0.0, 1 - reach / REACH_SCALE)
+                     + W_TOUCH * touching)
+            out.append(Realisation(held, WristHold(turn, frac, b), q0, score, spec.label(turn, b)))
+        return out
+
+
+def hand_centre_height(hand: HandGeometry) -> float:
+    """Height (m) above the palm origin of the middle of the closed hand: halfway up the fingers."""
+    return hand.knuckle_height + 0.5 * hand.l1

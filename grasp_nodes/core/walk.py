@@ -1,0 +1,336 @@
+"""The candidate walk (layer: core): the one road from a request to a plan.
+
+The contact synthesizer ranks stable contact candidates (chapter 2).  Each candidate can be
+held in several ways (:mod:`.feasibility.realise`): finger order, palm side, plane turn,
+palm turn, arm IK branch.  The walk is best-first over all of them, by one score (contact
+quality plus the margins of cheap tests, see realise.py), and made lazily: a candidate's
+ways are made when the walk reaches its rank, a way's IK branches when the walk reaches
+the way.  Each realisation that passes the cheap tests goes through the expensive stages in
+the report's order, wrist feasibility (chapter 3), approach (chapter 4) and the arm path
+(chapter 5), and the first to pass them all is the plan.  There is no fixed number of
+candidates: when the walk has used every candidate it asked for, it asks for twice as many,
+until the synthesizer has no more or the time budget is spent.
+
+The stages are called through a :class:`Stages` object: :class:`InProcessStages` calls the
+core directly (``grasp plan``); the grasp_planner node calls the stage nodes' services.  The
+walk is the same, so the same request gives the same plan either way.  Every stage outcome
+is a value or a :class:`~.errors.Rejection` (stage, candidate, code, reason).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from .collision import CollisionChecker
+from .errors import GraspError, Reject, Rejection
+from .feasibility.realise import W_FAILED, W_RANK, Holder, Realisation
+from .robot import RobotModel
+from .stability.synthesizer import ContactCandidate
+from .world import Scene
+
+SUCCESS, PLANNING_FAILED, INVALID_REQUEST, TIMED_OUT = 1, -1, -4, -6
+STAGES = ("contacts", "wrist", "approach", "path")
+
+
+class StageTimeout(GraspError):
+    """A stage did not answer within the request's budget (or is not there): the walk stops."""
+
+    code = TIMED_OUT
+
+    def __init__(self, stage: str, message: str):
+        super().__init__(message)
+        self.stage = stage
+
+
+@dataclass
+class JointPath:
+    """A joint-space path ``q`` (N, 15), rad: what the walk needs of an approach or arm path."""
+
+    q: np.ndarray
+
+
+@dataclass
+class WalkLimits:
+    """How the walk asks for candidates: ``first`` at once, doubling up to ``most``; a
+    candidate whose ways have failed the expensive stages ``tries`` times is given up (its
+    ways fail together: the same faces among the same neighbours)."""
+
+    first: int = 24
+    most: int = 192
+    tries: int = 6
+
+
+@dataclass
+class PlanResult:
+    """The outcome of one request: the plan (``candidate``, ``final_state`` (15,),
+    ``approach`` (N, 15), ``arm_path`` (M, 15), rad) or the failure (``code``, ``stage``,
+    ``message``), with every rejection on the way and the seconds spent per stage."""
+
+    scene: str
+    object_id: str
+    code: int
+    message: str
+    stage: str = ""
+    timings: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in (*STAGES, "total")})
+    candidate: ContactCandidate | None = None
+    final_state: np.ndarray | None = None
+    approach: np.ndarray | None = None
+    arm_path: np.ndarray | None = None
+    rejections: list[Rejection] = field(default_factory=list)
+    grasp: object | None = None  # the wrist stage's WristGrasp (in process) of the plan
+    index: int = -1  # the candidate's rank
+    realisation: str = ""  # how the plan holds it
+    tried: int = 0  # realisations that reached the wrist stage
+
+    @property
+    def ok(self) -> bool:
+        return self.code == SUCCESS
+
+
+class Stages(Protocol):
+    """The four stages as the walk calls them; ``deadline`` is a time.monotonic() instant."""
+
+    def contacts(self, target: str, faces, max_candidates: int, deadline: float) -> list[ContactCandidate] | Rejection:
+        ...
+
+    def wrist(self, target: str, realisation: Realisation, deadline: float):  # -> WristGrasp | Rejection
+        ...
+
+    def approach(self, target: str, grasp, deadline: float):  # -> Approach (with .q) | Rejection
+        ...
+
+    def path(self, q_start: np.ndarray, q_goal: np.ndarray, deadline: float):  # -> ArmPath (with .q) | Rejection
+        ...
+
+
+PATH_CODES = {"start": Reject.PATH_START, "no_path": Reject.PATH_START, "goal": Reject.PATH_GOAL,
+              "unreachable": Reject.PATH_NOT_CONNECTED, "verification": Reject.PATH_VERIFICATION}
+
+
+class InProcessStages:
+    """The stages as core calls in this process (``grasp plan``, tests, benchmarks)."""
+
+    def __init__(self, robot: RobotModel, scene: Scene, checker: CollisionChecker, arm_planner=None,
+                 synthesis=None, wrist_config=None, approach_config=None):
+        self.robot, self.scene, self.checker, self.arm_planner = robot, scene, checker, arm_planner
+        self.synthesis, self.wrist_config, self.approach_config = synthesis, wrist_config, approach_config
+
+    def contacts(self, target, faces, max_candidates, deadline):
+        from .stability import SynthesisConfig, synthesize
+
+        cfg = dataclasses.replace(self.synthesis or SynthesisConfig(), max_candidates=max_candidates)
+        res = synthesize(self.scene, target, self.robot.fingertip_radius, faces, cfg,
+                         deadline=time.perf_counter() + (deadline - time.monotonic()))
+        return res.candidates or Rejection("contacts", Reject.NO_CONTACTS, res.reason or "no stable contacts")
+
+    def wrist(self, target, realisation, deadline):
+        from .feasibility import feasible_grasp
+
+        return feasible_grasp(self.robot, self.scene, self.checker, target, realisation.candidate, self.wrist_config,
+                              realisation.hold)
+
+    def approach(self, target, grasp, deadline):
+        from .approach import plan_approach
+
+        return plan_approach(self.robot, self.scene, self.checker, target, grasp.q, grasp.candidate, self.approach_config)
+
+    def path(self, q_start, q_goal, deadline):
+        from .cspace.planner import PathError
+
+        try:
+            return self.arm_planner.plan(q_start, q_goal)
+        except PathError as exc:
+            return Rejection("path", PATH_CODES.get(exc.which, Reject.PATH_NOT_CONNECTED), f"{exc.which}: {exc.message}")
+
+
+def out_of_reach(robot: RobotModel, scene: Scene, target: str) -> Rejection | None:
+    """The whole target beyond anything the arm and hand can touch (a bound, checked in
+    microseconds): the nearest vertex is further from the shoulder than the wrist centre
+    reaches plus the longest the hand can be from the wrist centre to a fingertip."""
+    d, a = robot.dh_d, robot.dh_a
+    arm = math.hypot(d[1] + d[2], abs(a[0]) + a[1] + math.hypot(a[2], d[3]))
+    f = robot.fingers["left"]
+    knuckle = max(float(np.linalg.norm(robot.fingers[n].T_palm_base[:3, 3])) for n in robot.fingers)
+    hand = abs(d[5]) + knuckle + f.l1 + f.l2 + f.l3 + robot.fingertip_radius
+    V = scene.object(target).solid.vertices
+    V_base = (np.linalg.inv(scene.T_world_base) @ np.c_[V, np.ones(len(V))].T).T[:, :3]
+    nearest = float(np.linalg.norm(V_base - [0.0, 0.0, d[0]], axis=1).min())
+    if nearest > arm + hand:
+        return Rejection("wrist", Reject.OUT_OF_REACH,
+                         f"'{target}' is out of reach: its nearest point is {nearest:.2f} m from the shoulder; the arm "
+                         f"reaches {arm:.2f} m and the hand {hand:.2f} m beyond")
+    return None
+
+
+INTERNAL_ERRORS = (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgError)
+
+
+def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChecker, target: str, faces=None,
+         budget: float = 30.0, candidates: list[ContactCandidate] | None = None, through: str = "path",
+         progress=None, limits: WalkLimits | None = None) -> PlanResult:
+    """Walk ``target``'s candidates and their realisations, best first, through the stages up
+    to ``through`` ("wrist" or "path"), within ``budget`` s.  ``candidates`` replaces the
+    synthesizer's ranking.  The result holds the plan or the failure and every rejection."""
+    t0 = time.monotonic()
+    deadline = t0 + budget
+    say = progress or (lambda s: None)
+    lim = limits or WalkLimits()
+    result = PlanResult(scene.name, target, PLANNING_FAILED, "")
+    timings = result.timings
+
+    def timed(stage, fn, *args):
+        s = time.monotonic()
+        try:
+            return fn(*args)
+        finally:
+            timings[stage] += time.monotonic() - s
+
+    def reject(r: Rejection, k: int = -1, label: str = "", expensive: bool = False) -> None:
+        result.rejections.append(dataclasses.replace(r, candidate=k, realisation=label))
+        result.stage, result.message = r.stage, r.reason
+        if expensive:
+            failures[k] = failures.get(k, 0) + 1
+
+    try:
+        far = out_of_reach(robot, scene, target)
+        if far is not None:
+            reject(far)
+            return _finish(result, t0)
+        failures: dict[int, int] = {}
+        floor = 0.0  # the least margin penalty of the ways made so far (0 until one is made)
+        made_any = False
+        pool: list[ContactCandidate] = []
+        asked, exhausted = 0, False
+
+        def fetch(n: int) -> None:
+            nonlocal asked, exhausted
+            if candidates is not None:
+                pool[:] = list(candidates)
+                exhausted = True
+                return
+            got = timed("contacts", stages.contacts, target, faces, n, deadline)
+            asked = n
+            if isinstance(got, Rejection):
+                if not pool:
+                    reject(got)
+                exhausted = True
+                return
+            # The ranking is deterministic: a longer list starts with the shorter one.
+            pool[:] = got if len(got) >= len(pool) else pool
+            exhausted = len(got) < n or n >= lim.most
+
+        fetch(lim.first)
+        say(f"contacts: {len(pool)} candidates in {timings['contacts'] * 1000:.0f} ms")
+        holder = Holder(robot, scene, checker, target)
+        holder.best_region = max((c.smallest_region for c in pool), default=0.0)
+        seq = itertools.count()
+        heap: list = [(0.0, next(seq), "candidate", 0)] if pool else []
+        q_start = robot.full_q(scene.start_arm)
+        while heap:
+            if time.monotonic() > deadline:
+                result.code, result.stage = TIMED_OUT, result.stage or "wrist"
+                result.message = (f"time budget of {budget:g} s spent after {result.tried} realisations of "
+                                  f"{len(pool)} candidates; last: {result.message}")
+                return _finish(result, t0)
+            score, _, kind, item = heapq.heappop(heap)
+            if kind == "spec" and item[2] < floor:
+                # Made ways so far all carried at least ``floor`` of margin penalty: expect
+                # as much of this one before paying for its tests.
+                heapq.heappush(heap, (score + floor - item[2], next(seq), "spec", (item[0], item[1], floor)))
+                continue
+            if kind == "realisation":
+                # The ways to hold one candidate fail together (the same faces, the same
+                # neighbours): each expensive rejection of a candidate moves its other ways back.
+                k, real, seen = item
+                if failures.get(k, 0) >= lim.tries:
+                    continue
+                if failures.get(k, 0) > seen:
+                    later = score + W_FAILED * (failures[k] - seen)
+                    heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures[k])))
+                    continue
+            if kind == "candidate":
+                k = item
+                if k >= len(pool) and not exhausted:
+                    fetch(min(2 * asked, lim.most))
+                if k >= len(pool):
+                    continue
+                heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
+                for spec in holder.specs(pool[k]):
+                    heapq.heappush(heap, (W_RANK * k + spec.prior, next(seq), "spec", (k, spec, 0.0)))
+                continue
+            if kind == "spec":
+                k, spec, _ = item
+                try:
+                    made = timed("wrist", holder.realise, pool[k], spec, W_RANK * k)
+                except INTERNAL_ERRORS as exc:
+                    made = Rejection("wrist", Reject.INTERNAL, f"internal error: {type(exc).__name__}: {exc}")
+                if isinstance(made, Rejection):
+                    reject(made, k, made.realisation or spec.label())
+                elif made is not None:
+                    base = W_RANK * k + spec.prior
+                    least = min(r.score - base for r in made)
+                    floor, made_any = (min(floor, least) if made_any else least), True
+                    for real in made:
+                        later = real.score + W_FAILED * failures.get(k, 0)
+                        heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0))))
+                continue
+            result.tried += 1
+            stage = "wrist"
+            try:
+                grasp = timed("wrist", stages.wrist, target, real, deadline)
+                if isinstance(grasp, Rejection):
+                    reject(grasp, k, real.label, True)
+                    continue
+                if through == "wrist":
+                    result.grasp, result.index, result.realisation = grasp, k, real.label
+                    result.candidate, result.final_state = grasp.candidate, grasp.q
+                    break
+                stage = "approach"
+                approach = timed("approach", stages.approach, target, grasp, deadline)
+                if isinstance(approach, Rejection):
+                    reject(approach, k, real.label, True)
+                    continue
+                stage = "path"
+                path = timed("path", stages.path, q_start, approach.q[0], deadline)
+                if isinstance(path, Rejection):
+                    reject(path, k, real.label, True)
+                    continue
+            except StageTimeout:
+                raise
+            except GraspError as exc:
+                reject(Rejection(stage, exc.code, exc.message), k, real.label, True)
+                continue
+            except INTERNAL_ERRORS as exc:
+                # A numerical failure on one candidate's geometry rejects that realisation only.
+                reject(Rejection(stage, Reject.INTERNAL, f"internal error: {type(exc).__name__}: {exc}"), k, real.label, True)
+                continue
+            result.grasp, result.index, result.realisation = grasp, k, real.label
+            result.candidate, result.final_state = grasp.candidate, grasp.q
+            result.approach, result.arm_path = approach.q, path.q
+            say(f"candidate {k} ({real.label}): feasible, approach {len(approach.q)} points, "
+                f"arm path {len(path.q)} points")
+            break
+        else:
+            if pool:
+                result.message = (f"no way to hold any of {len(pool)} candidates survived ({result.tried} reached "
+                                  f"the wrist stage); last: {result.message}")
+            return _finish(result, t0)
+    except StageTimeout as exc:
+        result.code, result.stage, result.message = TIMED_OUT, exc.stage, exc.message
+        return _finish(result, t0)
+    result.code, result.stage = SUCCESS, ""
+    result.message = f"grasp of '{target}' with candidate {result.index} ({result.realisation})"
+    return _finish(result, t0)
+
+
+def _finish(result: PlanResult, t0: float) -> PlanResult:
+    result.timings["total"] = time.monotonic() - t0
+    return result

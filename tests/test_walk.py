@@ -1,0 +1,147 @@
+"""The one candidate walk (issue 13): typed rejections, realisations, and the walk going on."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import yourdfpy
+from conftest import REPO
+from independent import links_inside_objects
+
+from grasp_nodes.core.collision import CollisionChecker
+from grasp_nodes.core.cspace.puma_map import load_or_build
+from grasp_nodes.core.errors import Reject, Rejection
+from grasp_nodes.core.feasibility import feasible_grasp
+from grasp_nodes.core.feasibility.ideal import HandGeometry
+from grasp_nodes.core.feasibility.realise import Holder, finger_orders
+from grasp_nodes.core.pipeline import SUCCESS, plan_grasp
+from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.walk import InProcessStages, walk
+from grasp_nodes.core.world import load_scene
+
+
+@pytest.fixture(scope="module")
+def cmap(robot):
+    return load_or_build(robot, REPO / "build" / "cache")
+
+
+def _check_plan(robot, scene, result, rng):
+    """The plan by yourdfpy FK and sampled link surfaces: within limits, no link inside an
+    object (fingertips on the target excused), the paths joined end to end."""
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    names = urdf.actuated_joint_names
+    lims = np.array([[urdf.joint_map[n].limit.lower, urdf.joint_map[n].limit.upper] for n in names])
+    skip = {(f"{f}_fingertip", result.object_id) for f in ("left", "right", "thumb")}
+    for q in (result.final_state, result.approach[0], result.arm_path[0]):
+        assert np.all(q >= lims[:, 0] - 1e-9) and np.all(q <= lims[:, 1] + 1e-9)
+        assert links_inside_objects(urdf, scene, q, rng, tol=1e-3, skip=skip) == []
+    assert np.allclose(result.approach[-1], result.final_state) and np.allclose(result.arm_path[-1], result.approach[0])
+
+
+def test_a_later_way_of_holding_the_best_contacts_succeeds(robot, cmap, rng):
+    scene = load_scene(REPO / "tests" / "scenes" / "near_edge.yaml", robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    best = synthesize(scene, "target", robot.fingertip_radius).candidates[0]
+    # The report's single placement of the best contacts: no arm IK within the limits.
+    first = feasible_grasp(robot, scene, checker, "target", best)
+    assert isinstance(first, Rejection) and first.code == Reject.NO_IK
+    T_base_palm = np.linalg.inv(scene.T_world_base) @ _ideal_palm(robot, best)
+    assert robot.arm_ik(T_base_palm) == []  # checked again by the closed-form IK itself
+    result = plan_grasp(robot, scene, cmap, "target", checker=checker)
+    assert result.code == SUCCESS and result.index == 0, result.message
+    assert result.realisation != "the ideal grasp"
+    ideal = [r for r in result.rejections if r.candidate == 0 and r.realisation == "the ideal grasp"]
+    assert ideal and ideal[0].code == Reject.NO_IK
+    _check_plan(robot, scene, result, rng)
+    # The contacts held are the best candidate's faces, in a turned plane or another finger order.
+    assert sorted(result.candidate.faces) == sorted(best.faces)
+
+
+def _ideal_palm(robot, cand):
+    from grasp_nodes.core.feasibility.ideal import starting_palm_pose, uncrossed
+
+    hand = HandGeometry.of(robot)
+    return starting_palm_pose(uncrossed(cand, hand), hand)[0]
+
+
+class _FirstApproachFails(InProcessStages):
+    """The in-process stages with the first approach call answered by a rejection, as a dead
+    approach_planner would answer: the walk must go on to another realisation."""
+
+    calls = 0
+
+    def approach(self, target, grasp, deadline):
+        self.calls += 1
+        if self.calls == 1:
+            return Rejection("approach", Reject.APPROACH_COLLIDES, "injected by the test")
+        return super().approach(target, grasp, deadline)
+
+
+def test_a_rejected_approach_sends_the_walk_on(robot, cmap, default_scene, rng):
+    from grasp_nodes.core.cspace.planner import ArmPlanner
+
+    checker = CollisionChecker(robot, default_scene)
+    stages = _FirstApproachFails(robot, default_scene, checker, ArmPlanner(robot, default_scene, cmap, checker))
+    result = walk(stages, robot, default_scene, checker, "block_a")
+    assert result.code == SUCCESS
+    injected = [r for r in result.rejections if r.reason == "injected by the test"]
+    assert len(injected) == 1 and injected[0].stage == "approach" and injected[0].code == Reject.APPROACH_COLLIDES
+    assert result.tried >= 2
+    _check_plan(robot, default_scene, result, rng)
+
+
+def test_rejections_are_typed(robot, cmap, tmp_path):
+    # Out of reach: one rejection for the whole request, by code; no candidate is walked.
+    text = (REPO / "tests" / "scenes" / "near_edge.yaml").read_text().replace("[0.482, 0.0459, 0.435]", "[1.6, 0.0, 0.435]")
+    far = tmp_path / "far.yaml"
+    far.write_text(text + """  - id: far_table
+    shape: box
+    size: [0.4, 1.0, 0.05]
+    pose: {xyz: [1.6, 0, 0.375], rpy: [0, 0, 0]}
+""")
+    scene = load_scene(far, robot.lower, robot.upper)
+    result = plan_grasp(robot, scene, cmap, "target")
+    assert result.code != SUCCESS and result.stage == "wrist"
+    assert [(r.stage, r.code, r.candidate) for r in result.rejections] == [("wrist", Reject.OUT_OF_REACH, -1)]
+    assert result.timings["total"] < 2.0  # answered by the bound, before any candidate
+    # Every code has a name, and grasp_msgs declares the same numbers.
+    from grasp_msgs.msg import StageRejection
+
+    for code, name in Reject.names().items():
+        assert getattr(StageRejection, name) == code
+
+
+def test_realisations_cover_the_ways_to_hold(robot, default_scene):
+    checker = CollisionChecker(robot, default_scene)
+    cand = synthesize(default_scene, "block_a", robot.fingertip_radius).candidates[0]
+    holder = Holder(robot, default_scene, checker, "block_a")
+    holder.best_region = cand.smallest_region
+    specs = holder.specs(cand)
+    assert {s.side for s in specs} == {1, -1}  # the palm on either side of the grasp plane
+    assert len({s.order for s in specs}) == len(finger_orders(cand, HandGeometry.of(robot)))
+    made = []
+    for s in specs:
+        out = holder.realise(cand, s, 0.0)
+        if isinstance(out, list):
+            made.extend(out)
+    assert len({r.hold.arm_branch for r in made}) > 1  # several Puma IK branches
+    assert len({round(r.hold.palm_turn, 6) for r in made}) > 1  # several palm turns
+    for r in made:  # each realisation's ideal configuration is what its hold says
+        q = r.q0
+        assert robot.within_limits(q)
+        sols = robot.arm_ik(np.linalg.inv(default_scene.T_world_base) @ (default_scene.T_world_base @ robot.fk(q)[
+            robot.link_index["palm"]]), robot.full_q(default_scene.start_arm)[:6])
+        assert np.allclose(sols[r.hold.arm_branch], q[:6], atol=1e-6)
+    scores = [r.score for r in made]
+    assert all(np.isfinite(scores)) and min(scores) >= 0
+
+
+def test_same_request_same_plan_with_given_candidates(robot, cmap, default_scene):
+    # The walk is deterministic: the same request twice gives the same plan.
+    a = plan_grasp(robot, default_scene, cmap)
+    b = plan_grasp(robot, default_scene, cmap)
+    assert a.code == b.code == SUCCESS and a.index == b.index and a.realisation == b.realisation
+    assert np.array_equal(a.final_state, b.final_state) and np.array_equal(a.arm_path, b.arm_path)
+    assert [dataclasses.astuple(r) for r in a.rejections] == [dataclasses.astuple(r) for r in b.rejections]
