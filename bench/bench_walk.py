@@ -126,6 +126,7 @@ def run() -> list[Row]:
             ref.append(time.perf_counter() - t0)
     for f in failed_checks:
         print(f"  CHECK FAILED {f}", file=sys.stderr)
+    cold, cold_parse, plan_s = _cold_cli()
     return [
         Row("13", f"walk scenes with a verified plan (of {reachable} reachable)", verified, "scenes",
             "report's walk (1 placement x 24 candidates)", ref_ok, "every reachable scene", higher_is_better=True),
@@ -134,4 +135,42 @@ def run() -> list[Row]:
         Row("13", "plan time on the walk scenes, worst", max(ours), "s", "report's walk", max(ref), "< 2 s"),
         Row("13", f"out of reach: slowest 'no plan' ({sum(far_named)} of {len(far_times)} name stage and reason)",
             max(far_times), "s", "target", 2.0, "< 2 s"),
+        Row("13", f"cold `grasp plan` on the default scene, wall, best of 3 (the plan itself {plan_s:.2f} s)", cold, "s",
+            "robot model parsed, not cached", cold_parse, "< 1 s"),
     ]
+
+
+def _cold_cli() -> tuple[float, float, float]:
+    """Best-of-3 wall time (s) of a cold `grasp plan` with the map and the robot model cached,
+    the same with the robot model's pickle moved aside (parsed by yourdfpy), and the plan's
+    own total time."""
+    import re
+    import subprocess
+
+    exe = Path(sys.executable).parent / "grasp"
+    cache = ROOT / "build" / "cache"
+
+    def once() -> tuple[float, float]:
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            out = subprocess.run([str(exe), "plan", "--bag", str(Path(d) / "p.mcap")], capture_output=True, text=True,
+                                 cwd=ROOT, check=True)
+            wall = time.perf_counter() - t0
+        return wall, float(re.search(r"total (\d+) ms", out.stdout).group(1)) / 1000
+
+    once()  # the cache is written by the first run
+    cached = [once() for _ in range(3)]
+    parsed = []
+    for _ in range(3):
+        pickles = list(cache.glob("robot_*.pickle"))
+        for p in pickles:
+            p.rename(p.with_suffix(".aside"))
+        try:
+            parsed.append(once())
+        finally:
+            for p in cache.glob("robot_*.pickle"):
+                p.unlink()
+            for p in cache.glob("robot_*.aside"):
+                p.rename(p.with_suffix(".pickle"))
+    best = min(cached)
+    return best[0], min(parsed)[0], best[1]

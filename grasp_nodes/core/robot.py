@@ -197,6 +197,7 @@ class RobotModel:
         self._K, self._K2 = K, K @ K
         self._I3 = np.eye(3)
         self._moving = self._joint_of_link >= 0
+        self._moving_links = np.nonzero(self._moving)[0]
         self._qsel = np.where(self._moving, self._joint_of_link, 0)
         self._levels = self._tree_levels()
 
@@ -445,14 +446,18 @@ class RobotModel:
         li = self.link_index[link]
         p = T[li, :3, :3] @ np.asarray(point_in_link, dtype=float) + T[li, :3, 3]
         J = np.zeros((6, 15))
-        moving_links = np.nonzero(self._moving)[0]
-        for lj in moving_links:
-            j = self._joint_of_link[lj]
-            if not self._ancestors[li, j]:
-                continue
-            z = T[lj, :3, :3] @ self._axis[lj]
-            J[:3, j] = np.cross(z, p - T[lj, :3, 3])
-            J[3:, j] = z
+        # All joints at once (the push-out asks for thousands of these): the joint axes z
+        # in base_link and z x (p - o), written out for (n, 3) arrays.
+        lj = self._moving_links
+        j = self._joint_of_link[lj]
+        keep = self._ancestors[li, j]
+        lj, j = lj[keep], j[keep]
+        z = np.einsum("nij,nj->ni", T[lj, :3, :3], self._axis[lj])
+        r = p - T[lj, :3, 3]
+        J[0, j] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]
+        J[1, j] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+        J[2, j] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
+        J[3:, j] = z.T
         return J
 
     # -------------------------------------------------------------------- IK

@@ -1,0 +1,82 @@
+"""Requests in flight together (issue 13): 50 concurrent /plan_grasp calls through the graph
+with grasp_planner keeping one request in flight (before: each stage process idles while
+another works) and with several (a pipeline: each stage works on a different request).
+Every answer is checked against the plan of a lone request (the same digest)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from bench.common import Row
+
+ROOT = Path(__file__).resolve().parents[1]
+GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")
+CLIENT = ROOT / "tests" / "graph_load_client.py"
+
+
+def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, bool]:
+    """(calls/s, p50 latency s, p95 latency s, every answer the lone request's plan)."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    params = yaml.safe_load((ROOT / "config" / "nodes" / "grasp_planner.yaml").read_text())
+    params["grasp_planner"]["ros__parameters"].update(max_in_flight=in_flight, bag_dir=str(tmp / "bags"))
+    pfile = tmp / f"planner{in_flight}.yaml"
+    pfile.write_text(yaml.safe_dump(params))
+    exe = Path(sys.executable).parent / "grasp"
+    procs = [subprocess.Popen([str(exe), "node", n], env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL) for n in GRAPH]
+    procs.append(subprocess.Popen([str(exe), "node", "grasp_planner", "--params", str(pfile)], env=env, cwd=ROOT,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    try:
+        ref_out = tmp / f"ref{in_flight}.json"
+        subprocess.run([sys.executable, str(CLIENT), "--calls", "1", "--out", str(ref_out), "--wait", "120"], env=env,
+                       cwd=ROOT, check=True, timeout=300, capture_output=True)
+        reference = json.loads(ref_out.read_text())[0]["digest"]
+        outs, clients = [], []
+        t0 = time.monotonic()
+        for k in range(5):  # 5 processes x 10 calls, all at once
+            out = tmp / f"load{in_flight}_{k}.json"
+            clients.append(subprocess.Popen([sys.executable, str(CLIENT), "--calls", "10", "--concurrent", "--out",
+                                             str(out), "--timeout", "600"], env=env, cwd=ROOT,
+                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            outs.append(out)
+        for c in clients:
+            c.wait(timeout=700)
+        wall = time.monotonic() - t0
+        records = [r for out in outs for r in json.loads(out.read_text())]
+        lat = np.array([r["latency"] for r in records])
+        same = len(records) == 50 and all(r["error_code"] == 1 and r["digest"] == reference for r in records)
+        return len(records) / wall, float(np.percentile(lat, 50)), float(np.percentile(lat, 95)), same
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def run() -> list[Row]:
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        one = _load(1, tmp, 93)
+        print(f"  1 in flight: {one[0]:.2f} calls/s, p50 {one[1]:.1f} s, p95 {one[2]:.1f} s, same plans {one[3]}",
+              file=sys.stderr)
+        three = _load(3, tmp, 94)
+        print(f"  3 in flight: {three[0]:.2f} calls/s, p50 {three[1]:.1f} s, p95 {three[2]:.1f} s, same plans "
+              f"{three[3]}", file=sys.stderr)
+    return [
+        Row("13", f"50 concurrent calls through the graph, 3 requests in flight (answers unchanged: {three[3]})",
+            three[0], "calls/s", "1 in flight (before)", one[0], ">= 1.8x", higher_is_better=True),
+        Row("13", "  latency p50 with 3 in flight", three[1], "s", "1 in flight p50", one[1], ""),
+        Row("13", "  latency p95 with 3 in flight", three[2], "s", "1 in flight p95", one[2], ""),
+    ]
