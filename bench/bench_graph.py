@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from bench.common import Row
+from grasp_nodes.processes import stop_all
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
@@ -90,7 +91,4 @@ def _through_graph():
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=10)
+        stop_all(procs)

@@ -17,6 +17,7 @@ import numpy as np
 import yaml
 
 from bench.common import Row
+from grasp_nodes.processes import stop_all
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")
@@ -56,13 +57,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, 
         same = len(records) == 50 and all(r["error_code"] == 1 and r["digest"] == reference for r in records)
         return len(records) / wall, float(np.percentile(lat, 50)), float(np.percentile(lat, 95)), same
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_all(procs, 15)
 
 
 def run() -> list[Row]:

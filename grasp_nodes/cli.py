@@ -362,13 +362,9 @@ def cmd_serve(args) -> int:
                     print(f"{name} exited with {p.returncode}; restarted it (pid {procs[name].pid})", flush=True)
             _time.sleep(0.5)
     finally:
-        for p in procs.values():
-            p.terminate()
-        for p in procs.values():
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        from .processes import stop_all
+
+        stop_all(procs.values())
         print("graph stopped", flush=True)
     return EXIT_OK
 

@@ -16,6 +16,8 @@ from pathlib import Path
 import pytest
 from conftest import REPO, grasp_cmd
 
+from grasp_nodes.processes import stop_all
+
 pytestmark = pytest.mark.slow
 
 STAGES = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")
@@ -88,13 +90,7 @@ def test_a_plan_across_two_hosts(two_hosts, ros_env, tmp_path):
         across = json.loads(out.read_text())
         sent = _bytes(hosts[0], links[0]) - sent_before
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_all(procs, 15)
     print(f"plan across two hosts: code {across['code']}, {sent} bytes sent over the veth by the stages' host, "
           f"total {across['timings']['total'] * 1000:.0f} ms")
     assert across["code"] == 1
