@@ -85,6 +85,15 @@ def verify(robot, scene, urdf, target, result, rng) -> list[str]:
 
 
 def run() -> list[Row]:
+    rows = _run_seed(20261215, "")
+    rows += _run_seed(7, "held-out seed 7: ")
+    cold, cold_parse, plan_s = _cold_cli()
+    rows.append(Row("13", f"cold `grasp plan` on the default scene, wall, best of 3 (the plan itself {plan_s:.2f} s)", cold,
+                    "s", "robot model parsed, not cached", cold_parse, "< 1 s"))
+    return rows
+
+
+def _run_seed(seed: int, prefix: str) -> list[Row]:
     import yourdfpy
 
     from bench.walk_scenes import write_scenes
@@ -102,7 +111,7 @@ def run() -> list[Row]:
     ours, ref, failed_checks, far_times, far_named = [], [], [], [], []
     verified = ref_ok = reachable = 0
     with tempfile.TemporaryDirectory() as tmp:
-        for ws in write_scenes(Path(tmp)):
+        for ws in write_scenes(Path(tmp), seed):
             scene = load_scene(ws.path, robot.lower, robot.upper)
             checker = CollisionChecker(robot, scene)
             arm_planner = ArmPlanner(robot, scene, cmap, checker)
@@ -126,17 +135,14 @@ def run() -> list[Row]:
             ref.append(time.perf_counter() - t0)
     for f in failed_checks:
         print(f"  CHECK FAILED {f}", file=sys.stderr)
-    cold, cold_parse, plan_s = _cold_cli()
     return [
-        Row("13", f"walk scenes with a verified plan (of {reachable} reachable)", verified, "scenes",
+        Row("13", f"{prefix}walk scenes with a verified plan (of {reachable} reachable)", verified, "scenes",
             "report's walk (1 placement x 24 candidates)", ref_ok, "every reachable scene", higher_is_better=True),
-        Row("13", "plan time on the walk scenes, median", statistics.median(ours), "s",
+        Row("13", f"{prefix}plan time on the walk scenes, median", statistics.median(ours), "s",
             "report's walk", statistics.median(ref), "< 0.5 s"),
-        Row("13", "plan time on the walk scenes, worst", max(ours), "s", "report's walk", max(ref), "< 2 s"),
-        Row("13", f"out of reach: slowest 'no plan' ({sum(far_named)} of {len(far_times)} name stage and reason)",
+        Row("13", f"{prefix}plan time on the walk scenes, worst", max(ours), "s", "report's walk", max(ref), "< 2 s"),
+        Row("13", f"{prefix}out of reach: slowest 'no plan' ({sum(far_named)} of {len(far_times)} name stage and reason)",
             max(far_times), "s", "target", 2.0, "< 2 s"),
-        Row("13", f"cold `grasp plan` on the default scene, wall, best of 3 (the plan itself {plan_s:.2f} s)", cold, "s",
-            "robot model parsed, not cached", cold_parse, "< 1 s"),
     ]
 
 

@@ -44,8 +44,9 @@ from ..stability.synthesizer import ContactCandidate, contacts_in_plane
 from ..world import Scene
 from .ideal import HandGeometry, finger_orders, prune_reason, reordered, starting_palm_pose
 
-W_RANK, W_REGION = 0.2, 0.5
-W_ORDER, W_SIDE, W_TILT, W_TURN = 0.15, 0.3, 0.3, 0.15
+# Chosen on bench/walk_scenes.py's scenes and checked on another seed's (README).
+W_RANK, W_REGION = 0.1, 0.5
+W_ORDER, W_SIDE, W_TILT, W_TURN = 0.15, 0.6, 0.4, 0.15
 W_TRAVEL, W_LIMIT, W_REACH, W_TOUCH = 0.1, 0.5, 0.5, 0.1
 W_FAILED = 0.3  # added to a candidate's other ways each time one of them fails an expensive stage
 TURNS_RAD = tuple(math.radians(t) for t in (0.0, 25.0, -25.0, 50.0, -50.0))
