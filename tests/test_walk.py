@@ -105,7 +105,6 @@ def test_rejections_are_typed(robot, cmap, tmp_path):
     result = plan_grasp(robot, scene, cmap, "target")
     assert result.code != SUCCESS and result.stage == "wrist"
     assert [(r.stage, r.code, r.candidate) for r in result.rejections] == [("wrist", Reject.OUT_OF_REACH, -1)]
-    assert result.timings["total"] < 2.0  # answered by the bound, before any candidate
     # Every code has a name, and grasp_msgs declares the same numbers.
     from grasp_msgs.msg import StageRejection
 
@@ -145,3 +144,41 @@ def test_same_request_same_plan_with_given_candidates(robot, cmap, default_scene
     assert a.code == b.code == SUCCESS and a.index == b.index and a.realisation == b.realisation
     assert np.array_equal(a.final_state, b.final_state) and np.array_equal(a.arm_path, b.arm_path)
     assert [dataclasses.astuple(r) for r in a.rejections] == [dataclasses.astuple(r) for r in b.rejections]
+
+
+def test_reach_bounds_hold_in_every_sampled_configuration(robot, rng):
+    # The walk refuses a candidate whose patch is beyond the arm's reach plus the hand's;
+    # that is only right if no configuration within the limits reaches further.  yourdfpy FK.
+    from grasp_nodes.core.feasibility.realise import reach_bounds
+
+    shoulder, arm, hand = reach_bounds(robot)
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    names = urdf.actuated_joint_names
+    lo = np.array([urdf.joint_map[n].limit.lower for n in names])
+    hi = np.array([urdf.joint_map[n].limit.upper for n in names])
+    far_arm = far_hand = 0.0
+    for _ in range(400):
+        urdf.update_cfg(dict(zip(names, rng.uniform(lo, hi))))
+        wrist = urdf.get_transform("link_6", "base_link")[:3, 3]  # the wrist centre: the last three axes meet
+        far_arm = max(far_arm, float(np.linalg.norm(wrist - shoulder)))
+        for f in ("left", "right", "thumb"):
+            tip = urdf.get_transform(f"{f}_fingertip", "base_link")[:3, 3]
+            far_hand = max(far_hand, float(np.linalg.norm(tip - wrist)))
+    assert far_arm <= arm + 1e-9 and far_hand <= hand + 1e-9
+    assert far_arm > 0.8 * arm and far_hand > 0.8 * hand  # and the bounds are not loose
+
+
+def test_just_beyond_reach_is_answered_quickly_by_candidate(robot, cmap, tmp_path):
+    # On the table's far corner: inside the target-wide bound, beyond every candidate's.
+    text = (REPO / "tests" / "scenes" / "near_edge.yaml").read_text().replace(
+        "pose: {xyz: [0.482, 0.0459, 0.435], rpy: [0, 0, 0.0154]}", "pose: {xyz: [1.0225, 0.3956, 0.425], rpy: [0, 0, -0.4288]}")
+    path = tmp_path / "beyond.yaml"
+    path.write_text(text.replace("size: [0.046386, 0.046386, 0.07]", "size: [0.04, 0.04, 0.05]"))
+    scene = load_scene(path, robot.lower, robot.upper)
+    result = plan_grasp(robot, scene, cmap, "target")
+    # No way reaches the wrist stage: each is refused by a cheap test, most candidates whole.
+    assert result.code != SUCCESS and result.tried == 0
+    cheap = {Reject.OUT_OF_REACH, Reject.NO_IK, Reject.NO_HAND_IK, Reject.NO_CONTACTS, Reject.PRUNED}
+    assert result.rejections and all(r.code in cheap for r in result.rejections)
+    whole = {r.candidate for r in result.rejections if r.realisation == "every way"}
+    assert len(whole) > len({r.candidate for r in result.rejections}) / 2

@@ -22,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import itertools
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -31,7 +30,7 @@ import numpy as np
 
 from .collision import CollisionChecker
 from .errors import GraspError, Reject, Rejection
-from .feasibility.realise import W_FAILED, W_RANK, Holder, Realisation
+from .feasibility.realise import W_FAILED, W_RANK, Holder, Realisation, reach_bounds
 from .robot import RobotModel
 from .stability.synthesizer import ContactCandidate
 from .world import Scene
@@ -155,14 +154,11 @@ def out_of_reach(robot: RobotModel, scene: Scene, target: str) -> Rejection | No
     """The whole target beyond anything the arm and hand can touch (a bound, checked in
     microseconds): the nearest vertex is further from the shoulder than the wrist centre
     reaches plus the longest the hand can be from the wrist centre to a fingertip."""
-    d, a = robot.dh_d, robot.dh_a
-    arm = math.hypot(d[1] + d[2], abs(a[0]) + a[1] + math.hypot(a[2], d[3]))
-    f = robot.fingers["left"]
-    knuckle = max(float(np.linalg.norm(robot.fingers[n].T_palm_base[:3, 3])) for n in robot.fingers)
-    hand = abs(d[5]) + knuckle + f.l1 + f.l2 + f.l3 + robot.fingertip_radius
+    shoulder, arm, hand = reach_bounds(robot)
+    hand += robot.fingertip_radius
     V = scene.object(target).solid.vertices
     V_base = (np.linalg.inv(scene.T_world_base) @ np.c_[V, np.ones(len(V))].T).T[:, :3]
-    nearest = float(np.linalg.norm(V_base - [0.0, 0.0, d[0]], axis=1).min())
+    nearest = float(np.linalg.norm(V_base - shoulder, axis=1).min())
     if nearest > arm + hand:
         return Rejection("wrist", Reject.OUT_OF_REACH,
                          f"'{target}' is out of reach: its nearest point is {nearest:.2f} m from the shoulder; the arm "
@@ -263,6 +259,10 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 if k >= len(pool):
                     continue
                 heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
+                far = holder.candidate_out_of_reach(pool[k])
+                if far is not None:
+                    reject(far, k, far.realisation)
+                    continue
                 for spec in holder.specs(pool[k]):
                     heapq.heappush(heap, (W_RANK * k + spec.prior, next(seq), "spec", (k, spec, 0.0)))
                 continue

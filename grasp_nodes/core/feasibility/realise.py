@@ -121,6 +121,17 @@ class Realisation:
     label: str
 
 
+def reach_bounds(robot: RobotModel) -> tuple[np.ndarray, float, float]:
+    """(shoulder (3,) in base_link, the farthest the wrist centre gets from it, the farthest a
+    fingertip centre gets from the wrist centre), m: triangle-inequality bounds from the DH
+    parameters and the finger links, true in every configuration."""
+    d, a = robot.dh_d, robot.dh_a
+    arm = math.hypot(d[1] + d[2], abs(a[0]) + a[1] + math.hypot(a[2], d[3]))
+    hand = abs(d[5]) + max(float(np.linalg.norm(f.T_palm_base[:3, 3])) + f.l1 + f.l2 + f.l3
+                           for f in robot.fingers.values())
+    return np.array([0.0, 0.0, d[0]]), arm, hand
+
+
 class Holder:
     """Makes the ways to hold candidates of one target, with the cheap tests (one per request).
 
@@ -136,7 +147,39 @@ class Holder:
         self.hand_links = [n for n in robot.link_names if n == "palm" or n.startswith(FINGERS)]
         self._held: dict = {}
         self._dead: set = set()
+        shoulder, self.arm_reach, self.hand_reach = reach_bounds(robot)
+        self.shoulder = scene.T_world_base[:3, :3] @ shoulder + scene.T_world_base[:3, 3]
+        self._patch_distance: dict[int, float] = {}
         self.best_region = 0.0
+
+    def candidate_out_of_reach(self, cand: ContactCandidate) -> Rejection | None:
+        """Whether no way to hold ``cand`` can reach, before making any: every way puts
+        fingertip centre i on patch i grown by the fingertip radius, the wrist centre within
+        the hand's reach of it and within the arm's reach of the shoulder.  A patch further
+        from the shoulder than both reaches together is beyond every way."""
+        limit = self.arm_reach + self.hand_reach + self.robot.fingertip_radius
+        d = [self.patch_distance(f) for f in cand.faces]
+        i = int(np.argmax(d))
+        if d[i] > limit:
+            return Rejection("wrist", Reject.OUT_OF_REACH, f"the {FINGERS[i]} finger's patch {cand.faces[i]} is "
+                             f"{d[i]:.3f} m from the shoulder, beyond the arm's {self.arm_reach:.3f} m and the hand's "
+                             f"{self.hand_reach:.3f} m", realisation="every way")
+        return None
+
+    def patch_distance(self, patch: int) -> float:
+        """Distance (m) from the shoulder to the nearest point of one contact patch, exact
+        (point-triangle distances over the patch's triangles)."""
+        if patch not in self._patch_distance:
+            from ..stability.synthesizer import patch_grouping
+
+            solid = self.scene.object(self.target).solid
+            counts = np.array([len(t) for t in solid.face_triangles()])
+            starts = np.concatenate([[0], np.cumsum(counts)])
+            faces = patch_grouping(self.scene, self.target).members[patch]
+            tris = np.concatenate([np.arange(starts[f], starts[f + 1]) for f in faces])
+            _, dist = solid.closest_points(self.shoulder[None], triangles=tris)
+            self._patch_distance[patch] = float(dist[0])
+        return self._patch_distance[patch]
 
     # ------------------------------------------------------------- specs
     def specs(self, cand: ContactCandidate) -> list[HoldSpec]:
