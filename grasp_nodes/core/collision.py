@@ -175,17 +175,6 @@ class CollisionChecker:
             out.extend(self._self_contacts(T_prims))
         return out
 
-    def link_contacts(self, q: np.ndarray, links, exclude: str | None = None) -> list[Contact]:
-        """Contacts of the primitives of ``links`` (names) with every object but ``exclude``
-        (no self-contacts): the quick hand-against-table test runs on the palm alone."""
-        wanted = set(links)
-        T_prims = self.primitive_poses(q)
-        out: list[Contact] = []
-        for i, k in self._candidates(T_prims):
-            if self.prim_links[i] in wanted and self.object_ids[k] != exclude:
-                out.extend(self._object_contacts(int(i), int(k), T_prims[i]))
-        return out
-
     def fingertip_contacts(self, q: np.ndarray, target: str) -> list[Contact]:
         """Contacts of the three fingertip spheres with the target object only."""
         k = self.object_ids.index(target)

@@ -123,8 +123,8 @@ class RobotModel:
                     model = pickle.load(f)
                 if isinstance(model, cls) and model.urdf_path == urdf_path:
                     return model
-            except Exception:  # a damaged or foreign pickle: parse again and replace it
-                pass
+            except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError):
+                pass  # a damaged pickle, or one of classes since renamed: parse again and replace it
         model = cls(urdf_path, config_path)
         try:
             cache_dir.mkdir(parents=True, exist_ok=True)

@@ -201,8 +201,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             reject(far)
             return _finish(result, t0)
         failures: dict[int, int] = {}
-        floor = 0.0  # the least margin penalty of the ways made so far (0 until one is made)
-        made_any = False
+        floor: float | None = None  # the least margin penalty of the ways made so far
         pool: list[ContactCandidate] = []
         asked, exhausted = 0, False
 
@@ -237,7 +236,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                                   f"{len(pool)} candidates; last: {result.message}")
                 return _finish(result, t0)
             score, _, kind, item = heapq.heappop(heap)
-            if kind == "spec" and item[2] < floor:
+            if kind == "spec" and floor is not None and item[2] < floor:
                 # Made ways so far all carried at least ``floor`` of margin penalty: expect
                 # as much of this one before paying for its tests.
                 heapq.heappush(heap, (score + floor - item[2], next(seq), "spec", (item[0], item[1], floor)))
@@ -277,7 +276,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 elif made is not None:
                     base = W_RANK * k + spec.prior
                     least = min(r.score - base for r in made)
-                    floor, made_any = (min(floor, least) if made_any else least), True
+                    floor = least if floor is None else min(floor, least)
                     for real in made:
                         later = real.score + W_FAILED * failures.get(k, 0)
                         heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0))))

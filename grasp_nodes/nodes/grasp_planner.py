@@ -31,13 +31,12 @@ from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError, Rejection
 from ..core.feasibility import WristGrasp
 from ..core.paths import BAGS_DIR, bag_file_in
-from ..core.pipeline import SUCCESS, check_request, check_start
+from ..core.pipeline import INVALID_REQUEST, SUCCESS, check_request, check_start
 from ..core.walk import JointPath, StageTimeout, walk
 from .common import BoundedCallbackGroup, declare_float, declare_int, declare_scene, declare_string, load_world, publish_soon
 
 STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
                   "path": ifc.PLAN_ARM_PATH}
-INVALID_REQUEST = -4
 
 
 class GraphStages:

@@ -165,6 +165,19 @@ def starting_palm_pose(cand: ContactCandidate, hand: HandGeometry, height: float
     return transform(R, origin), float(height)
 
 
+def hold_palm_pose(cand: ContactCandidate, hand: HandGeometry, turn: float = 0.0, fraction: float = 1.0,
+                   height: float | None = None) -> np.ndarray:
+    """T_world_palm (4, 4) of one way to place the hand: the palm turned ``turn`` (rad) from
+    step 3's turn, its first-joint plane ``fraction`` of the way from l1 to step 4's height of
+    the unturned palm (``height``, m, when already known).  The height does not depend on the
+    turn, so neither does the wrist centre: one workspace test serves every turn.  The
+    cheap tests and the wrist stage both place the hand with this."""
+    if height is None:
+        _, height = starting_palm_pose(cand, hand)
+    h = height if fraction == 1.0 else hand.l1 + fraction * (height - hand.l1)
+    return starting_palm_pose(cand, hand, height=h, turn=turn)[0]
+
+
 def ik_for_palm(robot: RobotModel, T_world_base: np.ndarray, T_world_palm: np.ndarray, centres: np.ndarray,
                 q_ref: np.ndarray, branch: int = 0) -> tuple[np.ndarray | None, Rejection | None]:
     """All 15 joints putting the palm at T_world_palm and the fingertip centres (3, 3) on their

@@ -37,12 +37,12 @@ from itertools import product
 import numpy as np
 
 from ..collision import CollisionChecker
-from ..errors import Reject, Rejection
+from ..errors import NoIKSolutionError, Reject, Rejection
 from ..geometry import invert_transform
 from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import ContactCandidate, contacts_in_plane
 from ..world import Scene
-from .ideal import HandGeometry, finger_orders, prune_reason, reordered, starting_palm_pose
+from .ideal import HandGeometry, finger_orders, hold_palm_pose, prune_reason, reordered, starting_palm_pose
 
 # Chosen on bench/walk_scenes.py's scenes and checked on another seed's (README).
 W_RANK, W_REGION = 0.1, 0.5
@@ -144,7 +144,6 @@ class Holder:
         self.hand = HandGeometry.of(robot)
         self.q_start = robot.full_q(scene.start_arm) if q_start is None else np.asarray(q_start, float)
         self.T_base_world = invert_transform(scene.T_world_base)
-        self.hand_links = [n for n in robot.link_names if n == "palm" or n.startswith(FINGERS)]
         self._held: dict = {}
         self._dead: set = set()
         shoulder, self.arm_reach, self.hand_reach = reach_bounds(robot)
@@ -241,15 +240,14 @@ class Holder:
         last: Rejection | None = None
         out: list[Realisation] = []
         for frac in HEIGHT_FRACTIONS:
-            h = None if frac == 1.0 else hand.l1 + frac * (height - hand.l1)
-            T_palm, _ = starting_palm_pose(held, hand, height=h)
+            T_palm = hold_palm_pose(held, hand, 0.0, frac, height)
             reach = robot.wrist_reach_margin(self.T_base_world @ T_palm)  # the same for every palm turn
             if reach < 0:
                 last = Rejection("wrist", Reject.OUT_OF_REACH, f"the wrist centre lies {-reach * 1000:.0f} mm outside the "
                                  "arm's workspace", realisation=label)
                 continue
             for turn in spec.turns:
-                T_palm, _ = starting_palm_pose(held, hand, height=h, turn=turn)
+                T_palm = hold_palm_pose(held, hand, turn, frac, height)
                 made = self._branches(held, spec, frac, turn, T_palm, reach, base)
                 if isinstance(made, Rejection):
                     last = made
@@ -269,13 +267,10 @@ class Holder:
                              realisation=label)
         T_palm_world = invert_transform(T_palm)
         tips = (T_palm_world[:3, :3] @ held.centres.T).T + T_palm_world[:3, 3]
-        q_hand = np.empty(9)
-        for i, f in enumerate(FINGERS):
-            sols = robot.finger_ik(f, tips[i], self.q_start[6 + 3 * i:9 + 3 * i])
-            if not sols:
-                return Rejection("wrist", Reject.NO_HAND_IK, f"no IK: the {f} finger cannot reach its contact from this "
-                                 "palm pose", realisation=label)
-            q_hand[3 * i:3 * i + 3] = sols[0]
+        try:
+            q_hand = robot.hand_ik(tips, self.q_start[6:])
+        except NoIKSolutionError as exc:  # it names the finger
+            return Rejection("wrist", Reject.NO_HAND_IK, f"no IK: {exc}", realisation=label)
         centre = T_palm[:3, 3] + T_palm[:3, 2] * hand_centre_height(self.hand)
         for obj in self.scene.objects:
             # A hand whose middle is inside another object (a palm under the table) is beyond

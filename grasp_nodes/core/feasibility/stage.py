@@ -23,7 +23,7 @@ from ..geometry import invert_transform
 from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import ContactCandidate, contacts_in_plane
 from ..world import Scene
-from .ideal import HandGeometry, ik_for_palm, prune_reason, starting_palm_pose, uncrossed
+from .ideal import HandGeometry, hold_palm_pose, ik_for_palm, prune_reason, starting_palm_pose, uncrossed
 from .pushout import PushConfig, PushResult, fingertip_centres, push_out
 from .realise import HEIGHT_FRACTIONS, WristHold
 
@@ -94,12 +94,11 @@ def _check_final(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, ta
 def _ideal_configuration(robot: RobotModel, scene: Scene, hand: HandGeometry, cand: ContactCandidate, q_ref: np.ndarray,
                          hold: WristHold) -> tuple[np.ndarray | None, Rejection | None]:
     """Steps 1-4 of 3.2 and the IK, as ``hold`` says: (q0, None) or (None, the rejection)."""
-    T_palm0, height = starting_palm_pose(cand, hand, turn=hold.palm_turn)
+    _, height = starting_palm_pose(cand, hand)
     fractions = HEIGHT_FRACTIONS if hold.height_fraction <= 0 else (hold.height_fraction,)
     why = None
-    for frac in fractions:
-        if frac != 1.0:  # closer in, the fingers bend more
-            T_palm0, _ = starting_palm_pose(cand, hand, height=hand.l1 + frac * (height - hand.l1), turn=hold.palm_turn)
+    for frac in fractions:  # closer in, the fingers bend more
+        T_palm0 = hold_palm_pose(cand, hand, hold.palm_turn, frac, height)
         q0, why = ik_for_palm(robot, scene.T_world_base, T_palm0, cand.centres, q_ref, hold.arm_branch)
         if q0 is not None:
             return q0, None
