@@ -175,14 +175,34 @@ class CollisionChecker:
             out.extend(self._self_contacts(T_prims))
         return out
 
-    def fingertip_contacts(self, q: np.ndarray, target: str) -> list[Contact]:
-        """Contacts of the three fingertip spheres with the target object only."""
+    def fingertip_gaps(self, q: np.ndarray, target: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Signed gaps (3,) m between the fingertip spheres at q and the target's surface
+        (negative: the depth the sphere sinks in), with the nearest surface points (3, 3)
+        and the unit directions (3, 3) from the surface out towards each centre.
+
+        Exact: the radius against the point-triangle distance from the centre.  FCL's
+        depth for a sphere against a mesh is that of one triangle it touches, which in a
+        concave corner of a stepped mesh can be a tenth of the real one.
+        """
         k = self.object_ids.index(target)
+        solid = self.scene.objects[k].solid
         T_prims = self.primitive_poses(q)
-        out: list[Contact] = []
-        for i in np.nonzero(self._is_tip)[0]:
-            out.extend(self._object_contacts(int(i), k, T_prims[i]))
-        return out
+        tips = np.nonzero(self._is_tip)[0]
+        centres = T_prims[tips, :3, 3]
+        nearest, dist = solid.closest_points(centres)
+        inside = solid.contains(centres)
+        sign = np.where(inside, -1.0, 1.0)
+        radii = np.array([float(self._prim_shape[i].dims[0]) for i in tips])
+        away = (centres - nearest) / np.maximum(dist, 1e-12)[:, None] * sign[:, None]
+        return sign * dist - radii, nearest, away
+
+    def fingertip_contacts(self, q: np.ndarray, target: str) -> list[Contact]:
+        """Contacts of the fingertip spheres with the target object only, one per sphere
+        in contact, with its exact depth (see :meth:`fingertip_gaps`)."""
+        gaps, nearest, away = self.fingertip_gaps(q, target)
+        tips = np.nonzero(self._is_tip)[0]
+        return [Contact(self.prim_links[i], target, nearest[j].copy(), away[j], float(-gaps[j]))
+                for j, i in enumerate(tips.tolist()) if gaps[j] < 0]
 
     def _object_contacts(self, i: int, k: int, T_prim: np.ndarray) -> list[Contact]:
         hit, res = self._collide(i, T_prim, self._obj[k], True)

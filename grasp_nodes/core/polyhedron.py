@@ -282,6 +282,9 @@ class Polyhedron:
             q = np.where(take[..., None], point, q)
             done |= take
         dist = np.linalg.norm(q - p, axis=-1)  # (N, T)
+        # A zero-area triangle (a sliver a mesh may carry) gives 0/0 in its interior
+        # case; its edges belong to its neighbours too, so it can simply be skipped.
+        dist = np.where(np.isnan(dist), np.inf, dist)
         k = np.argmin(dist, axis=1)
         rows = np.arange(len(k))
         return q[rows, k], dist[rows, k]

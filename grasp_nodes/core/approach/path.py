@@ -281,11 +281,47 @@ def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str
             tips = checker.fingertip_contacts(q, object_id)
             # Sliding in along the envelope a fingertip may graze its target; closing on the
             # contacts, touching is the point.  Pressing into it (over 1 mm) is a collision.
-            tips = [c for c in tips if c.depth > 1e-3]
+            tips = [c for c in tips if c.depth > GRAZE]
             hit = checker.contacts(q, target=object_id) or tips
             if hit:
                 c = max(hit, key=lambda c: c.depth)
                 return _rejected(Reject.APPROACH_COLLIDES,
                                  f"a point between approach steps collides ({c.link} with {c.other}, {c.depth * 1000:.1f} mm)")
-        out.extend(qs[1:])
+        for q0, q1 in zip(qs[:-1], qs[1:]):
+            fine = _grazing_refined(robot, checker, object_id, q0, q1, points)
+            if isinstance(fine, Rejection):
+                return fine
+            out.extend(fine)
+            out.append(q1)
     return np.array(out)
+
+
+GRAZE = 1e-3  # m: how far a fingertip sliding along its target may press into it
+GRAZE_STEP = 5e-4  # m of fingertip motion between the points checked where a fingertip grazes
+
+
+def _grazing_refined(robot, checker, object_id: str, q0: np.ndarray, q1: np.ndarray, points) -> list | Rejection:
+    """Configurations strictly between q0 and q1 (15,) that bound how far a fingertip can sink
+    into the target between them; empty where no fingertip comes near it.
+
+    The signed distance to a surface changes no faster than the point moves, so between two
+    points d apart whose gaps are g0 and g1 a sphere sinks at most min(g0, g1) - d / 2 past
+    its surface.  Where that could pass GRAZE the segment is checked at GRAZE_STEP of
+    fingertip motion, each point to within GRAZE - GRAZE_STEP / 2 so that the whole segment
+    stays within GRAZE.
+    """
+    g0 = checker.fingertip_gaps(q0, object_id)[0]
+    g1 = checker.fingertip_gaps(q1, object_id)[0]
+    move = float(np.linalg.norm(points(q1)[:3] - points(q0)[:3], axis=1).max())
+    if float(np.minimum(g0, g1).min()) - move / 2 >= -GRAZE:
+        return []
+    n = max(2, int(math.ceil(move / GRAZE_STEP)))
+    inner = [q0 + (q1 - q0) * t for t in np.linspace(0, 1, n + 1)[1:-1]]
+    for q in inner:
+        g = checker.fingertip_gaps(q, object_id)[0]
+        if g.min() < -(GRAZE - GRAZE_STEP / 2):
+            return _rejected(Reject.APPROACH_COLLIDES,
+                             f"a fingertip presses {-g.min() * 1000:.1f} mm into the target between approach steps")
+        if checker.contacts(q, target=object_id):
+            return _rejected(Reject.APPROACH_COLLIDES, "a point between approach steps collides")
+    return inner
