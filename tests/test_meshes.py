@@ -224,3 +224,84 @@ def test_mesh_fuzz_never_tracebacks(tmp_path, case):
     if code in (0, 1):
         plan = json.loads(out.read_text())
         assert plan["code"] == (1 if code == 0 else plan["code"])
+
+
+def test_closest_points_skip_zero_area_triangles():
+    """A merged face's triangulation may carry a zero-area triangle (collinear corners left by
+    a T-junction); it must not turn the nearest point into NaN.  Truth: trimesh on the box."""
+    from grasp_nodes.core.polyhedron import Polyhedron
+
+    box = Polyhedron.box((0.04, 0.04, 0.04))
+    tris = box.triangle_corners()
+    a, b = tris[0][0], tris[0][1]
+    sliver = np.array([[a, b, (a + b) / 2]])  # three collinear corners on an edge of the box
+    box.__dict__["_triangle_corners"] = np.concatenate([sliver, tris])  # first, where argmin looks first
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-0.05, 0.05, (200, 3))
+    p, d = box.closest_points(pts)
+    truth = trimesh.creation.box((0.04, 0.04, 0.04))
+    q, dq, _ = trimesh.proximity.closest_point(truth, pts)
+    assert np.isfinite(p).all()
+    np.testing.assert_allclose(d, dq, atol=1e-9)
+    np.testing.assert_allclose(p, q, atol=1e-9)
+
+
+@pytest.mark.slow  # the unbounded search enumerates about a million sets
+def test_bounded_patch_search_ranks_as_the_unbounded_one(tmp_path, robot, monkeypatch):
+    """On a bumpy sphere (hundreds of small patches) the bounded, lazily checked search gives
+    the candidates that enumerating every finger-to-patch set gives, and computes the
+    reachable part only of the patches the ranking reaches."""
+    from grasp_nodes.core.stability import synthesizer
+
+    rng = np.random.default_rng(11)
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.025)
+    mesh.vertices += rng.normal(scale=0.0015, size=mesh.vertices.shape)
+    path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
+    bounded = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    monkeypatch.setattr(synthesizer._SetQueue, "MAX_PAIR_SETS", 10**9)
+    monkeypatch.setattr(synthesizer._SetQueue, "MAX_TRIPLE_SETS", 10**9)
+    scene = load_scene(path, robot.lower, robot.upper)
+    full = synthesize(scene, "m", R)
+    assert "three-patch sets left out beyond the largest patches (bounded search)" in bounded.weeded
+    assert not any("bounded search" in k for k in full.weeded)
+    assert bounded.candidates and len(bounded.candidates) == len(full.candidates)
+    for a, b in zip(bounded.candidates, full.candidates):
+        assert a.faces == b.faces
+        np.testing.assert_allclose(a.points, b.points, atol=1e-12)
+    # every candidate's patches can be touched, though most patches were never checked
+    for c in full.candidates:
+        assert all(full.exposures[f].exposed_area >= 1e-6 for f in c.faces)
+    checked = sum(e._exposed is not None for e in full.exposures)
+    assert checked < len(full.exposures)
+    assert full.weeded["patches whose reachability was never needed: every set on them ranks below the candidates kept"] > 0
+
+
+def test_fingertip_depth_in_a_concave_corner_is_exact(tmp_path, robot):
+    """A fingertip sphere in the inner corner of a stepped mesh presses into two faces; its
+    depth is the radius less the distance to the surface (trimesh), not one triangle's."""
+    from grasp_nodes.core.collision import CollisionChecker
+    from grasp_nodes.core.feasibility.pushout import fingertip_centres
+
+    q = np.r_[0, 1.5708, -1.5708, 0, 0, 0, np.zeros(9)]
+    probe = load_scene(write_scene(tmp_path, HEAD, "probe.yaml"), robot.lower, robot.upper)
+    tip = fingertip_centres(robot, probe.T_world_base, robot.fk(q))[2]  # the thumb's centre
+    # An L of two boxes whose inner edge runs along y through corner + (0, y, 0); the sphere
+    # centre sits 4 mm out from both faces of the step, so it sinks 6 mm into each.
+    V, F = _boxes(((0.06, 0.03, 0.02), (0, 0, 0.01)), ((0.03, 0.03, 0.03), (-0.015, 0, 0.035)))
+    corner = np.array([0.0, 0.0, 0.02])
+    shift = tip - corner - np.array([0.004, 0.0, 0.004])
+    mesh = trimesh.Trimesh(V + shift, F, process=False)
+    mesh.export(str(tmp_path / "ell.obj"))
+    scene = load_scene(write_scene(tmp_path, HEAD.replace("pose: {xyz: [0.75, 0, 0.375]", "pose: {xyz: [0.75, 0, -0.375]")
+                                   + """  - id: m
+    shape: mesh
+    file: ell.obj
+    pose: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
+"""), robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    hits = checker.fingertip_contacts(q, "m")
+    assert [c.link for c in hits] == ["thumb_fingertip"]
+    united = trimesh.boolean.union([trimesh.Trimesh(V[:8] + shift, F[:12]), trimesh.Trimesh(V[8:] + shift, F[12:] - 8)])
+    _, d, _ = trimesh.proximity.closest_point(united, tip[None])
+    assert math.isclose(hits[0].depth, R - d[0], abs_tol=1e-6)  # the OBJ file keeps 7-8 digits
+    assert hits[0].depth > 5e-3  # the sphere reaches 6 mm past each face of the step

@@ -97,6 +97,7 @@ class ContactCandidate:
     certified: bool = False
     priority: int = 1  # 0: a preferred configuration with its focus at infinity (6.2.1)
     leeway_curve: Leeway | None = field(default=None, repr=False)
+    on_surface: bool = True  # False until a candidate on a nearly planar patch is settled (see settled())
 
     @property
     def smallest_region(self) -> float:
@@ -395,26 +396,39 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
             if not np.all(np.isfinite(regions)):
                 continue
             points, inward = centres - r * N, -N.copy()
-            if curved:
-                # The patch is only nearly planar: put each fingertip on the real surface
-                # and report the real normal there; the certificate then decides on those.
-                settled, points, outward = settle_on_surface(ctx.solid, centres, N, r)
-                if np.max(np.linalg.norm(settled - centres, axis=1)) > 0.25 * r:
-                    continue  # the patch bulges too far from its plane here
-                if not (np.all(np.isfinite(settled)) and np.all(np.isfinite(points))):
-                    continue
-                regions = regions + (settled - centres)[:, None, :]
-                centres, inward = settled, -outward
-                if sphere_clearance(ctx.solid, ctx.others, centres, r).min() < -1e-3 * r:
-                    continue
             out.append(ContactCandidate(
                 ctx.object_id, tuple(mapping), cls, method, label, a.copy(), float(offset), side * a,
                 None if f2 is None else frame.to_3d(f2), None if g2 is None else frame.vec_3d(g2),
                 points, centres, inward, regions, sizes, mu_eff.copy(),
                 float(leeway_best), lw.axis(alpha_best), approx_s, exact_s,
-                priority=priority if method == "infinity" else 1, leeway_curve=lw))
+                priority=priority if method == "infinity" else 1, leeway_curve=lw, on_surface=not curved))
             found = True
     return found
+
+
+def settled(cand: ContactCandidate, ctx: _Context) -> str:
+    """Put a candidate on a nearly planar patch onto the real surface, in place; the
+    reason it cannot be used, or "" when it can.
+
+    Each fingertip moves along its patch normal until its sphere touches the real
+    surface, and the candidate takes the real normal there; the certificate then
+    decides on those.  Done only for the candidates the ranking reaches (settling
+    moves every region of a candidate by one offset, so it leaves the ranking as it is).
+    """
+    if cand.on_surface:
+        return ""
+    r = ctx.r
+    new_centres, points, outward = settle_on_surface(ctx.solid, cand.centres, -cand.normals, r)
+    if not (np.all(np.isfinite(new_centres)) and np.all(np.isfinite(points))):
+        return "a fingertip found no surface to settle on"
+    if np.max(np.linalg.norm(new_centres - cand.centres, axis=1)) > 0.25 * r:
+        return "the patch bulges too far from its plane at a contact"
+    if sphere_clearance(ctx.solid, ctx.others, new_centres, r).min() < -1e-3 * r:
+        return "a settled fingertip sphere sinks into the target or touches another object"
+    cand.regions = cand.regions + (new_centres - cand.centres)[:, None, :]
+    cand.centres, cand.points, cand.normals = new_centres, points, -outward
+    cand.on_surface = True
+    return ""
 
 
 def _relabelled_candidates(mapping, priority: int, ctx: _Context, out: list, solved: dict) -> bool:
@@ -452,6 +466,8 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     found: list[ContactCandidate] = []
     _mapping_candidates(tuple(faces), 1, ctx, found, planes=[(a, "adjusted")], sides=(side,))
     for cand in found:
+        if settled(cand, ctx):
+            continue
         cert = certify(cand.points, cand.normals, scene.friction, ctx.centroid, ctx.radius, cfg.certificate_margin)
         cand.epsilon, cand.residual, cand.certified = cert.epsilon, cert.residual, cert.equilibrium
         if cert.equilibrium:
@@ -503,6 +519,125 @@ def _preferred_sets(N: np.ndarray, cfg: SynthesisConfig) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cosines, -1, 1))).max(axis=1) <= cfg.nearly_parallel_deg
 
 
+class _SetQueue:
+    """Canonical finger-to-patch sets (a <= b <= c) per group (preferred configurations of
+    6.2.1 or not), highest region bound first.
+
+    A set's bound is the smallest of its patches' diameters, each shared among the
+    fingers on it.  Sets are enumerated once over the patches a fingertip could touch
+    by area and span, with the normals' cap test against the narrowed friction cones,
+    but whether a patch is reachable (its exact 2-D blocked set, the costly part) is
+    decided only when a set on it comes up, so a mesh pays only for the patches the
+    ranking reaches.  The enumeration is bounded: pairs of patches (the (a, a, b) and
+    (a, b, b) sets) among the largest ``MAX_PAIR_SETS`` worth, three distinct patches
+    among the largest ``MAX_TRIPLE_SETS`` worth; a set left out has patches smaller
+    than every patch kept, so a bound no larger.  Cost: O(min(P, K)^3) for P patches,
+    K about 120, then a constant per set solved.  With ``faces`` the queue holds that set.
+    """
+
+    MAX_PAIR_SETS = 400_000
+    MAX_TRIPLE_SETS = 300_000
+
+    def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, result: SynthesisResult,
+                 reachable, faces=None):
+        self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
+        self.diameters = diameters
+        self.lists: dict[bool, list] = {True: [], False: []}
+        self.pos = {True: 0, False: 0}
+        self.given = faces is not None
+        self.n_mult = 0  # ordered mappings of the sets enumerated
+        self.refused_patches: set[int] = set()
+        if faces is not None:
+            self.candidates = np.array(sorted(set(faces)))
+            self._push(np.array([sorted(faces)]), mult=np.array([1]))
+            return
+        areas = np.array([e.area for e in ctx.exposures])
+        self.candidates = np.flatnonzero(areas >= cfg.min_reachable_area)
+        self.small = len(ctx.exposures) - len(self.candidates)
+        by_size = self.candidates[np.argsort(-diameters[self.candidates], kind="stable")]
+        U = len(by_size)
+        k_pairs = min(U, int(math.sqrt(self.MAX_PAIR_SETS)) + 1)
+        k_triples = min(U, int(round((6 * self.MAX_TRIPLE_SETS) ** (1 / 3))) + 1)
+        self.beyond_caps = U - k_pairs
+        sets = _patch_sets(ctx, np.sort(by_size[:k_pairs]), cfg.max_span)
+        if len(sets) and k_triples < k_pairs:
+            # three distinct patches only among the largest k_triples
+            big = np.isin(sets, by_size[:k_triples]).all(axis=1)
+            distinct = (sets[:, 0] != sets[:, 1]) & (sets[:, 1] != sets[:, 2])
+            self.triples_left_out = int((distinct & ~big).sum())
+            sets = sets[~distinct | big]
+        else:
+            self.triples_left_out = 0
+        if len(sets):
+            mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6))
+            self._push(sets, mult)
+        self.enumerated = k_pairs
+
+    def _push(self, sets: np.ndarray, mult: np.ndarray) -> None:
+        ctx = self.ctx
+        N = ctx.normals[sets]
+        friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
+        opposed = opposition_margins(N) < friction_sine
+        preferred = _preferred_sets(N, self.cfg)
+        self.n_mult += int(mult.sum())
+        n_refused = int(mult[~opposed].sum())
+        if n_refused:
+            key = "faces cannot oppose (normals within one half-space past the friction angle)"
+            self.result.weeded[key] = self.result.weeded.get(key, 0) + n_refused
+        counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
+        bound = (self.diameters[sets] / counts).min(axis=1)
+        order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
+        order = order[opposed[order]]
+        for want in (True, False):
+            idx = order[preferred[order] == want]
+            self.lists[want] = [(float(bound[k]), tuple(int(x) for x in sets[k])) for k in idx.tolist()]
+
+    def peek(self, preferred: bool):
+        """(bound, set) of the best set of the group not yet taken whose patches a fingertip
+        can reach, or None when none is left."""
+        items, k = self.lists[preferred], self.pos[preferred]
+        while k < len(items):
+            patches = set(items[k][1])
+            if not patches & self.refused_patches:
+                bad = [f for f in sorted(patches) if not self.reachable(f)]
+                if not bad:
+                    break
+                self.refused_patches.update(bad)
+            k += 1
+        self.pos[preferred] = k
+        return items[k] if k < len(items) else None
+
+    def pop(self, preferred: bool) -> tuple[int, int, int]:
+        top = self.peek(preferred)
+        self.pos[preferred] += 1
+        return top[1]
+
+    def waiting(self) -> int:
+        return sum(len(self.lists[g]) - self.pos[g] for g in (True, False))
+
+    def account(self) -> None:
+        """Put the counts of what was weeded, and what was never examined, into the result."""
+        w = self.result.weeded
+        if self.given:
+            self.result.mappings_considered += self.n_mult
+            return
+        examined = sum(e._exposed is not None for e in self.ctx.exposures)
+        w["patch no fingertip sphere can touch clear of everything"] = self.small + len(self.refused_patches)
+        U = self.enumerated
+        n_all = U * (U - 1) * 3 + U * (U - 1) * (U - 2)
+        n_far = n_all - self.n_mult - 6 * self.triples_left_out
+        if n_far > 0:
+            w["contacts further apart than the hand's span"] = n_far
+        self.result.mappings_considered += n_all
+        if self.triples_left_out:
+            w["three-patch sets left out beyond the largest patches (bounded search)"] = 6 * self.triples_left_out
+        if self.beyond_caps:
+            w["patches left out beyond the largest (bounded search)"] = self.beyond_caps
+        left = len(self.candidates) - examined - self.beyond_caps
+        if left > 0:
+            w["patches whose reachability was never needed: every set on them ranks below the candidates kept"] = left
+
+
 def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
                config: SynthesisConfig | None = None, deadline: float | None = None) -> SynthesisResult:
     """Ranked stable contact candidates for ``object_id``.
@@ -551,32 +686,8 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                                  f"sphere touches it clear of everything (needs {min_area * 1e4:.2f} cm^2)")
                 result.seconds = time.perf_counter() - t0
                 return result
-        sets = np.array([sorted(faces)])
-    else:
-        # Reachability first: a patch no fingertip sphere can touch takes no part in any set.
-        usable = np.flatnonzero([e.area >= min_area and reachable(e.index) for e in exposures])
-        result.weeded["patch no fingertip sphere can touch clear of everything"] = int(nf - len(usable))
-        sets = _patch_sets(ctx, usable, cfg.max_span)
-    # ordered mappings each set stands for: 3 when two fingers share a patch, else 6
-    mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6)) if faces is None else np.array([1])
-    if faces is None:
-        n_all = len(usable) * (len(usable) - 1) * 3 + len(usable) * (len(usable) - 1) * (len(usable) - 2)
-        n_far = n_all - int(mult.sum())
-        if n_far:
-            result.weeded["contacts further apart than the hand's span"] = n_far
-        result.mappings_considered += n_far
-    if len(sets):
-        N = ctx.normals[sets]
-        friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
-        opposed = opposition_margins(N) < friction_sine
-        preferred_set = _preferred_sets(N, cfg)
-    else:
-        opposed = preferred_set = np.zeros(0, dtype=bool)
-    result.mappings_considered += int(mult.sum()) if len(sets) else 0
-    n_refused = int(mult[~opposed].sum()) if len(sets) else 0
-    if n_refused:
-        result.weeded["faces cannot oppose (normals within one half-space past the friction angle)"] = n_refused
     diameters = np.array([_diameter(e) for e in exposures])
+    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces)
 
     def mappings_of(canonical) -> list[tuple[int, int, int]]:
         if faces is not None:
@@ -594,6 +705,11 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         # Candidates that differ only in which finger takes which contact share one
         # certificate: it depends on the set of contacts, not on their labels.
         if np.isnan(cand.residual):
+            why = settled(cand, ctx)
+            if why:
+                cand.residual, cand.certified = float("inf"), False
+                result.weed(why)
+                return False
             key = tuple(sorted(tuple(np.round(np.r_[p, n], 9)) for p, n in zip(cand.points, cand.normals)))
             if key not in certificates:
                 certificates[key] = certify(cand.points, cand.normals, mu, ctx.centroid, ctx.radius, cfg.certificate_margin)
@@ -610,27 +726,21 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         need = cfg.max_candidates - len(kept)
         if need <= 0:
             break
-        idx = np.flatnonzero(opposed & (preferred_set == want_preferred))
-        if not len(idx):
-            continue
-        S = sets[idx]
-        counts = np.stack([(S == S[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
-        bound = (diameters[S] / counts).min(axis=1)
-        order = np.argsort(-bound, kind="stable")
-        todo = [(float(bound[k]), tuple(int(x) for x in S[k])) for k in order]
-        pos = 0
         pool: list[ContactCandidate] = []  # solved, not yet refused by the certificate
+        ok: list[ContactCandidate] = []
         while True:
             # Solve sets until the bound of the next is below the need-th best so far.
-            while pos < len(todo) and budget > 0:
+            while budget > 0:
+                top = queue.peek(want_preferred)
+                if top is None:
+                    break
                 if deadline is not None and time.perf_counter() > deadline:
-                    result.weeded["sets left unsolved when the time budget ran out"] = len(todo) - pos
+                    result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
                     budget = 0
                     break
-                if len(pool) >= need and todo[pos][0] < pool[need - 1].smallest_region - 1e-12:
+                if len(pool) >= need and top[0] < pool[need - 1].smallest_region - 1e-12:
                     break
-                canonical = todo[pos][1]
-                pos += 1
+                canonical = queue.pop(want_preferred)
                 budget -= 1
                 fresh: list[ContactCandidate] = []
                 for mapping in mappings_of(canonical):
@@ -647,9 +757,10 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                     ok.append(pool[k])
                 k += 1
             pool = [c for c in pool if c.certified or np.isnan(c.residual)]
-            if len(ok) >= need or pos >= len(todo) or budget <= 0 or len(pool) == before:
+            if len(ok) >= need or budget <= 0 or len(pool) == before or queue.peek(want_preferred) is None:
                 break
         kept.extend(ok[:need])
+    queue.account()
     if budget <= 0 and "sets left unsolved when the time budget ran out" not in result.weeded:
         result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
     result.candidates = sorted(kept, key=ContactCandidate.rank_key)
