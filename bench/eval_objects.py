@@ -179,61 +179,93 @@ def verify(plan: dict, scene, scene_path: Path, urdf, rng) -> list[str]:
     return fails
 
 
+_WORKER: dict = {}
+
+
+def _worker_init() -> None:
+    """Load the robot model, the cached map and the URDF once per evaluation process."""
+    import yourdfpy
+
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.robot import RobotModel
+
+    robot = RobotModel.cached()
+    _WORKER.update(robot=robot, cmap=load_or_build(robot, CACHE),
+                   urdf=yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False))
+
+
+def evaluate(job: tuple) -> dict:
+    """Plan on one scene and check the plan: the summary row of object ``k``."""
+    k, mesh_rel, path, budget, seed = job
+    from grasp_nodes.core.errors import GraspError
+    from grasp_nodes.core.pipeline import plan_grasp, result_to_json
+    from grasp_nodes.core.world import load_scene
+
+    if not _WORKER:
+        _worker_init()
+    robot, cmap, urdf = _WORKER["robot"], _WORKER["cmap"], _WORKER["urdf"]
+    rng = np.random.default_rng([seed, k, 1])
+    row = {"k": k, "mesh": mesh_rel, "scene": str(path)}
+    t0 = time.perf_counter()
+    try:
+        scene = load_scene(path, robot.lower, robot.upper)
+        res = plan_grasp(robot, scene, cmap, "obj", budget=budget)
+        plan = result_to_json(robot, scene.friction, res)
+        row.update(seconds=time.perf_counter() - t0, code=plan["code"], stage=plan["stage"], message=plan["message"],
+                   timings=plan["timings"], faces=len(scene.object("obj").solid.faces))
+        if res.ok:
+            fails = verify(plan, scene, path, urdf, rng)
+            row["outcome"] = "verified" if not fails else "failed check"
+            row["checks"] = fails
+        else:
+            row["outcome"] = "no plan"
+            row["rejections"] = plan.get("rejections", [])[:40]
+    except GraspError as exc:
+        row.update(seconds=time.perf_counter() - t0, outcome="error", message=exc.message, code=exc.code)
+    except Exception as exc:  # an evaluation reports a crash as a row, it does not stop
+        row.update(seconds=time.perf_counter() - t0, outcome="error", message=f"{type(exc).__name__}: {exc}", code=99999)
+    return row
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.eval_objects", description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=104, help="objects (default 104)")
     ap.add_argument("--seed", type=int, default=20261215)
     ap.add_argument("--budget", type=float, default=30.0, help="time budget of each plan, s")
+    ap.add_argument("--jobs", type=int, default=1, help="evaluation processes (default 1: plan times are one core's)")
     ap.add_argument("--out", default=str(REPO / "build" / "eval_objects"))
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
     args = ap.parse_args(argv)
-    import yourdfpy
-
     from grasp_nodes.core.cspace.puma_map import load_or_build
-    from grasp_nodes.core.errors import GraspError
-    from grasp_nodes.core.pipeline import plan_grasp, result_to_json
     from grasp_nodes.core.robot import RobotModel
-    from grasp_nodes.core.world import load_scene
 
     data = pybullet_data()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    robot = RobotModel()
-    cmap = load_or_build(robot, CACHE)
-    urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False)
-    rng = np.random.default_rng(args.seed)
-    meshes = object_set(args.n, args.seed)
+    load_or_build(RobotModel.cached(), CACHE)  # build the map once, before any worker needs it
+    jobs = []
+    for k, mesh_rel in enumerate(object_set(args.n, args.seed)):
+        path = make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]))
+        if not args.only or k in args.only:
+            jobs.append((k, mesh_rel, path, args.budget, args.seed))
     rows = []
-    summary = (out / "summary.jsonl").open("w")
-    for k, mesh_rel in enumerate(meshes):
-        scene_rng = np.random.default_rng([args.seed, k])
-        path = make_scene(k, mesh_rel, data, out / "scenes", scene_rng)
-        if args.only and k not in args.only:
-            continue
-        row = {"k": k, "mesh": mesh_rel, "scene": str(path)}
-        t0 = time.perf_counter()
-        try:
-            scene = load_scene(path, robot.lower, robot.upper)
-            res = plan_grasp(robot, scene, cmap, "obj", budget=args.budget)
-            plan = result_to_json(robot, scene.friction, res)
-            row.update(seconds=time.perf_counter() - t0, code=plan["code"], stage=plan["stage"], message=plan["message"],
-                       timings=plan["timings"], faces=len(scene.object("obj").solid.faces))
-            if res.ok:
-                fails = verify(plan, scene, path, urdf, rng)
-                row["outcome"] = "verified" if not fails else "failed check"
-                row["checks"] = fails
-            else:
-                row["outcome"] = "no plan"
-        except GraspError as exc:
-            row.update(seconds=time.perf_counter() - t0, outcome="error", message=exc.message, code=exc.code)
-        except Exception as exc:  # an evaluation reports a crash as a row, it does not stop
-            row.update(seconds=time.perf_counter() - t0, outcome="error", message=f"{type(exc).__name__}: {exc}", code=99999)
-        rows.append(row)
-        summary.write(json.dumps(row) + "\n")
-        summary.flush()
-        print(f"[{len(rows):3d}/{len(args.only or meshes)}] {mesh_rel:34s} {row['outcome']:12s} {row['seconds']:6.2f} s  "
-              f"{row.get('stage', '')} {row.get('message', '')[:90]} {'; '.join(row.get('checks', []))}", file=sys.stderr, flush=True)
-    summary.close()
+    with (out / "summary.jsonl").open("w") as summary:
+        if args.jobs > 1:
+            from concurrent.futures import ProcessPoolExecutor
+
+            pool = ProcessPoolExecutor(args.jobs, initializer=_worker_init)
+            results = pool.map(evaluate, jobs)
+        else:
+            pool, results = None, map(evaluate, jobs)
+        for row in results:
+            rows.append(row)
+            summary.write(json.dumps(row) + "\n")
+            summary.flush()
+            print(f"[{len(rows):3d}/{len(jobs)}] {row['mesh']:34s} {row['outcome']:12s} {row['seconds']:6.2f} s  "
+                  f"{row.get('stage', '')} {row.get('message', '')[:90]} {'; '.join(row.get('checks', []))}",
+                  file=sys.stderr, flush=True)
+        if pool is not None:
+            pool.shutdown()
     table = results_table(rows)
     print(table)
     (out / "RESULTS.md").write_text(table + "\n")
