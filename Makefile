@@ -35,9 +35,11 @@ bench: setup
 	$(BIN)/python -m bench
 
 # Plan on 104 pybullet_data meshes (the wheel is downloaded once into build/cache) and
-# check every plan independently; the table goes to build/eval_objects/RESULTS.md.
+# check every plan independently, EVAL_JOBS (2) objects at a time; the table goes to
+# build/eval_objects/RESULTS.md.
+EVAL_JOBS ?= 2
 eval-objects: setup
-	$(BIN)/python -m bench.eval_objects
+	$(BIN)/python -m bench.eval_objects --jobs $(EVAL_JOBS)
 
 lint: setup
 	$(BIN)/ruff check grasp_nodes tests bench tools
