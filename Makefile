@@ -18,7 +18,7 @@ $(DEPS): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e ".[interfaces,dev]"
 	touch $@
 
-$(MSGS): $(DEPS) $(wildcard msgs/*.xml msgs/*.txt msgs/msg/* msgs/srv/*)
+$(MSGS): $(DEPS) $(wildcard msgs/*.xml msgs/*.txt msgs/msg/* msgs/srv/* msgs/action/*)
 	tools/build_msgs.sh $(VENV)
 
 demo: setup

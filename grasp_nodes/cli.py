@@ -187,7 +187,8 @@ def cmd_contacts(args) -> int:
         best = result.candidates[0]
         others = [o.solid for o in scene.objects if o.id != target]
         draw_candidate(scene.object(target).solid, best, scene.friction, args.png,
-                       f"'{target}': best of {len(result.candidates)} candidates, faces {best.faces}", others)
+                       f"'{target}': best of {len(result.candidates)} candidates, patches {best.faces}", others,
+                       exposures=result.exposures)
         print(f"wrote {args.png}")
     return EXIT_OK if result.candidates else EXIT_NO_PLAN
 
@@ -394,43 +395,45 @@ def _serve_single(scene_path: str, bag_dir: str | None = None) -> int:
 
 
 def cmd_call(args) -> int:
-    """Call /plan_grasp on a running graph; print the answer, write JSON and copy the bag."""
+    """Plan through a running graph: the /plan_grasp action with a progress line (Ctrl-C
+    cancels the goal), or with --service the plain service; print the answer, write JSON
+    and copy the bag."""
     import shutil
-    import time as _time
 
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
     from . import interfaces as ifc
+    from .plan_client import Interrupted, ProgressLine, call_action, call_service, latched_result
 
-    faces = _parse_faces(args.faces)
-    rclpy.init()
+    fields = dict(object_id=args.object or "", faces=_parse_faces(args.faces) or [], time_budget=float(args.budget),
+                  bag_name=args.bag_name or "")
+    what = ifc.PLAN_GRASP.name + (" service" if args.service else " action")
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C is ours: it cancels the goal
     try:
         node = rclpy.create_node("grasp_call")
-        cli = ifc.client(node, ifc.PLAN_GRASP)
-        if not ifc.wait_for_server(cli, args.wait):
-            print(f"grasp call: error: {ifc.PLAN_GRASP.name} is not available (is `grasp serve` running?)", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        req = ifc.interface_class(ifc.PLAN_GRASP.type).Request(object_id=args.object or "", faces=faces or [],
-                                                               time_budget=float(args.budget),
-                                                               bag_name=args.bag_name or "")
         # Subscribed before the call: the latched result of an earlier plan arrives first and
         # is told from this one's by its stage times.
         results = []
         ifc.subscription(node, ifc.RESULT, results.append)
-        future = cli.call_async(req)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.budget + 15.0)
-        if not future.done():
-            print("grasp call: error: no answer within the time budget", file=sys.stderr)
+        try:
+            if args.service:
+                ans = call_service(node, fields, args.wait, args.budget)
+            else:
+                ans = call_action(node, fields, args.wait, args.budget, ProgressLine())
+        except Interrupted as exc:
+            if exc.confirmed and exc.answer is not None:
+                print(f"cancelled: {exc.answer.message}", file=sys.stderr)
+            else:
+                print("cancel sent; the planner did not confirm within 10 s", file=sys.stderr)
+            return 130
+        except (TimeoutError, RuntimeError) as exc:
+            print(f"grasp call: error: {exc}", file=sys.stderr)
             return EXIT_NO_PLAN
-        ans = future.result()
-
-        def mine():
-            return [r for r in results if list(r.stage_times) == list(ans.stage_times) and r.message == ans.message]
-
-        end = _time.monotonic() + 5.0
-        while ans.error_code != -4 and not mine() and _time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        got = mine()
+        if ans is None:
+            print(f"grasp call: error: {what} is not available (is `grasp serve` running?)", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        got = latched_result(node, results, ans) if ans.error_code != -4 else None
     finally:
         rclpy.try_shutdown()
     print(f"code {ans.error_code}: {ans.message}" + (f" (stage {ans.stage})" if ans.stage else ""))
@@ -440,18 +443,61 @@ def cmd_call(args) -> int:
         shutil.copyfile(ans.bag_path, args.bag)
         print(f"copied to {args.bag}")
     if args.json and ans.error_code != -4:  # a refused request has no plan to write, as `grasp plan`
-        if not got:
+        if got is None:
             print("grasp call: error: /grasp/result was not received; no JSON written", file=sys.stderr)
             return EXIT_NO_PLAN
         from .convert import result_from_answer
         from .core.pipeline import result_to_json
         from .core.robot import RobotModel
 
-        _write_json(args.json, result_to_json(RobotModel.cached(), got[-1].friction, result_from_answer(ans, got[-1])))
+        _write_json(args.json, result_to_json(RobotModel.cached(), got.friction, result_from_answer(ans, got)))
         print(f"json {args.json}")
     if ans.error_code == -4:
         return EXIT_BAD_INPUT
     return EXIT_OK if ans.error_code == 1 else EXIT_NO_PLAN
+
+
+def cmd_bag_info(args) -> int:
+    """`ros2 bag info` for our bags, with the plan's result."""
+    from .replay import bag_info, format_bag_info
+
+    path = Path(args.bag)
+    if not path.is_file():
+        raise InvalidRequestError(f"no bag file {path}")
+    try:
+        print(format_bag_info(bag_info(path)))
+    except ValueError as exc:
+        raise InvalidRequestError(str(exc)) from exc
+    return EXIT_OK
+
+
+def cmd_param(args) -> int:
+    """`ros2 param list|get|set|describe` for a running node of the graph."""
+    import rclpy
+
+    from .param_client import ParamClient, ParamError, describe_text
+
+    if args.action in ("get", "set") and not args.name:
+        raise InvalidRequestError(f"grasp param {args.action} needs a parameter name")
+    if args.action == "set" and args.value is None:
+        raise InvalidRequestError("grasp param set needs a value")
+    rclpy.init()
+    try:
+        pc = ParamClient(rclpy.create_node("grasp_param"), args.node, timeout=args.wait)
+        if args.action == "list":
+            print("\n".join(pc.names()))
+        elif args.action == "get":
+            print(pc.get(args.name))
+        elif args.action == "describe":
+            names = [args.name] if args.name else pc.names()
+            print("\n".join(describe_text(d) for d in pc.describe(names)))
+        else:
+            print(f"{args.name} = {pc.set(args.name, args.value)}")
+    except ParamError as exc:
+        raise InvalidRequestError(str(exc)) from None
+    finally:
+        rclpy.try_shutdown()
+    return EXIT_OK
 
 
 def cmd_replay(args) -> int:
@@ -605,7 +651,7 @@ def build_parser() -> argparse.ArgumentParser:
     sv2.add_argument("--bag-dir", help="where grasp_planner records plans (default: bags/)")
     sv2.set_defaults(func=cmd_serve)
 
-    sc2 = sub.add_parser("call", help="call /plan_grasp on a running graph")
+    sc2 = sub.add_parser("call", help="plan through a running graph: the /plan_grasp action (Ctrl-C cancels)")
     sc2.add_argument("--object", help="target object id (default: the scene's default target)")
     sc2.add_argument("--faces", help="face indices for left,right,thumb")
     sc2.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
@@ -613,7 +659,22 @@ def build_parser() -> argparse.ArgumentParser:
     sc2.add_argument("--bag", help="copy the recorded bag here")
     sc2.add_argument("--bag-name", help="file name (*.mcap) for the bag in the planner's bag folder")
     sc2.add_argument("--json", help="write the plan as JSON (the `grasp plan` contract)")
+    sc2.add_argument("--service", action="store_true", help="call the /plan_grasp service instead (no progress, no cancel)")
     sc2.set_defaults(func=cmd_call)
+
+    sb = sub.add_parser("bag", help="bag tools: `grasp bag info BAG` (as ros2 bag info, with the plan's result)")
+    sbs = sb.add_subparsers(dest="bag_command", required=True)
+    sbi = sbs.add_parser("info", help="duration, start and end, each topic's type, count and QoS, the plan's result")
+    sbi.add_argument("bag")
+    sbi.set_defaults(func=cmd_bag_info)
+
+    spa = sub.add_parser("param", help="a running node's parameters: list | get NAME | set NAME VALUE | describe [NAME]")
+    spa.add_argument("action", choices=("list", "get", "set", "describe"))
+    spa.add_argument("node", help="node name, e.g. grasp_planner")
+    spa.add_argument("name", nargs="?")
+    spa.add_argument("value", nargs="?")
+    spa.add_argument("--wait", type=float, default=10.0, help="how long to wait for the node, s")
+    spa.set_defaults(func=cmd_param)
 
     sr2 = sub.add_parser("replay", help="publish a bag's messages with their recorded QoS and timing")
     sr2.add_argument("bag")

@@ -26,6 +26,12 @@ class Service:
     type: str  # "pkg/srv/Name"
 
 
+@dataclass(frozen=True)
+class Action:
+    name: str
+    type: str  # "pkg/action/Name"
+
+
 ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String")
 JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", STREAM)
 CONTACTS = Topic("/grasp/contacts", "geometry_msgs/msg/PoseArray")
@@ -50,9 +56,13 @@ PLAN_GRASP = Service("/plan_grasp", "grasp_msgs/srv/PlanGrasp")
 
 SERVICES = (CHECK_STATE, SYNTHESIZE_CONTACTS, WRIST_FEASIBILITY, PLAN_APPROACH, PLAN_ARM_PATH, PLAN_GRASP)
 
+# The same name as the service: ROS 2 keeps actions (/plan_grasp/_action/...) apart from services.
+PLAN_GRASP_ACTION = Action("/plan_grasp", "grasp_msgs/action/PlanGrasp")
+ACTIONS = (PLAN_GRASP_ACTION,)
+
 
 def interface_class(type_name: str):
-    """The Python class of "pkg/msg/Name" or "pkg/srv/Name"."""
+    """The Python class of "pkg/msg/Name", "pkg/srv/Name" or "pkg/action/Name"."""
     pkg, kind, name = type_name.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 

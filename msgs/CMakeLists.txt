@@ -3,7 +3,8 @@ project(grasp_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
-set(GRASP_MSGS_DEPS builtin_interfaces std_msgs geometry_msgs sensor_msgs trajectory_msgs)
+set(GRASP_MSGS_DEPS builtin_interfaces std_msgs geometry_msgs sensor_msgs trajectory_msgs action_msgs
+  unique_identifier_msgs)
 foreach(dep ${GRASP_MSGS_DEPS})
   find_package(${dep} REQUIRED)
 endforeach()
@@ -29,6 +30,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanGrasp.srv"
   "srv/SynthesizeContacts.srv"
   "srv/WristFeasibility.srv"
+  "action/PlanGrasp.action"
   DEPENDENCIES ${GRASP_MSGS_DEPS}
 )
 

@@ -182,3 +182,37 @@ def test_just_beyond_reach_is_answered_quickly_by_candidate(robot, cmap, tmp_pat
     assert result.rejections and all(r.code in cheap for r in result.rejections)
     whole = {r.candidate for r in result.rejections if r.realisation == "every way"}
     assert len(whole) > len({r.candidate for r in result.rejections}) / 2
+
+
+def test_cancel_stops_the_walk_at_the_end_of_the_step_it_came_in(robot, cmap):
+    """A cancel asked for in the middle of a long walk (a cube caged by posts: every way dies
+    in the push-out) stops it within 100 ms of the end of the step that was running, with
+    code CANCELED and the stage it was in; the events came for every step before."""
+    import time
+
+    from grasp_nodes.core.cspace.planner import ArmPlanner
+    from grasp_nodes.core.walk import CANCELED, STAGES
+
+    scene = load_scene(REPO / "tests" / "scenes" / "cage.yaml", robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    stages = InProcessStages(robot, scene, checker, ArmPlanner(robot, scene, cmap, checker))
+    seen, asked = [], []
+
+    def events(e):
+        seen.append((time.monotonic(), e))
+        if e.tried >= 2 and not asked:
+            asked.append(time.monotonic())
+
+    result = walk(stages, robot, scene, checker, "cube", budget=60.0, events=events, cancelled=lambda: bool(asked))
+    t_end = time.monotonic()
+    assert result.code == CANCELED and result.stage in STAGES and "cancelled" in result.message
+    assert result.timings["total"] < 30.0  # well before the budget
+    step_end = seen[-1][0]  # the step running when the cancel came reported its end last
+    assert step_end >= asked[0] and t_end - step_end < 0.1
+    stages_seen = {e.stage for _, e in seen}
+    assert {"contacts", "wrist"} <= stages_seen
+    # each event's last rejection is one the result lists, in the same order
+    listed = [(r.stage, r.code, r.reason) for r in result.rejections]
+    told = [(e.last_rejection.stage, e.last_rejection.code, e.last_rejection.reason) for _, e in seen if e.last_rejection]
+    assert told and all(t in listed for t in told)
+    assert [listed.index(t) for t in told] == sorted(listed.index(t) for t in told)

@@ -35,8 +35,31 @@ from .robot import RobotModel
 from .stability.synthesizer import ContactCandidate
 from .world import Scene
 
-SUCCESS, PLANNING_FAILED, INVALID_REQUEST, TIMED_OUT = 1, -1, -4, -6
+SUCCESS, PLANNING_FAILED, INVALID_REQUEST, TIMED_OUT, CANCELED = 1, -1, -4, -6, -8
 STAGES = ("contacts", "wrist", "approach", "path")
+
+
+@dataclass(frozen=True)
+class WalkEvent:
+    """What the walk is doing, for feedback: the stage entered (or just left), the index of
+    the candidate tried (-1 before the first), realisations that reached the wrist stage,
+    candidates ranked so far, the latest rejection (or None) and seconds since the start."""
+
+    stage: str
+    candidate: int
+    tried: int
+    candidates: int
+    last_rejection: Rejection | None
+    elapsed: float
+    text: str
+
+
+class Cancelled(Exception):
+    """Raised inside the walk when its ``cancelled`` callable says so; never escapes it."""
+
+    def __init__(self, stage: str):
+        super().__init__(stage)
+        self.stage = stage
 
 
 class StageTimeout(GraspError):
@@ -171,23 +194,41 @@ INTERNAL_ERRORS = (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgErro
 
 def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChecker, target: str, faces=None,
          budget: float = 30.0, candidates: list[ContactCandidate] | None = None, through: str = "path",
-         progress=None, limits: WalkLimits | None = None) -> PlanResult:
+         progress=None, limits: WalkLimits | None = None, events=None, cancelled=None) -> PlanResult:
     """Walk ``target``'s candidates and their realisations, best first, through the stages up
     to ``through`` ("wrist" or "path"), within ``budget`` s.  ``candidates`` replaces the
-    synthesizer's ranking.  The result holds the plan or the failure and every rejection."""
+    synthesizer's ranking.  The result holds the plan or the failure and every rejection.
+
+    ``events`` is called with a :class:`WalkEvent` as each stage is entered and left (a
+    ROS action's feedback); ``cancelled()`` is asked before every step, and once it is
+    true the walk stops there with code CANCELED and the stage it was in.
+    """
     t0 = time.monotonic()
     deadline = t0 + budget
     say = progress or (lambda s: None)
     lim = limits or WalkLimits()
     result = PlanResult(scene.name, target, PLANNING_FAILED, "")
     timings = result.timings
+    current = {"stage": "contacts", "candidate": -1, "pool": 0}
+
+    def tell(stage: str, k: int, text: str) -> None:
+        current.update(stage=stage, candidate=k)
+        if events is not None:
+            last = result.rejections[-1] if result.rejections else None
+            events(WalkEvent(stage, k, result.tried, current["pool"], last, time.monotonic() - t0, text))
 
     def timed(stage, fn, *args):
+        if cancelled is not None and cancelled():
+            raise Cancelled(stage)
+        k = current["candidate"]
+        tell(stage, k, f"{stage}: candidate {k}" if k >= 0 else stage)
         s = time.monotonic()
         try:
             return fn(*args)
         finally:
             timings[stage] += time.monotonic() - s
+            if events is not None:
+                tell(stage, k, f"{stage} done in {(time.monotonic() - s) * 1000:.0f} ms")
 
     def reject(r: Rejection, k: int = -1, label: str = "", expensive: bool = False) -> None:
         result.rejections.append(dataclasses.replace(r, candidate=k, realisation=label))
@@ -223,6 +264,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             exhausted = len(got) < n or n >= lim.most
 
         fetch(lim.first)
+        current["pool"] = len(pool)
         say(f"contacts: {len(pool)} candidates in {timings['contacts'] * 1000:.0f} ms")
         holder = Holder(robot, scene, checker, target)
         holder.best_region = max((c.smallest_region for c in pool), default=0.0)
@@ -235,6 +277,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 result.message = (f"time budget of {budget:g} s spent after {result.tried} realisations of "
                                   f"{len(pool)} candidates; last: {result.message}")
                 return _finish(result, t0)
+            if cancelled is not None and cancelled():
+                raise Cancelled(current["stage"])
             score, _, kind, item = heapq.heappop(heap)
             if kind == "spec" and floor is not None and item[2] < floor:
                 # Made ways so far all carried at least ``floor`` of margin penalty: expect
@@ -255,6 +299,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 k = item
                 if k >= len(pool) and not exhausted:
                     fetch(min(2 * asked, lim.most))
+                    current["pool"] = len(pool)
                 if k >= len(pool):
                     continue
                 heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
@@ -267,6 +312,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 continue
             if kind == "spec":
                 k, spec, _ = item
+                current["candidate"] = k
                 try:
                     made = timed("wrist", holder.realise, pool[k], spec, W_RANK * k)
                 except INTERNAL_ERRORS as exc:
@@ -282,6 +328,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                         heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0))))
                 continue
             result.tried += 1
+            current["candidate"] = k
             stage = "wrist"
             try:
                 grasp = timed("wrist", stages.wrist, target, real, deadline)
@@ -302,7 +349,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 if isinstance(path, Rejection):
                     reject(path, k, real.label, True)
                     continue
-            except StageTimeout:
+            except (StageTimeout, Cancelled):
                 raise
             except GraspError as exc:
                 reject(Rejection(stage, exc.code, exc.message), k, real.label, True)
@@ -324,6 +371,11 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             return _finish(result, t0)
     except StageTimeout as exc:
         result.code, result.stage, result.message = TIMED_OUT, exc.stage, exc.message
+        return _finish(result, t0)
+    except Cancelled as exc:
+        result.code, result.stage = CANCELED, exc.stage
+        result.message = (f"cancelled in the {exc.stage} stage after {result.tried} realisations of "
+                          f"{current['pool']} candidates")
         return _finish(result, t0)
     result.code, result.stage = SUCCESS, ""
     result.message = f"grasp of '{target}' with candidate {result.index} ({result.realisation})"

@@ -29,8 +29,10 @@ class CSpacePlannerNode(LifecycleNode):
         super().__init__("cspace_planner")
         declare_scene(self, scene_path)
         declare_string(self, "cache_dir", str(REPO_ROOT / "build" / "cache"), "where the precomputed map is cached")
-        declare_int(self, "seed_spacing", 10, 1, 64, "seeds every r cells (read at configure)")
-        declare_int(self, "growth_radius", 8, 1, 64, "growth threshold g (read at configure)")
+        declare_int(self, "seed_spacing", 10, 1, 64, "seeds every r cells (read at configure: a change needs a restart)",
+                    read_only=True)
+        declare_int(self, "growth_radius", 8, 1, 64, "growth threshold g (read at configure: a change needs a restart)",
+                    read_only=True)
         self._service = None
         self._path_pub = None
 

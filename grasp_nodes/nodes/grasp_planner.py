@@ -1,6 +1,8 @@
 """grasp_planner node: "plan grasp for object X" through the stage nodes (layer: ROS).
 
-Service /plan_grasp (grasp_msgs/srv/PlanGrasp).  It runs the core's one candidate walk
+Action /plan_grasp (grasp_msgs/action/PlanGrasp), with feedback per stage and candidate
+and cancel, and the service /plan_grasp (grasp_msgs/srv/PlanGrasp) for simple callers,
+on the same code.  It runs the core's one candidate walk
 (:mod:`grasp_nodes.core.walk`, the same as ``grasp plan``) with stages that are service
 calls to the contact synthesizer, wrist feasibility, approach and C-space planner nodes,
 every call with a timeout inside the request's time budget, so a stuck or dead stage gives
@@ -12,12 +14,19 @@ The plan service sits in a callback group that admits that many callbacks; the c
 answers come in on their own reentrant group, on executor threads kept free for them, so
 a full pipeline never starves its own answers.  Every plan is latched on the /grasp/*
 topics and recorded to a bag.
+
+Goals are queued: up to ``max_in_flight`` goals plan at once on the planner's goal
+threads (apart from the service's slots), the rest wait in the order they came.  A
+cancel is honoured between steps of the walk; a goal cancelled while it waits ends at
+once.  A cancelled goal ends CANCELED (code -8) naming the stage it stopped in, and
+records no bag.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -26,13 +35,13 @@ from rclpy.node import Node
 
 from .. import interfaces as ifc
 from ..bag import BagRecorder, sweep_partial_bags
-from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q, plan_messages
+from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q, plan_messages, rejection_msg
 from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError, Rejection
 from ..core.feasibility import WristGrasp
 from ..core.paths import BAGS_DIR, bag_file_in
 from ..core.pipeline import INVALID_REQUEST, SUCCESS, check_request, check_start
-from ..core.walk import JointPath, StageTimeout, walk
+from ..core.walk import CANCELED, JointPath, StageTimeout, walk
 from .common import BoundedCallbackGroup, declare_float, declare_int, declare_scene, declare_string, load_world, publish_soon
 
 STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
@@ -103,6 +112,7 @@ class GraspPlannerNode(Node):
         self._pubs = {t: ifc.publisher(self, t) for t in ifc.PLAN_TOPICS}
         self.in_flight = self.get_parameter("max_in_flight").value
         self._service = ifc.service(self, ifc.PLAN_GRASP, self.on_plan, callback_group=BoundedCallbackGroup(self.in_flight))
+        self._make_action_server()
         for p in sweep_partial_bags(self._bag_dir()):
             self.get_logger().warning(f"removed a partial bag left by a killed recorder: {p.name}")
         self.get_logger().info(f"grasp planner ready on scene '{self.scene.name}', {self.in_flight} requests at once")
@@ -132,6 +142,11 @@ class GraspPlannerNode(Node):
         return future.result()
 
     def on_plan(self, request, response):
+        return self._plan(request, response)
+
+    def _plan(self, request, response, events=None, cancelled=None):
+        """Plan one request (a service request or an action goal) into ``response`` (the
+        service response or the action result: the same fields)."""
         t0 = time.monotonic()
         budget = request.time_budget or self.get_parameter("default_budget").value
         try:
@@ -145,28 +160,93 @@ class GraspPlannerNode(Node):
             response.error_code, response.message = exc.code, exc.message
             return response
         result = walk(GraphStages(self), self.robot, self.scene, self.checker, target, faces,
-                      budget - (time.monotonic() - t0))
+                      budget - (time.monotonic() - t0), events=events, cancelled=cancelled)
         result.timings["total"] = time.monotonic() - t0
-        self._answer(result, response, bag)
+        self._answer(result, response, bag, record=result.code != CANCELED)
         return response
+
+    # ------------------------------------------------------------ action
+    def _make_action_server(self) -> None:
+        from rclpy.action import ActionServer, CancelResponse, GoalResponse
+
+        self._Action = ifc.interface_class(ifc.PLAN_GRASP_ACTION.type)
+        self._goal_pool = ThreadPoolExecutor(self.in_flight, thread_name_prefix="grasp_goal")
+        self._waiting: dict[bytes, object] = {}  # goal id -> its job, while it waits for a thread
+        self._cancel_response = CancelResponse.ACCEPT
+        self._action = ActionServer(self, self._Action, ifc.PLAN_GRASP_ACTION.name, execute_callback=self.on_goal,
+                                    goal_callback=lambda _goal: GoalResponse.ACCEPT, cancel_callback=self.on_cancel,
+                                    callback_group=ReentrantCallbackGroup())
+
+    def on_cancel(self, goal_handle):
+        gid = bytes(goal_handle.goal_id.uuid)
+        self.get_logger().info(f"goal {gid.hex()[:8]}: cancel requested")
+        job = self._waiting.get(gid)
+        if job is not None:
+            job.cancel()  # still waiting for a thread: it never starts
+        return self._cancel_response
+
+    async def on_goal(self, goal_handle):
+        """Run one goal on the goal threads; this coroutine waits without holding an executor thread."""
+        from rclpy.task import Future
+
+        gid = bytes(goal_handle.goal_id.uuid)
+        done = Future(executor=self.executor)
+        result = self._Action.Result()
+
+        def run():
+            self._waiting.pop(gid, None)
+            return self._plan(goal_handle.request, result, events=lambda e: self._feedback(goal_handle, e),
+                              cancelled=lambda: goal_handle.is_cancel_requested)
+
+        # A done callback makes set_result (on the goal thread) hand a task to the executor,
+        # which wakes it to resume this coroutine; without one the coroutine would wait for
+        # whatever else woke the executor next.
+        done.add_done_callback(lambda _f: None)
+        job = self._goal_pool.submit(run)
+        self._waiting[gid] = job
+        job.add_done_callback(lambda _j: done.set_result(True))
+        await done
+        self._waiting.pop(gid, None)
+        if job.cancelled():
+            result.error_code, result.stage = CANCELED, ""
+            result.message = "cancelled while waiting for a free planning slot"
+        elif job.exception() is not None:
+            exc = job.exception()
+            result.error_code, result.message = -1, f"internal error: {type(exc).__name__}: {exc}"
+        if result.error_code == CANCELED:
+            self.get_logger().info(f"goal {gid.hex()[:8]}: {result.message}")
+            goal_handle.canceled()
+        elif result.error_code == SUCCESS:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
+
+    def _feedback(self, goal_handle, event) -> None:
+        fb = self._Action.Feedback(stage=event.stage, candidate=int(event.candidate), tried=int(event.tried),
+                                   candidates=int(event.candidates), elapsed=float(event.elapsed), text=event.text)
+        if event.last_rejection is not None:
+            fb.last_rejection = rejection_msg(event.last_rejection)
+        goal_handle.publish_feedback(fb)
 
     def _bag_dir(self) -> Path:
         return Path(self.get_parameter("bag_dir").value)
 
-    def _answer(self, result, response, bag: Path | None) -> None:
+    def _answer(self, result, response, bag: Path | None, record: bool = True) -> None:
         msgs = plan_messages(self.robot, self.scene, result, self.get_clock().now().to_msg())
-        bag = bag or self._bag_dir() / (
-            f"{self.scene.name}_{result.object_id}_{time.strftime('%Y%m%d-%H%M%S')}_{time.monotonic_ns() % 10**6:06d}.mcap")
-        rec = BagRecorder(bag)
-        try:
+        if record:
+            bag = bag or self._bag_dir() / (
+                f"{self.scene.name}_{result.object_id}_{time.strftime('%Y%m%d-%H%M%S')}_{time.monotonic_ns() % 10**6:06d}.mcap")
+            rec = BagRecorder(bag)
+            try:
+                for topic, msg in msgs.items():
+                    rec.write(topic, msg)
+                response.bag_path = str(rec.close())
+            except Exception as exc:  # a bag that cannot be written is reported, the plan still answered
+                rec.abort()
+                self.get_logger().error(f"bag not written: {exc}")
             for topic, msg in msgs.items():
-                rec.write(topic, msg)
-            response.bag_path = str(rec.close())
-        except Exception as exc:  # a bag that cannot be written is reported, the plan still answered
-            rec.abort()
-            self.get_logger().error(f"bag not written: {exc}")
-        for topic, msg in msgs.items():
-            publish_soon(self, self._pubs[topic], msg)
+                publish_soon(self, self._pubs[topic], msg)
         res = msgs[ifc.RESULT]
         response.error_code, response.message, response.stage = res.error_code, res.message, res.stage
         response.stage_names, response.stage_times = res.stage_names, res.stage_times

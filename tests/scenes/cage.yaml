@@ -1,0 +1,32 @@
+# A 5 cm cube in a close cage of thin posts on a table: ways to hold it are many and
+# each dies in the push-out (a long walk, for the cancel test).
+name: cage
+friction: 0.5
+robot:
+  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: table
+    shape: box
+    size: [0.6, 1.0, 0.05]
+    pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}
+  - id: cube
+    shape: box
+    size: [0.05, 0.05, 0.05]
+    pose: {xyz: [0.6, 0, 0.425], rpy: [0, 0, 0]}
+  - id: post_a
+    shape: box
+    size: [0.012, 0.012, 0.14]
+    pose: {xyz: [0.645, 0.045, 0.47], rpy: [0, 0, 0]}
+  - id: post_b
+    shape: box
+    size: [0.012, 0.012, 0.14]
+    pose: {xyz: [0.555, 0.045, 0.47], rpy: [0, 0, 0]}
+  - id: post_c
+    shape: box
+    size: [0.012, 0.012, 0.14]
+    pose: {xyz: [0.645, -0.045, 0.47], rpy: [0, 0, 0]}
+  - id: post_d
+    shape: box
+    size: [0.012, 0.012, 0.14]
+    pose: {xyz: [0.555, -0.045, 0.47], rpy: [0, 0, 0]}
