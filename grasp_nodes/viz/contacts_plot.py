@@ -45,10 +45,38 @@ def _plane_patch(c: ContactCandidate, centre: np.ndarray, half: float) -> np.nda
     return np.array([o + half * (s * e1 + t * e2) for s, t in ((-1, -1), (1, -1), (1, 1), (-1, 1))]), (o, e1, e2)
 
 
+def _patch_colours(poly: Polyhedron, exposures, used: set[int]) -> list:
+    """A colour per face of ``poly``: faces of one contact patch share a colour (muted,
+    cycling through a qualitative map), the patches of the candidate in full colour."""
+    cmap = plt.get_cmap("tab20")
+    colours = ["#d8d2c4"] * len(poly.faces)
+    for e in exposures:
+        base = np.array(cmap(e.index % 20))
+        rgba = base if e.index in used else 0.45 * base + 0.55 * np.array([0.85, 0.82, 0.77, 1.0])
+        for f in e.faces:
+            colours[int(f)] = tuple(rgba)
+    return colours
+
+
+def _reachable_polygons(exposures, lift: float) -> list[np.ndarray]:
+    """The reachable part of every patch (where a fingertip sphere touching it is clear), as
+    3-D polygons on the patch's plane, lifted by ``lift`` m so they show above the faces."""
+    out = []
+    for e in exposures:
+        if e._exposed is None:  # never computed: the ranking did not need this patch
+            continue
+        for g in getattr(e.exposed, "geoms", [e.exposed]):
+            if g.geom_type == "Polygon" and not g.is_empty:
+                out.append(e.to_3d(np.asarray(g.exterior.coords)[:-1]) + lift * e.normal)
+    return out
+
+
 def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | Path, title: str = "",
-                   others: list[Polyhedron] | None = None) -> Path:
-    """Three panes: the object with the contact faces, grasp plane, regions and focus (3-D);
-    the grasp plane seen face-on with the friction cones projected from the focus; the leeway plot."""
+                   others: list[Polyhedron] | None = None, exposures=None) -> Path:
+    """Three panes: the object with its contact patches (coloured, the candidate's in full
+    colour), the reachable regions (green), the grasp plane, contact regions and focus (3-D);
+    the grasp plane seen face-on with the friction cones projected from the focus; the leeway plot.
+    ``exposures`` are the synthesizer's patches (without them every face is its own patch)."""
     fig = plt.figure(figsize=(16, 5.4))
     centre = poly.centroid()
     size = float(np.ptp(poly.vertices, axis=0).max())
@@ -57,16 +85,26 @@ def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | 
     for other in others or []:
         ax.add_collection3d(Poly3DCollection([other.vertices[f] for f in other.faces], facecolor="#cccccc",
                                              edgecolor="#999999", linewidths=0.3, alpha=0.25))
-    ax.add_collection3d(Poly3DCollection(
-        [poly.vertices[f] for f in poly.faces],
-        facecolor=["#f2c14e" if k in faces_used else "#d8d2c4" for k in range(len(poly.faces))],
-        edgecolor="#6b5b45", linewidths=0.6, alpha=0.55))
+    if exposures is not None:
+        colours = _patch_colours(poly, exposures, faces_used)
+        edge = 0.2 if len(poly.faces) > 60 else 0.6
+    else:
+        colours = ["#f2c14e" if k in faces_used else "#d8d2c4" for k in range(len(poly.faces))]
+        edge = 0.6
+    ax.add_collection3d(Poly3DCollection([poly.vertices[f] for f in poly.faces], facecolor=colours,
+                                         edgecolor="#6b5b45", linewidths=edge, alpha=0.55))
+    reach_legend = False
+    if exposures is not None:
+        reach = _reachable_polygons(exposures, 0.002 * size)
+        if reach:
+            ax.add_collection3d(Poly3DCollection(reach, facecolor="#3cb44b", edgecolor="none", alpha=0.35))
+            reach_legend = True
     patch, (o, e1, e2) = _plane_patch(c, centre, 0.8 * size)
     ax.add_collection3d(Poly3DCollection([patch], facecolor="#7fb3d5", alpha=0.25, edgecolor="#2e86c1"))
     for i, finger in enumerate(FINGER_ORDER):
         col = FINGER_COLOURS[finger]
         ax.add_collection3d(Line3DCollection([c.regions[i]], colors=col, linewidths=4))
-        ax.scatter(*c.points[i], color=col, s=30, depthshade=False, label=f"{finger} (face {c.faces[i]})")
+        ax.scatter(*c.points[i], color=col, s=30, depthshade=False, label=f"{finger} (patch {c.faces[i]})")
         ax.plot(*np.array([c.points[i], c.points[i] + 0.4 * size * c.normals[i]]).T, color=col, lw=1)
     if c.focus is not None:
         ax.scatter(*c.focus, color="k", marker="x", s=60, depthshade=False, label="focus")
@@ -77,8 +115,14 @@ def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | 
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect((1, 1, 1))
-    ax.set_title("faces, grasp plane, contact regions")
-    ax.legend(loc="upper left", fontsize=7)
+    ax.set_title("patches, reachable parts, grasp plane, contact regions")
+    handles, labels = ax.get_legend_handles_labels()
+    if reach_legend:
+        from matplotlib.patches import Patch
+
+        handles.append(Patch(facecolor="#3cb44b", alpha=0.5))
+        labels.append("reachable (patches examined)")
+    ax.legend(handles, labels, loc="upper left", fontsize=7)
 
     # Face-on view of the grasp plane.
     ax2 = fig.add_subplot(1, 3, 2)

@@ -58,7 +58,7 @@ def robot_polygons(robot: RobotModel, q: np.ndarray, T_world_base: np.ndarray) -
     return out
 
 
-def _link_colour(link: str) -> str:
+def link_colour(link: str) -> str:
     if link.endswith("fingertip"):
         return "#d9822b"
     if link.startswith(("left", "right", "thumb")) or link == "palm":
@@ -82,7 +82,7 @@ def draw_scene(robot: RobotModel, scene: Scene, q: np.ndarray, png: str | Path, 
             ax.add_collection3d(Poly3DCollection([o.solid.vertices[f] for f in o.solid.faces], facecolor=colour,
                                                  edgecolor="#5a4a3a", linewidths=0.4, alpha=0.9))
         for link, polys in robot_polys.items():
-            ax.add_collection3d(Poly3DCollection(polys, facecolor=_link_colour(link), edgecolor="none", alpha=0.85))
+            ax.add_collection3d(Poly3DCollection(polys, facecolor=link_colour(link), edgecolor="none", alpha=0.85))
         ax.set_xlim(centre[0] - half, centre[0] + half)
         ax.set_ylim(centre[1] - half, centre[1] + half)
         ax.set_zlim(centre[2] - half, centre[2] + half)

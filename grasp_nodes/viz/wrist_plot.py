@@ -16,7 +16,7 @@ from ..core.feasibility.stage import WristGrasp  # noqa: E402
 from ..core.robot import RobotModel  # noqa: E402
 from ..core.world import Scene  # noqa: E402
 from . import save_figure  # noqa: E402
-from .scene_plot import _link_colour, robot_polygons  # noqa: E402
+from .scene_plot import link_colour, robot_polygons  # noqa: E402
 
 
 def _robot_view(ax, robot, scene, q, checker, target, title, centre, half):
@@ -25,7 +25,7 @@ def _robot_view(ax, robot, scene, q, checker, target, title, centre, half):
                                              facecolor="#e0b040" if o.id == target else "#b8a48c",
                                              edgecolor="#5a4a3a", linewidths=0.3, alpha=0.5))
     for link, polys in robot_polygons(robot, q, scene.T_world_base).items():
-        ax.add_collection3d(Poly3DCollection(polys, facecolor=_link_colour(link), edgecolor="none", alpha=0.6))
+        ax.add_collection3d(Poly3DCollection(polys, facecolor=link_colour(link), edgecolor="none", alpha=0.6))
     contacts = checker.contacts(q, target=target)
     if contacts:
         P = np.array([c.point for c in contacts])
