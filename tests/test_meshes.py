@@ -262,7 +262,7 @@ def test_bounded_patch_search_ranks_as_the_unbounded_one(tmp_path, robot, monkey
     monkeypatch.setattr(synthesizer._SetQueue, "MAX_TRIPLE_SETS", 10**9)
     scene = load_scene(path, robot.lower, robot.upper)
     full = synthesize(scene, "m", R)
-    assert "three-patch sets left out beyond the largest patches (bounded search)" in bounded.weeded
+    assert any(k.startswith("patches beyond the largest") for k in bounded.weeded)
     assert not any("bounded search" in k for k in full.weeded)
     assert bounded.candidates and len(bounded.candidates) == len(full.candidates)
     for a, b in zip(bounded.candidates, full.candidates):

@@ -173,10 +173,14 @@ class Polyhedron:
         return self.vertices.mean(axis=0)
 
     def is_convex(self, tol: float = 1e-9) -> bool:
-        """Whether every vertex lies on the inner side of every face plane."""
-        dist = self.vertices @ self.normals.T - self.offsets  # (V, F)
-        scale = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
-        return bool(dist.max() <= tol * scale + 1e-12)
+        """Whether every vertex lies on the inner side of every face plane; computed once per
+        tolerance (V x F work: 20 ms on a 2000-face mesh, asked at every approach step)."""
+        cache = self.__dict__.setdefault("_is_convex", {})
+        if tol not in cache:
+            dist = self.vertices @ self.normals.T - self.offsets  # (V, F)
+            scale = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
+            cache[tol] = bool(dist.max() <= tol * scale + 1e-12)
+        return cache[tol]
 
     def face_triangles(self) -> list[np.ndarray]:
         """Triangulation of each face, a (k, 3) array of vertex indices per face,

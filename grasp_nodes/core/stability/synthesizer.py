@@ -310,7 +310,9 @@ def settle_on_surface(solid, centres: np.ndarray, axes: np.ndarray, r: float, it
     on a face and lies in the normal cone on an edge or at a vertex.
     """
     c = np.array(centres, dtype=float)
-    closest = _near(solid, c, 3 * r)
+    # A settled centre moves at most a quarter radius (more is refused by the caller), so
+    # the triangles within 2 r of the centres hold every nearest point that matters.
+    closest = _near(solid, c, 2 * r)
     for _ in range(iterations):
         p, d = closest(c)
         err = d - r
@@ -475,10 +477,11 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     return None
 
 
-def _patch_sets(ctx: _Context, usable: np.ndarray, span: float) -> np.ndarray:
+def _patch_sets(ctx: _Context, usable: np.ndarray, span: float, triples_of: np.ndarray | None = None) -> np.ndarray:
     """Canonical (sorted) finger-to-patch sets (S, 3) over the usable patches: (a, a, b),
     (a, b, b) and (a, b, c), a < b < c, whose reachable regions all lie within ``span``
-    of each other (a pair of patches further apart cannot be in one grasp)."""
+    of each other (a pair of patches further apart cannot be in one grasp).  Sets of three
+    distinct patches only among ``triples_of`` (default: all usable)."""
     U = len(usable)
     if U < 2:
         return np.zeros((0, 3), dtype=int)
@@ -494,8 +497,10 @@ def _patch_sets(ctx: _Context, usable: np.ndarray, span: float) -> np.ndarray:
     if len(pairs):
         out.append(np.stack([pairs[:, 0], pairs[:, 0], pairs[:, 1]], axis=1))
         out.append(np.stack([pairs[:, 0], pairs[:, 1], pairs[:, 1]], axis=1))
-        for a, b in pairs.tolist():
-            c = np.flatnonzero(near[a] & near[b])
+        allowed = np.ones(U, dtype=bool) if triples_of is None else np.isin(usable, triples_of)
+        near3 = near & allowed[:, None] & allowed[None, :]
+        for a, b in pairs[allowed[pairs[:, 0]] & allowed[pairs[:, 1]]].tolist():
+            c = np.flatnonzero(near3[a] & near3[b])
             c = c[c > b]
             if len(c):
                 out.append(np.stack([np.full(len(c), a), np.full(len(c), b), c], axis=1))
@@ -530,17 +535,19 @@ class _SetQueue:
     decided only when a set on it comes up, so a mesh pays only for the patches the
     ranking reaches.  The enumeration is bounded: pairs of patches (the (a, a, b) and
     (a, b, b) sets) among the largest ``MAX_PAIR_SETS`` worth, three distinct patches
-    among the largest ``MAX_TRIPLE_SETS`` worth; a set left out has patches smaller
-    than every patch kept, so a bound no larger.  Cost: O(min(P, K)^3) for P patches,
-    K about 120, then a constant per set solved.  With ``faces`` the queue holds that set.
+    among the largest ``MAX_TRIPLE_SETS`` worth; a set left out holds a patch smaller
+    than every patch kept, so its bound is at most that patch's diameter.  Cost:
+    O(min(P, 98)^3 + min(P, 283)^2) for P patches, then a constant per set solved and
+    per patch reached.  With ``faces`` the queue holds that set.
     """
 
-    MAX_PAIR_SETS = 400_000
-    MAX_TRIPLE_SETS = 300_000
+    MAX_PAIR_SETS = 80_000
+    MAX_TRIPLE_SETS = 150_000
 
     def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, result: SynthesisResult,
-                 reachable, faces=None):
+                 reachable, faces=None, deadline: float | None = None):
         self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
+        self.deadline, self.timed_out = deadline, False
         self.diameters = diameters
         self.lists: dict[bool, list] = {True: [], False: []}
         self.pos = {True: 0, False: 0}
@@ -559,19 +566,11 @@ class _SetQueue:
         k_pairs = min(U, int(math.sqrt(self.MAX_PAIR_SETS)) + 1)
         k_triples = min(U, int(round((6 * self.MAX_TRIPLE_SETS) ** (1 / 3))) + 1)
         self.beyond_caps = U - k_pairs
-        sets = _patch_sets(ctx, np.sort(by_size[:k_pairs]), cfg.max_span)
-        if len(sets) and k_triples < k_pairs:
-            # three distinct patches only among the largest k_triples
-            big = np.isin(sets, by_size[:k_triples]).all(axis=1)
-            distinct = (sets[:, 0] != sets[:, 1]) & (sets[:, 1] != sets[:, 2])
-            self.triples_left_out = int((distinct & ~big).sum())
-            sets = sets[~distinct | big]
-        else:
-            self.triples_left_out = 0
+        self.k_pairs, self.k_triples = k_pairs, k_triples
+        sets = _patch_sets(ctx, np.sort(by_size[:k_pairs]), cfg.max_span, triples_of=by_size[:k_triples])
         if len(sets):
             mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6))
             self._push(sets, mult)
-        self.enumerated = k_pairs
 
     def _push(self, sets: np.ndarray, mult: np.ndarray) -> None:
         ctx = self.ctx
@@ -597,6 +596,10 @@ class _SetQueue:
         can reach, or None when none is left."""
         items, k = self.lists[preferred], self.pos[preferred]
         while k < len(items):
+            if self.deadline is not None and time.perf_counter() > self.deadline:
+                self.timed_out = True  # reachability can cost seconds on a big mesh: stop here
+                self.pos[preferred] = k
+                return None
             patches = set(items[k][1])
             if not patches & self.refused_patches:
                 bad = [f for f in sorted(patches) if not self.reachable(f)]
@@ -623,14 +626,14 @@ class _SetQueue:
             return
         examined = sum(e._exposed is not None for e in self.ctx.exposures)
         w["patch no fingertip sphere can touch clear of everything"] = self.small + len(self.refused_patches)
-        U = self.enumerated
-        n_all = U * (U - 1) * 3 + U * (U - 1) * (U - 2)
-        n_far = n_all - self.n_mult - 6 * self.triples_left_out
+        P, T = self.k_pairs, self.k_triples
+        n_all = P * (P - 1) * 3 + T * (T - 1) * (T - 2)
+        n_far = n_all - self.n_mult
         if n_far > 0:
             w["contacts further apart than the hand's span"] = n_far
         self.result.mappings_considered += n_all
-        if self.triples_left_out:
-            w["three-patch sets left out beyond the largest patches (bounded search)"] = 6 * self.triples_left_out
+        if T < P:
+            w[f"patches beyond the largest {T} not in three-patch sets (bounded search)"] = P - T
         if self.beyond_caps:
             w["patches left out beyond the largest (bounded search)"] = self.beyond_caps
         left = len(self.candidates) - examined - self.beyond_caps
@@ -687,7 +690,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                 result.seconds = time.perf_counter() - t0
                 return result
     diameters = np.array([_diameter(e) for e in exposures])
-    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces)
+    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline)
 
     def mappings_of(canonical) -> list[tuple[int, int, int]]:
         if faces is not None:
@@ -761,6 +764,8 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                 break
         kept.extend(ok[:need])
     queue.account()
+    if queue.timed_out and "sets left unsolved when the time budget ran out" not in result.weeded:
+        result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
     if budget <= 0 and "sets left unsolved when the time budget ran out" not in result.weeded:
         result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
     result.candidates = sorted(kept, key=ContactCandidate.rank_key)
