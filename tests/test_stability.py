@@ -275,3 +275,27 @@ def test_bad_requests(default_scene):
     frictionless = scene_of({"b": box((0.04, 0.04, 0.04))}, friction=0.0)
     result = synthesize(frictionless, "b", R)
     assert result.candidates == [] and "friction" in result.reason
+
+
+def test_fingertip_spheres_that_would_overlap_are_refused():
+    """Two fingers on one face of a 2.5 cm cube: in the planes square to the cube the report's
+    thirds of the 25 mm chord put their centres 16.7 mm apart, less than two fingertip radii
+    (20 mm), so no hand can hold them; only the diagonal planes remain (centres 20 mm apart,
+    the spheres touching).  On a 4 cm cube the square planes fit (26.7 mm)."""
+    from itertools import combinations
+
+    def closest(c):
+        return min(np.linalg.norm(c.centres[i] - c.centres[j]) for i, j in combinations(range(3), 2))
+
+    small = box((0.025, 0.025, 0.025))
+    up, down = face_with_normal(small, [0, 1, 0]), face_with_normal(small, [0, -1, 0])
+    result = synthesize(scene_of({"b": small}), "b", R, faces=(up, up, down))
+    assert result.weeded.get("two fingertip spheres would overlap (centres closer than two radii)", 0) > 0
+    assert result.candidates and all(c.orientation != "natural" for c in result.candidates)
+    for c in result.candidates:
+        assert abs(abs(c.plane_normal[0]) - math.sqrt(0.5)) < 1e-6 and closest(c) >= 2 * R - 1e-9
+    big = box((0.04, 0.04, 0.04))
+    up, down = face_with_normal(big, [0, 1, 0]), face_with_normal(big, [0, -1, 0])
+    natural = [c for c in synthesize(scene_of({"b": big}), "b", R, faces=(up, up, down)).candidates
+               if c.orientation == "natural"]
+    assert natural and all(math.isclose(closest(c), 2 / 3 * 0.04, rel_tol=1e-6) for c in natural)

@@ -408,18 +408,30 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
     return found
 
 
+def _closest_pair(centres: np.ndarray) -> float:
+    """Smallest distance between two of the three fingertip centres (3, 3), m."""
+    d = np.linalg.norm(centres[:, None] - centres[None], axis=2)
+    return float(d[np.triu_indices(3, 1)].min())
+
+
 def settled(cand: ContactCandidate, ctx: _Context) -> str:
     """Put a candidate on a nearly planar patch onto the real surface, in place; the
-    reason it cannot be used, or "" when it can.
+    reason it cannot be used, or "" when it can.  A candidate whose fingertip spheres
+    would overlap each other is refused here too, planar or not.
 
     Each fingertip moves along its patch normal until its sphere touches the real
     surface, and the candidate takes the real normal there; the certificate then
     decides on those.  Done only for the candidates the ranking reaches (settling
     moves every region of a candidate by one offset, so it leaves the ranking as it is).
     """
+    r = ctx.r
+    if _closest_pair(cand.centres) < 2 * r - 1e-9:
+        # Two fingertip spheres this close would overlap: no hand can put them there (the
+        # push-out holds the fingertips, so it could only fail after 60 iterations).
+        # Touching spheres are allowed, as the report's thirds of a chord of 6 r give.
+        return "two fingertip spheres would overlap (centres closer than two radii)"
     if cand.on_surface:
         return ""
-    r = ctx.r
     new_centres, points, outward = settle_on_surface(ctx.solid, cand.centres, -cand.normals, r)
     if not (np.all(np.isfinite(new_centres)) and np.all(np.isfinite(points))):
         return "a fingertip found no surface to settle on"
