@@ -273,7 +273,7 @@ def test_bounded_patch_search_ranks_as_the_unbounded_one(tmp_path, robot, monkey
         assert all(full.exposures[f].exposed_area >= 1e-6 for f in c.faces)
     checked = sum(e._exposed is not None for e in full.exposures)
     assert checked < len(full.exposures)
-    assert full.weeded["patches whose reachability was never needed: every set on them ranks below the candidates kept"] > 0
+    assert full.weeded["patches whose reachability was never needed (no set on them came up)"] > 0
 
 
 def test_fingertip_depth_in_a_concave_corner_is_exact(tmp_path, robot):

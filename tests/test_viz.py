@@ -48,27 +48,12 @@ def test_faces_of_one_patch_share_a_colour():
 
 
 def test_contacts_picture_of_a_mesh_is_written(tmp_path, robot):
-    from conftest import write_scene
+    from test_meshes import _mesh_scene
 
     from grasp_nodes.cli import main
 
     mesh = trimesh.creation.cylinder(radius=0.025, height=0.07, sections=48)
-    mesh.export(str(tmp_path / "cyl.stl"))
-    path = write_scene(tmp_path, """
-friction: 0.5
-robot:
-  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-  - id: table
-    shape: box
-    size: [0.6, 1.0, 0.05]
-    pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}
-  - id: m
-    shape: mesh
-    file: cyl.stl
-    pose: {xyz: [0.6, 0.0, 0.435], rpy: [0, 0, 0.4]}
-""")
+    path = _mesh_scene(tmp_path, mesh, 0.4 + 0.035, name="cyl.stl")
     png = tmp_path / "contacts.png"
     assert main(["contacts", "--scene", str(path), "--object", "m", "--png", str(png)]) == 0
     import matplotlib.image

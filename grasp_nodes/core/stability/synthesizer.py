@@ -408,6 +408,14 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
     return found
 
 
+# Why solved candidates were refused, as the result's reason lists them when none is left.
+SOLVE_REFUSALS = ("two fingertip spheres would overlap (centres closer than two radii)",
+                  "no grasp plane cuts all three faces with contact segments",
+                  "the patch bulges too far from its plane at a contact",
+                  "a settled fingertip sphere sinks into the target or touches another object",
+                  "a fingertip found no surface to settle on")
+
+
 def _closest_pair(centres: np.ndarray) -> float:
     """Smallest distance between two of the three fingertip centres (3, 3), m."""
     d = np.linalg.norm(centres[:, None] - centres[None], axis=2)
@@ -650,7 +658,7 @@ class _SetQueue:
             w["patches left out beyond the largest (bounded search)"] = self.beyond_caps
         left = len(self.candidates) - examined - self.beyond_caps
         if left > 0:
-            w["patches whose reachability was never needed: every set on them ranks below the candidates kept"] = left
+            w["patches whose reachability was never needed (no set on them came up)"] = left
 
 
 def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
@@ -786,5 +794,10 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
             result.reason = next(iter(result.weeded))
         else:
             result.reason = "no finger-to-face mapping gives contact segments that pass the equilibrium certificate"
+            why = {k: v for k, v in result.weeded.items() if v and k in SOLVE_REFUSALS}
+            if result.dropped_by_certificate:
+                why["refused by the equilibrium certificate"] = result.dropped_by_certificate
+            if why:
+                result.reason += " (" + "; ".join(f"{v} {k}" for k, v in sorted(why.items(), key=lambda kv: -kv[1])) + ")"
     result.seconds = time.perf_counter() - t0
     return result
