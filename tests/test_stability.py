@@ -299,3 +299,23 @@ def test_fingertip_spheres_that_would_overlap_are_refused():
     natural = [c for c in synthesize(scene_of({"b": big}), "b", R, faces=(up, up, down)).candidates
                if c.orientation == "natural"]
     assert natural and all(math.isclose(closest(c), 2 / 3 * 0.04, rel_tol=1e-6) for c in natural)
+
+
+def test_end_faces_of_a_prism_on_a_table_reachable_above_one_radius(robot):
+    """A triangular prism lying on a side: a fingertip sphere touching an end face clears the
+    table where the point is at least one radius up, so the reachable part of each end face is
+    the similar triangle of height h - r: area A ((h - r) / h)^2 (a hand computation).  An
+    unsnapped 2-D union once blocked one whole end face of this very prism."""
+    from conftest import REPO
+
+    from grasp_nodes.core.world import load_scene
+
+    scene = load_scene(REPO / "tests" / "scenes" / "prism_ends.yaml", robot.lower, robot.upper)
+    result = synthesize(scene, "target", R)
+    solid = scene.object("target").solid
+    h = float(np.ptp(solid.vertices[:, 2]))
+    ends = [e for e in result.exposures if abs(e.normal[2]) < 1e-9 and len(solid.faces[e.index]) == 3]
+    assert len(ends) == 2
+    for e in ends:
+        assert math.isclose(e.exposed_area, e.area * ((h - R) / h) ** 2, rel_tol=5e-3)
+    assert result.candidates

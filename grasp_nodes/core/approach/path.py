@@ -287,8 +287,10 @@ def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str
                 c = max(hit, key=lambda c: c.depth)
                 return _rejected(Reject.APPROACH_COLLIDES,
                                  f"a point between approach steps collides ({c.link} with {c.other}, {c.depth * 1000:.1f} mm)")
-        for q0, q1 in zip(qs[:-1], qs[1:]):
-            fine = _grazing_refined(robot, checker, object_id, q0, q1, points)
+        gaps = [checker.fingertip_gaps(q, object_id)[0].min() for q in qs]  # each configuration once
+        for k, (q0, q1) in enumerate(zip(qs[:-1], qs[1:])):
+            fine = _grazing_refined(checker, object_id, q0, q1, min(gaps[k], gaps[k + 1]),
+                                    float(np.linalg.norm(P[k + 1, :3] - P[k, :3], axis=1).max()))
             if isinstance(fine, Rejection):
                 return fine
             out.extend(fine)
@@ -300,9 +302,11 @@ GRAZE = 1e-3  # m: how far a fingertip sliding along its target may press into i
 GRAZE_STEP = 5e-4  # m of fingertip motion between the points checked where a fingertip grazes
 
 
-def _grazing_refined(robot, checker, object_id: str, q0: np.ndarray, q1: np.ndarray, points) -> list | Rejection:
+def _grazing_refined(checker, object_id: str, q0: np.ndarray, q1: np.ndarray, gap: float, move: float) -> list | Rejection:
     """Configurations strictly between q0 and q1 (15,) that bound how far a fingertip can sink
-    into the target between them; empty where no fingertip comes near it.
+    into the target between them; empty where no fingertip comes near it.  ``gap`` (m) is
+    the smaller of the two ends' least fingertip gaps, ``move`` (m) the largest fingertip
+    motion between them.
 
     The signed distance to a surface changes no faster than the point moves, so between two
     points d apart whose gaps are g0 and g1 a sphere sinks at most min(g0, g1) - d / 2 past
@@ -310,10 +314,7 @@ def _grazing_refined(robot, checker, object_id: str, q0: np.ndarray, q1: np.ndar
     fingertip motion, each point to within GRAZE - GRAZE_STEP / 2 so that the whole segment
     stays within GRAZE.
     """
-    g0 = checker.fingertip_gaps(q0, object_id)[0]
-    g1 = checker.fingertip_gaps(q1, object_id)[0]
-    move = float(np.linalg.norm(points(q1)[:3] - points(q0)[:3], axis=1).max())
-    if float(np.minimum(g0, g1).min()) - move / 2 >= -GRAZE:
+    if gap - move / 2 >= -GRAZE:
         return []
     n = max(2, int(math.ceil(move / GRAZE_STEP)))
     inner = [q0 + (q1 - q0) * t for t in np.linspace(0, 1, n + 1)[1:-1]]

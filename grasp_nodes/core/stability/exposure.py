@@ -23,10 +23,8 @@ concave neighbours rising in front do.  Each convex section is bounded by its su
 lines in 32 directions (the boundary sampled at 9 heights per edge plus the height r),
 so a blocked set is exact to within 0.5 % of r outwards (conservative) on planar faces.
 
-Every geometry is made valid first and every result lies on a grid of GRID (0.1 um),
-so GEOS topology errors cannot arise from nearly coincident edges: the blocked pieces
-are united by GEOS's robust overlay (snapped to the grid if that ever fails), and the
-difference with the patch is snapped.
+2-D booleans run on a grid of GRID (0.1 um) and every geometry is made valid first,
+so GEOS topology errors cannot arise from nearly coincident edges.
 """
 
 from __future__ import annotations
@@ -335,14 +333,9 @@ def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron],
         pieces = [p for p in pieces if shapely.intersects(p, face.polygon)]
         if not pieces:
             return face.polygon
-        pieces = shapely.make_valid(np.array(pieces, dtype=object))
-        try:
-            # GEOS's robust overlay unites valid convex pieces without snapping, at a
-            # third of the snapped union's cost (hundreds of pieces on a stepped mesh);
-            # the snapped union stays the fallback.
-            blocked = shapely.union_all(pieces)
-        except shapely.errors.GEOSException:
-            blocked = shapely.union_all(pieces, grid_size=GRID)
+        # Snapped to the grid: an unsnapped union was three times faster on stepped meshes
+        # but, with no error raised, blocked the whole end face of a prism on a table.
+        blocked = shapely.union_all(shapely.make_valid(np.array(pieces, dtype=object)), grid_size=GRID)
         return shapely.difference(face.polygon, blocked, grid_size=GRID)
     except shapely.errors.GEOSException:
         # Snapping and repair make this unreachable in practice; if GEOS still fails,
