@@ -99,6 +99,9 @@ class CollisionChecker:
         self._prim_shape = prims
         tips = {f"{f}_fingertip" for f in FINGERS}
         self._is_tip = np.array([p.link in tips for p in prims])
+        self._tip_prims = np.nonzero(self._is_tip)[0]
+        self.tip_links = [self.prim_links[i] for i in self._tip_prims]  # the fingertip spheres' links, in order
+        self._tip_radii = np.array([float(prims[i].dims[0]) for i in self._tip_prims])
 
         self.object_ids = [o.id for o in scene.objects]
         self._obj = []
@@ -186,23 +189,18 @@ class CollisionChecker:
         """
         k = self.object_ids.index(target)
         solid = self.scene.objects[k].solid
-        T_prims = self.primitive_poses(q)
-        tips = np.nonzero(self._is_tip)[0]
-        centres = T_prims[tips, :3, 3]
+        centres = self.primitive_poses(q)[self._tip_prims, :3, 3]
         nearest, dist = solid.closest_points(centres)
-        inside = solid.contains(centres)
-        sign = np.where(inside, -1.0, 1.0)
-        radii = np.array([float(self._prim_shape[i].dims[0]) for i in tips])
+        sign = np.where(solid.contains(centres), -1.0, 1.0)
         away = (centres - nearest) / np.maximum(dist, 1e-12)[:, None] * sign[:, None]
-        return sign * dist - radii, nearest, away
+        return sign * dist - self._tip_radii, nearest, away
 
     def fingertip_contacts(self, q: np.ndarray, target: str) -> list[Contact]:
         """Contacts of the fingertip spheres with the target object only, one per sphere
         in contact, with its exact depth (see :meth:`fingertip_gaps`)."""
         gaps, nearest, away = self.fingertip_gaps(q, target)
-        tips = np.nonzero(self._is_tip)[0]
-        return [Contact(self.prim_links[i], target, nearest[j].copy(), away[j], float(-gaps[j]))
-                for j, i in enumerate(tips.tolist()) if gaps[j] < 0]
+        return [Contact(link, target, nearest[j].copy(), away[j], float(-gaps[j]))
+                for j, link in enumerate(self.tip_links) if gaps[j] < 0]
 
     def _object_contacts(self, i: int, k: int, T_prim: np.ndarray) -> list[Contact]:
         hit, res = self._collide(i, T_prim, self._obj[k], True)

@@ -212,7 +212,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
     current = {"stage": "contacts", "candidate": -1, "pool": 0}
 
     def tell(stage: str, k: int, text: str) -> None:
-        current.update(stage=stage, candidate=k)
+        current["stage"] = stage
         if events is not None:
             last = result.rejections[-1] if result.rejections else None
             events(WalkEvent(stage, k, result.tried, current["pool"], last, time.monotonic() - t0, text))

@@ -167,23 +167,24 @@ class GraspPlannerNode(Node):
 
     # ------------------------------------------------------------ action
     def _make_action_server(self) -> None:
-        from rclpy.action import ActionServer, CancelResponse, GoalResponse
+        from rclpy.action import ActionServer, GoalResponse
 
         self._Action = ifc.interface_class(ifc.PLAN_GRASP_ACTION.type)
         self._goal_pool = ThreadPoolExecutor(self.in_flight, thread_name_prefix="grasp_goal")
         self._waiting: dict[bytes, object] = {}  # goal id -> its job, while it waits for a thread
-        self._cancel_response = CancelResponse.ACCEPT
         self._action = ActionServer(self, self._Action, ifc.PLAN_GRASP_ACTION.name, execute_callback=self.on_goal,
                                     goal_callback=lambda _goal: GoalResponse.ACCEPT, cancel_callback=self.on_cancel,
                                     callback_group=ReentrantCallbackGroup())
 
     def on_cancel(self, goal_handle):
+        from rclpy.action import CancelResponse
+
         gid = bytes(goal_handle.goal_id.uuid)
         self.get_logger().info(f"goal {gid.hex()[:8]}: cancel requested")
         job = self._waiting.get(gid)
         if job is not None:
             job.cancel()  # still waiting for a thread: it never starts
-        return self._cancel_response
+        return CancelResponse.ACCEPT
 
     async def on_goal(self, goal_handle):
         """Run one goal on the goal threads; this coroutine waits without holding an executor thread."""

@@ -277,17 +277,17 @@ def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str
             if np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= resolution or n >= 64:
                 break
             n *= 2
-        for q in qs[1:-1]:
-            tips = checker.fingertip_contacts(q, object_id)
+        tip_gaps = [checker.fingertip_gaps(q, object_id)[0] for q in qs]  # each configuration once
+        for q, g in zip(qs[1:-1], tip_gaps[1:-1]):
             # Sliding in along the envelope a fingertip may graze its target; closing on the
             # contacts, touching is the point.  Pressing into it (over 1 mm) is a collision.
-            tips = [c for c in tips if c.depth > GRAZE]
-            hit = checker.contacts(q, target=object_id) or tips
+            hit = [(c.depth, c.link, c.other) for c in checker.contacts(q, target=object_id)]
+            hit += [(-gap, link, object_id) for gap, link in zip(g, checker.tip_links) if -gap > GRAZE]
             if hit:
-                c = max(hit, key=lambda c: c.depth)
+                depth, link, other = max(hit)
                 return _rejected(Reject.APPROACH_COLLIDES,
-                                 f"a point between approach steps collides ({c.link} with {c.other}, {c.depth * 1000:.1f} mm)")
-        gaps = [checker.fingertip_gaps(q, object_id)[0].min() for q in qs]  # each configuration once
+                                 f"a point between approach steps collides ({link} with {other}, {depth * 1000:.1f} mm)")
+        gaps = [g.min() for g in tip_gaps]
         for k, (q0, q1) in enumerate(zip(qs[:-1], qs[1:])):
             fine = _grazing_refined(checker, object_id, q0, q1, min(gaps[k], gaps[k + 1]),
                                     float(np.linalg.norm(P[k + 1, :3] - P[k, :3], axis=1).max()))

@@ -408,12 +408,13 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
     return found
 
 
-# Why solved candidates were refused, as the result's reason lists them when none is left.
-SOLVE_REFUSALS = ("two fingertip spheres would overlap (centres closer than two radii)",
-                  "no grasp plane cuts all three faces with contact segments",
-                  "the patch bulges too far from its plane at a contact",
-                  "a settled fingertip sphere sinks into the target or touches another object",
-                  "a fingertip found no surface to settle on")
+# Why solved candidates were refused; the result's reason lists them when none is left.
+TIPS_OVERLAP = "two fingertip spheres would overlap (centres closer than two radii)"
+NO_PLANE_CUTS = "no grasp plane cuts all three faces with contact segments"
+PATCH_BULGES = "the patch bulges too far from its plane at a contact"
+SETTLED_SINKS = "a settled fingertip sphere sinks into the target or touches another object"
+NO_SURFACE = "a fingertip found no surface to settle on"
+SOLVE_REFUSALS = (TIPS_OVERLAP, NO_PLANE_CUTS, PATCH_BULGES, SETTLED_SINKS, NO_SURFACE)
 
 
 def _closest_pair(centres: np.ndarray) -> float:
@@ -437,16 +438,16 @@ def settled(cand: ContactCandidate, ctx: _Context) -> str:
         # Two fingertip spheres this close would overlap: no hand can put them there (the
         # push-out holds the fingertips, so it could only fail after 60 iterations).
         # Touching spheres are allowed, as the report's thirds of a chord of 6 r give.
-        return "two fingertip spheres would overlap (centres closer than two radii)"
+        return TIPS_OVERLAP
     if cand.on_surface:
         return ""
     new_centres, points, outward = settle_on_surface(ctx.solid, cand.centres, -cand.normals, r)
     if not (np.all(np.isfinite(new_centres)) and np.all(np.isfinite(points))):
-        return "a fingertip found no surface to settle on"
+        return NO_SURFACE
     if np.max(np.linalg.norm(new_centres - cand.centres, axis=1)) > 0.25 * r:
-        return "the patch bulges too far from its plane at a contact"
+        return PATCH_BULGES
     if sphere_clearance(ctx.solid, ctx.others, new_centres, r).min() < -1e-3 * r:
-        return "a settled fingertip sphere sinks into the target or touches another object"
+        return SETTLED_SINKS
     cand.regions = cand.regions + (new_centres - cand.centres)[:, None, :]
     cand.centres, cand.points, cand.normals = new_centres, points, -outward
     cand.on_surface = True
@@ -769,7 +770,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                 for mapping in mappings_of(canonical):
                     _relabelled_candidates(mapping, priority, ctx, fresh, solved)
                 if not fresh:
-                    result.weed("no grasp plane cuts all three faces with contact segments")
+                    result.weed(NO_PLANE_CUTS)
                 for c in fresh:
                     insort(pool, c, key=ContactCandidate.rank_key)
             # Certify in rank order; a refusal frees a place, which may need more solving.
