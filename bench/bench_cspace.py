@@ -25,7 +25,8 @@ def _rrtconnect(robot, scene, checker, q0, q1, runs: int, timeout: float = 5.0):
     from ompl import util as ou
 
     from grasp_nodes.core.cspace.exact import PayloadChecker
-    from grasp_nodes.core.cspace.planner import PathError, lift, verify_waypoints
+    from grasp_nodes.core.cspace.planner import lift, verify_waypoints
+    from grasp_nodes.core.errors import PathError
 
     ou.setLogLevel(ou.LOG_NONE)
     exact = PayloadChecker(robot, scene)

@@ -10,10 +10,9 @@ import time
 from pathlib import Path
 
 from bench.common import Row
-from grasp_nodes.processes import stop_all
+from grasp_nodes.graph import GRAPH, stop_all
 
 ROOT = Path(__file__).resolve().parents[1]
-GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
 
 
 def run() -> list[Row]:
@@ -31,7 +30,8 @@ def run() -> list[Row]:
     arm_planner = ArmPlanner(robot, scene, cmap, checker)  # as the graph's planner prepares it at configure
     import tempfile
 
-    from grasp_nodes.cli import _record
+    from grasp_nodes.bag import record_plan
+    from grasp_nodes.convert import plan_messages
 
     local = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -39,7 +39,7 @@ def run() -> list[Row]:
             # What `grasp plan` does once the map is loaded: plan, then record the bag (as the graph does).
             t0 = time.perf_counter()
             res = plan_grasp(robot, scene, cmap, "block_a", checker=checker, arm_planner=arm_planner)
-            _record(robot, scene, res, Path(tmp) / f"plan{k}.mcap")
+            record_plan(Path(tmp) / f"plan{k}.mcap", plan_messages(robot, scene, res))
             local.append(time.perf_counter() - t0)
     split = res.timings
     graph_t, graph_split = _through_graph()
@@ -58,27 +58,23 @@ def run() -> list[Row]:
 def _through_graph():
     import rclpy
 
-    from grasp_nodes import interfaces as ifc
+    from grasp_nodes.client import GraspClient
 
     env = dict(os.environ, ROS_DOMAIN_ID="91", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     exe = Path(sys.executable).parent / "grasp"
     procs = [subprocess.Popen([str(exe), "node", n], env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL) for n in GRAPH]
+                              stderr=subprocess.DEVNULL) for n in (e.name for e in GRAPH)]
     old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
     os.environ.update({"ROS_DOMAIN_ID": "91", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
     rclpy.init()
     try:
-        node = rclpy.create_node("bench_graph")
-        cli = ifc.client(node, ifc.PLAN_GRASP)
-        if not cli.wait_for_service(timeout_sec=60):
+        client = GraspClient(rclpy.create_node("bench_graph"))
+        if not client.wait_until_ready(60.0, service=True):
             return None, {}
-        R = ifc.interface_class(ifc.PLAN_GRASP.type)
         times, split = [], {}
         for k in range(4):
             t0 = time.perf_counter()
-            fut = cli.call_async(R.Request(object_id="block_a", time_budget=60.0))
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=90)
-            ans = fut.result()
+            ans = client.plan_by_service("block_a", budget=60.0)
             if k == 0:
                 continue  # the first call also waits for every stage service to come up
             times.append(time.perf_counter() - t0)

@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from bench.common import Row
-from grasp_nodes.processes import stop_all
+from grasp_nodes.graph import stop_all
 
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")

@@ -26,9 +26,9 @@ def report_walk(robot, scene, cmap, checker, arm_planner, target, budget=30.0):
     """The reference: the report's one placement per ranked candidate (first 24), walked
     through wrist, approach and path; (ok, final_state, approach, arm_path, candidate)."""
     from grasp_nodes.core.approach import plan_approach
-    from grasp_nodes.core.errors import Rejection
     from grasp_nodes.core.feasibility import feasible_grasp
     from grasp_nodes.core.stability import synthesize
+    from grasp_nodes.core.types import Rejection
 
     t0 = time.monotonic()
     for cand in synthesize(scene, target, robot.fingertip_radius).candidates[:24]:

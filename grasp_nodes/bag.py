@@ -132,6 +132,27 @@ class BagRecorder:
             self._tmp.unlink(missing_ok=True)
 
 
+def plan_bag_path(folder: str | Path, scene_name: str, object_id: str) -> Path:
+    """Where a plan is recorded when no name is asked for: ``<scene>_<object>_<time>.mcap``
+    in ``folder``, the time to the microsecond so that plans in flight together never share one."""
+    now = time.time()
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(now)) + f"_{int(now * 1e6) % 10**6:06d}"
+    return Path(folder) / f"{scene_name}_{object_id}_{stamp}.mcap"
+
+
+def record_plan(path: str | Path, messages: dict) -> Path:
+    """Record a plan's messages (``convert.plan_messages``: {Topic: message}) to the bag
+    ``path``, complete or not at all; the path written."""
+    rec = BagRecorder(path)
+    try:
+        for topic, msg in messages.items():
+            rec.write(topic, msg)
+    except BaseException:
+        rec.abort()
+        raise
+    return rec.close()
+
+
 def sweep_partial_bags(folder: str | Path) -> list[Path]:
     """Delete the partial bags in ``folder`` left by recorders whose process is gone (killed
     while recording); returns what was deleted."""

@@ -1,7 +1,11 @@
-"""The ``grasp`` command (layer: application).
+"""The ``grasp`` command (layer: application): parses arguments, calls the core or a
+client, prints.  The graph and its supervisor are in :mod:`.graph`, the plan client in
+:mod:`.client`, bags in :mod:`.bag`, messages in :mod:`.convert`.
 
-Exit status: 0 on success, 1 when the job ran but found no answer, 2 on bad input
-(one message on stderr naming what was wrong).
+Exit status (:func:`grasp_nodes.core.errors.exit_status`, from the result code): 0 on
+success, 1 when the job ran but found no answer, 2 on bad input and only bad input (one
+message on stderr naming what was wrong), 3 when it could not be done (the graph not up,
+an internal error), 130 when cancelled.
 """
 
 from __future__ import annotations
@@ -13,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.errors import GraspError, InvalidRequestError
+from .core.errors import EXIT_CANCELED, EXIT_NO_PLAN, EXIT_OK, GraspError, InvalidRequestError, exit_status
 from .core.paths import DEFAULT_SCENE
-
-EXIT_OK, EXIT_NO_PLAN, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _parse_floats(text: str, what: str) -> np.ndarray:
@@ -39,8 +41,8 @@ def _load(scene_path: str):
 
 def cmd_plan(args) -> int:
     """Plan a grasp: contacts, wrist, approach, arm path; write the bag, JSON and picture."""
-    import time as _time
-
+    from .bag import plan_bag_path, record_plan
+    from .convert import plan_messages
     from .core.cspace.puma_map import load_or_build
     from .core.paths import BAGS_DIR, REPO_ROOT
     from .core.pipeline import check_request, plan_grasp, result_to_json
@@ -51,8 +53,8 @@ def cmd_plan(args) -> int:
     cmap = load_or_build(robot, REPO_ROOT / "build" / "cache")
     result = plan_grasp(robot, scene, cmap, target, faces, args.budget,
                         progress=lambda s: print(f"  {s}", file=sys.stderr))
-    bag = Path(args.bag) if args.bag else BAGS_DIR / f"{scene.name}_{target}_{_time.strftime('%Y%m%d-%H%M%S')}.mcap"
-    _record(robot, scene, result, bag)
+    bag = record_plan(Path(args.bag) if args.bag else plan_bag_path(BAGS_DIR, scene.name, target),
+                      plan_messages(robot, scene, result))
     c = result.candidate
     print(f"object   '{target}' in scene '{scene.name}'")
     if result.ok:
@@ -75,20 +77,6 @@ def cmd_plan(args) -> int:
 
         print(f"picture  {draw_plan(robot, scene, result, args.png)}")
     return EXIT_OK if result.ok else EXIT_NO_PLAN
-
-
-def _record(robot, scene, result, bag: Path) -> Path:
-    from .bag import BagRecorder
-    from .convert import plan_messages
-
-    rec = BagRecorder(bag)
-    try:
-        for topic, msg in plan_messages(robot, scene, result).items():
-            rec.write(topic, msg)
-    except BaseException:
-        rec.abort()
-        raise
-    return rec.close()
 
 
 def cmd_check(args) -> int:
@@ -252,8 +240,9 @@ def cmd_cspace_demo(args) -> int:
 def cmd_path(args) -> int:
     """A verified arm path from the scene's start pose to a goal (report chapter 5)."""
     from .core.collision import CollisionChecker
-    from .core.cspace.planner import PathError, plan_arm_path
+    from .core.cspace.planner import plan_arm_path
     from .core.cspace.puma_map import load_or_build
+    from .core.errors import PathError
     from .core.paths import REPO_ROOT
 
     robot, scene = _load(args.scene)
@@ -293,10 +282,10 @@ def cmd_approach(args) -> int:
     from .core.approach import plan_approach
     from .core.approach.direction import DirectionSearch, wrist_frame
     from .core.collision import CollisionChecker
-    from .core.errors import Rejection
     from .core.feasibility import wrist_stage
     from .core.selection import default_target
     from .core.stability import synthesize
+    from .core.types import Rejection
 
     robot, scene = _load(args.scene)
     target = args.object or default_target(robot, scene)
@@ -327,70 +316,15 @@ def cmd_approach(args) -> int:
     return EXIT_OK
 
 
-NODES = ("world_model", "contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
-GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner", "grasp_planner")
-
-
 def cmd_serve(args) -> int:
     """Start the graph, each node its own process (or all in one), until Ctrl-C."""
-    import signal
-    import subprocess
-    import time as _time
+    from . import graph
 
-    _load(args.scene)
+    _load(args.scene)  # refuse a bad scene with exit 2 before starting anything
     if args.single_process:
-        return _serve_single(args.scene, args.bag_dir)
-    exe = Path(sys.argv[0]).resolve() if Path(sys.argv[0]).name == "grasp" else None
-    cmd = [str(exe)] if exe else [sys.executable, "-m", "grasp_nodes.cli"]
-    def start(name: str) -> subprocess.Popen:
-        extra = ["--bag-dir", args.bag_dir] if args.bag_dir and name == "grasp_planner" else []
-        return subprocess.Popen([*cmd, "node", name, "--scene", args.scene, *extra])
-
-    procs = {n: start(n) for n in GRAPH}
-    print(f"graph started: {', '.join(f'{n} (pid {p.pid})' for n, p in procs.items())}; Ctrl-C stops it", flush=True)
-    stop = {"now": False}
-
-    def on_signal(_sig, _frame):
-        stop["now"] = True
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    try:
-        while not stop["now"]:
-            for name, p in list(procs.items()):
-                if p.poll() is not None:
-                    procs[name] = start(name)
-                    print(f"{name} exited with {p.returncode}; restarted it (pid {procs[name].pid})", flush=True)
-            _time.sleep(0.5)
-    finally:
-        from .processes import stop_all
-
-        stop_all(procs.values())
-        print("graph stopped", flush=True)
-    return EXIT_OK
-
-
-def _serve_single(scene_path: str, bag_dir: str | None = None) -> int:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-
-    from .nodes.approach_planner import ApproachPlannerNode
-    from .nodes.contact_synthesizer import ContactSynthesizerNode
-    from .nodes.cspace_planner import _configured
-    from .nodes.grasp_planner import GraspPlannerNode
-    from .nodes.wrist_feasibility import WristFeasibilityNode
-
-    rclpy.init(args=["grasp", "--ros-args", "-p", f"bag_dir:={Path(bag_dir).resolve()}"] if bag_dir else None)
-    try:
-        ex = MultiThreadedExecutor(num_threads=6)
-        for factory in (ContactSynthesizerNode, WristFeasibilityNode, ApproachPlannerNode, _configured, GraspPlannerNode):
-            ex.add_node(factory(scene_path))
-        print("graph started in one process; Ctrl-C stops it", flush=True)
-        ex.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        rclpy.try_shutdown()
+        graph.serve_single_process(args.scene, args.bag_dir)
+    else:
+        graph.serve(args.scene, args.bag_dir)
     return EXIT_OK
 
 
@@ -404,36 +338,34 @@ def cmd_call(args) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from . import interfaces as ifc
-    from .plan_client import Interrupted, ProgressLine, call_action, call_service, latched_result
+    from .client import GraspClient, Interrupted, ProgressLine
+    from .core.errors import ResultCode
 
-    fields = dict(object_id=args.object or "", faces=_parse_faces(args.faces) or [], time_budget=float(args.budget),
-                  bag_name=args.bag_name or "")
+    request = dict(object_id=args.object or "", faces=_parse_faces(args.faces) or [], budget=float(args.budget),
+                   bag_name=args.bag_name or "")
     what = ifc.PLAN_GRASP.name + (" service" if args.service else " action")
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C is ours: it cancels the goal
     try:
-        node = rclpy.create_node("grasp_call")
-        # Subscribed before the call: the latched result of an earlier plan arrives first and
-        # is told from this one's by its stage times.
-        results = []
-        ifc.subscription(node, ifc.RESULT, results.append)
+        client = GraspClient(rclpy.create_node("grasp_call"))
+        if not client.wait_until_ready(args.wait, service=args.service):
+            print(f"grasp call: error: {what} is not available (is `grasp serve` running?)", file=sys.stderr)
+            return exit_status(ResultCode.STAGE_UNAVAILABLE)
         try:
             if args.service:
-                ans = call_service(node, fields, args.wait, args.budget)
+                ans = client.plan_by_service(**request)
             else:
-                ans = call_action(node, fields, args.wait, args.budget, ProgressLine())
+                ans = client.plan(**request, progress=ProgressLine(), cancel_on_sigint=True)
         except Interrupted as exc:
             if exc.confirmed and exc.answer is not None:
                 print(f"cancelled: {exc.answer.message}", file=sys.stderr)
             else:
                 print("cancel sent; the planner did not confirm within 10 s", file=sys.stderr)
-            return 130
+            return EXIT_CANCELED
         except (TimeoutError, RuntimeError) as exc:
             print(f"grasp call: error: {exc}", file=sys.stderr)
             return EXIT_NO_PLAN
-        if ans is None:
-            print(f"grasp call: error: {what} is not available (is `grasp serve` running?)", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        got = latched_result(node, results, ans) if ans.error_code != -4 else None
+        refused = exit_status(ans.error_code) == exit_status(ResultCode.INVALID_REQUEST)
+        got = client.latched_result(ans) if not refused else None
     finally:
         rclpy.try_shutdown()
     print(f"code {ans.error_code}: {ans.message}" + (f" (stage {ans.stage})" if ans.stage else ""))
@@ -442,7 +374,7 @@ def cmd_call(args) -> int:
     if args.bag and ans.bag_path:
         shutil.copyfile(ans.bag_path, args.bag)
         print(f"copied to {args.bag}")
-    if args.json and ans.error_code != -4:  # a refused request has no plan to write, as `grasp plan`
+    if args.json and not refused:  # a refused request has no plan to write, as `grasp plan`
         if got is None:
             print("grasp call: error: /grasp/result was not received; no JSON written", file=sys.stderr)
             return EXIT_NO_PLAN
@@ -452,9 +384,7 @@ def cmd_call(args) -> int:
 
         _write_json(args.json, result_to_json(RobotModel.cached(), got.friction, result_from_answer(ans, got)))
         print(f"json {args.json}")
-    if ans.error_code == -4:
-        return EXIT_BAD_INPUT
-    return EXIT_OK if ans.error_code == 1 else EXIT_NO_PLAN
+    return exit_status(ans.error_code)
 
 
 def cmd_bag_info(args) -> int:
@@ -546,25 +476,16 @@ def cmd_execute(args) -> int:
 
 def cmd_render(args) -> int:
     """Draw a recorded plan (scene, start, grasp, contacts, palm path) from its bag."""
-    from .core.pipeline import PlanResult
+    from .convert import plan_from_bag
     from .replay import read_bag
     from .viz.plan_plot import draw_plan
 
     if not Path(args.bag).is_file():
         raise InvalidRequestError(f"bag {args.bag}: file not found")
     robot, scene = _load(args.scene)
-    msgs = {t.name: m for t, _s, m in read_bag(args.bag)}
-    res = msgs.get("/grasp/result")
-    if res is None:
+    result = plan_from_bag({t.name: m for t, _s, m in read_bag(args.bag)})
+    if result is None:
         raise InvalidRequestError(f"bag {args.bag}: no /grasp/result message")
-    result = PlanResult(res.scene, res.object_id, res.error_code, res.message, res.stage)
-    if "/grasp/final_state" in msgs:
-        from .convert import candidate_from_msg
-
-        result.candidate = candidate_from_msg(res.contacts, res.object_id)
-        result.final_state = np.array(msgs["/grasp/final_state"].position)
-        result.approach = np.array([p.positions for p in msgs["/grasp/approach"].points])
-        result.arm_path = np.array([p.positions for p in msgs["/grasp/arm_path"].points])
     print(f"wrote {draw_plan(robot, scene, result, args.png)}")
     return EXIT_OK
 
@@ -573,19 +494,21 @@ def cmd_node(args) -> int:
     """Run one node of the graph in this process until Ctrl-C."""
     import importlib
 
+    from .graph import node_entry
+
     _load(args.scene)  # refuse a bad scene with exit 2 before starting ROS
     from .nodes import common
 
+    entry = node_entry(args.name)
     params = args.params
     if params is None:
-        default = Path(__file__).resolve().parents[1] / "config" / "nodes" / f"{args.name}.yaml"
-        params = str(default) if default.is_file() else None
+        params = str(entry.params_file) if entry.params_file.is_file() else None
     if params is not None:
         if not Path(params).is_file():
             raise InvalidRequestError(f"--params: {params} not found")
         common.ROS_ARGS[:] = ["--ros-args", "--params-file", params]
     if args.bag_dir:
-        if args.name != "grasp_planner":
+        if not entry.records_bags:
             raise InvalidRequestError("--bag-dir: only grasp_planner records bags")
         common.ROS_ARGS[:] = (common.ROS_ARGS or ["--ros-args"]) + ["-p", f"bag_dir:={Path(args.bag_dir).resolve()}"]
     importlib.import_module(f".nodes.{args.name}", __package__).main(args.scene)
@@ -593,39 +516,41 @@ def cmd_node(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .graph import NODE_NAMES
+
     p = argparse.ArgumentParser(prog="grasp", description="Task-level grasp planning for a Puma 560 with a Salisbury hand.")
     sub = p.add_subparsers(dest="command", required=True)
 
-    sp = sub.add_parser("plan", help="plan a grasp: contacts, wrist, approach, arm path; bag, JSON, picture")
-    sp.add_argument("--scene", default=str(DEFAULT_SCENE), help="scene YAML (default: %(default)s)")
-    sp.add_argument("--object", help="target object id (default: the scene's first object small enough to grasp)")
-    sp.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
-    sp.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
-    sp.add_argument("--bag", help="where to record the plan (default: bags/<scene>_<object>_<time>.mcap)")
-    sp.add_argument("--json", help="write the plan as JSON")
-    sp.add_argument("--png", help="draw the plan")
-    sp.set_defaults(func=cmd_plan)
+    plan_cmd = sub.add_parser("plan", help="plan a grasp: contacts, wrist, approach, arm path; bag, JSON, picture")
+    plan_cmd.add_argument("--scene", default=str(DEFAULT_SCENE), help="scene YAML (default: %(default)s)")
+    plan_cmd.add_argument("--object", help="target object id (default: the scene's first object small enough to grasp)")
+    plan_cmd.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
+    plan_cmd.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
+    plan_cmd.add_argument("--bag", help="where to record the plan (default: bags/<scene>_<object>_<time>.mcap)")
+    plan_cmd.add_argument("--json", help="write the plan as JSON")
+    plan_cmd.add_argument("--png", help="draw the plan")
+    plan_cmd.set_defaults(func=cmd_plan)
 
-    sc = sub.add_parser("check", help="check one configuration for limits and collisions")
-    sc.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sc.add_argument("--q", required=True, help="q1,...,q6 (hand open) or all 15 joints, rad")
-    sc.add_argument("--target", help="object whose fingertip contacts are allowed")
-    sc.set_defaults(func=cmd_check)
+    check_cmd = sub.add_parser("check", help="check one configuration for limits and collisions")
+    check_cmd.add_argument("--scene", default=str(DEFAULT_SCENE))
+    check_cmd.add_argument("--q", required=True, help="q1,...,q6 (hand open) or all 15 joints, rad")
+    check_cmd.add_argument("--target", help="object whose fingertip contacts are allowed")
+    check_cmd.set_defaults(func=cmd_check)
 
-    sv = sub.add_parser("scene", help="draw the scene and the robot to a PNG")
-    sv.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sv.add_argument("--q", help="q1,...,q6 (hand open) or all 15 joints, rad (default: the start pose)")
-    sv.add_argument("--png", required=True)
-    sv.set_defaults(func=cmd_scene)
+    scene_cmd = sub.add_parser("scene", help="draw the scene and the robot to a PNG")
+    scene_cmd.add_argument("--scene", default=str(DEFAULT_SCENE))
+    scene_cmd.add_argument("--q", help="q1,...,q6 (hand open) or all 15 joints, rad (default: the start pose)")
+    scene_cmd.add_argument("--png", required=True)
+    scene_cmd.set_defaults(func=cmd_scene)
 
     def target_job(name: str, help_text: str, json_help: str, png_help: str, func) -> None:
-        sp = sub.add_parser(name, help=help_text)
-        sp.add_argument("--scene", default=str(DEFAULT_SCENE))
-        sp.add_argument("--object", help="target object id (default: the scene's default target)")
-        sp.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
-        sp.add_argument("--json", help=json_help)
-        sp.add_argument("--png", help=png_help)
-        sp.set_defaults(func=func)
+        job = sub.add_parser(name, help=help_text)
+        job.add_argument("--scene", default=str(DEFAULT_SCENE))
+        job.add_argument("--object", help="target object id (default: the scene's default target)")
+        job.add_argument("--faces", help="face indices for left,right,thumb (default: enumerate every mapping)")
+        job.add_argument("--json", help=json_help)
+        job.add_argument("--png", help=png_help)
+        job.set_defaults(func=func)
 
     target_job("contacts", "rank stable fingertip contacts on an object (report ch. 2)",
                "write the ranked candidates as JSON", "draw the best candidate", cmd_contacts)
@@ -634,72 +559,72 @@ def build_parser() -> argparse.ArgumentParser:
     target_job("wrist", "a feasible wrist and hand configuration for the best contacts (report ch. 3)",
                "write the result as JSON", "draw the start and final configurations and the wrist by iteration", cmd_wrist)
 
-    sq = sub.add_parser("path", help="an arm path from the scene's start pose to a goal (report ch. 5)")
-    sq.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sq.add_argument("--goal", required=True, help="q1,...,q6 (hand open) or all 15 joints, rad")
-    sq.add_argument("--json", help="write the path as JSON")
-    sq.add_argument("--png", help="draw C-space slices with the path and the arm along it")
-    sq.set_defaults(func=cmd_path)
+    path_cmd = sub.add_parser("path", help="an arm path from the scene's start pose to a goal (report ch. 5)")
+    path_cmd.add_argument("--scene", default=str(DEFAULT_SCENE))
+    path_cmd.add_argument("--goal", required=True, help="q1,...,q6 (hand open) or all 15 joints, rad")
+    path_cmd.add_argument("--json", help="write the path as JSON")
+    path_cmd.add_argument("--png", help="draw C-space slices with the path and the arm along it")
+    path_cmd.set_defaults(func=cmd_path)
 
-    sd = sub.add_parser("cspace-demo", help="the two-link example of fig. 5.4 (report ch. 5)")
-    sd.add_argument("--png", help="draw the six panes of fig. 5.4")
-    sd.set_defaults(func=cmd_cspace_demo)
+    demo_cmd = sub.add_parser("cspace-demo", help="the two-link example of fig. 5.4 (report ch. 5)")
+    demo_cmd.add_argument("--png", help="draw the six panes of fig. 5.4")
+    demo_cmd.set_defaults(func=cmd_cspace_demo)
 
-    sv2 = sub.add_parser("serve", help="start the graph: every stage node and grasp_planner, until Ctrl-C")
-    sv2.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sv2.add_argument("--single-process", action="store_true", help="all nodes in one process and executor")
-    sv2.add_argument("--bag-dir", help="where grasp_planner records plans (default: bags/)")
-    sv2.set_defaults(func=cmd_serve)
+    serve_cmd = sub.add_parser("serve", help="start the graph: every stage node and grasp_planner, until Ctrl-C")
+    serve_cmd.add_argument("--scene", default=str(DEFAULT_SCENE))
+    serve_cmd.add_argument("--single-process", action="store_true", help="all nodes in one process and executor")
+    serve_cmd.add_argument("--bag-dir", help="where grasp_planner records plans (default: bags/)")
+    serve_cmd.set_defaults(func=cmd_serve)
 
-    sc2 = sub.add_parser("call", help="plan through a running graph: the /plan_grasp action (Ctrl-C cancels)")
-    sc2.add_argument("--object", help="target object id (default: the scene's default target)")
-    sc2.add_argument("--faces", help="face indices for left,right,thumb")
-    sc2.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
-    sc2.add_argument("--wait", type=float, default=30.0, help="how long to wait for the service, s")
-    sc2.add_argument("--bag", help="copy the recorded bag here")
-    sc2.add_argument("--bag-name", help="file name (*.mcap) for the bag in the planner's bag folder")
-    sc2.add_argument("--json", help="write the plan as JSON (the `grasp plan` contract)")
-    sc2.add_argument("--service", action="store_true", help="call the /plan_grasp service instead (no progress, no cancel)")
-    sc2.set_defaults(func=cmd_call)
+    call_cmd = sub.add_parser("call", help="plan through a running graph: the /plan_grasp action (Ctrl-C cancels)")
+    call_cmd.add_argument("--object", help="target object id (default: the scene's default target)")
+    call_cmd.add_argument("--faces", help="face indices for left,right,thumb")
+    call_cmd.add_argument("--budget", type=float, default=30.0, help="time budget, s (default: %(default)s)")
+    call_cmd.add_argument("--wait", type=float, default=30.0, help="how long to wait for the service, s")
+    call_cmd.add_argument("--bag", help="copy the recorded bag here")
+    call_cmd.add_argument("--bag-name", help="file name (*.mcap) for the bag in the planner's bag folder")
+    call_cmd.add_argument("--json", help="write the plan as JSON (the `grasp plan` contract)")
+    call_cmd.add_argument("--service", action="store_true", help="call the /plan_grasp service instead (no progress, no cancel)")
+    call_cmd.set_defaults(func=cmd_call)
 
-    sb = sub.add_parser("bag", help="bag tools: `grasp bag info BAG` (as ros2 bag info, with the plan's result)")
-    sbs = sb.add_subparsers(dest="bag_command", required=True)
-    sbi = sbs.add_parser("info", help="duration, start and end, each topic's type, count and QoS, the plan's result")
-    sbi.add_argument("bag")
-    sbi.set_defaults(func=cmd_bag_info)
+    bag_cmd = sub.add_parser("bag", help="bag tools: `grasp bag info BAG` (as ros2 bag info, with the plan's result)")
+    bag_sub_cmd = bag_cmd.add_subparsers(dest="bag_command", required=True)
+    bag_info_cmd = bag_sub_cmd.add_parser("info", help="duration, start and end, each topic's type, count and QoS, the plan's result")
+    bag_info_cmd.add_argument("bag")
+    bag_info_cmd.set_defaults(func=cmd_bag_info)
 
-    spa = sub.add_parser("param", help="a running node's parameters: list | get NAME | set NAME VALUE | describe [NAME]")
-    spa.add_argument("action", choices=("list", "get", "set", "describe"))
-    spa.add_argument("node", help="node name, e.g. grasp_planner")
-    spa.add_argument("name", nargs="?")
-    spa.add_argument("value", nargs="?")
-    spa.add_argument("--wait", type=float, default=10.0, help="how long to wait for the node, s")
-    spa.set_defaults(func=cmd_param)
+    param_cmd = sub.add_parser("param", help="a running node's parameters: list | get NAME | set NAME VALUE | describe [NAME]")
+    param_cmd.add_argument("action", choices=("list", "get", "set", "describe"))
+    param_cmd.add_argument("node", help="node name, e.g. grasp_planner")
+    param_cmd.add_argument("name", nargs="?")
+    param_cmd.add_argument("value", nargs="?")
+    param_cmd.add_argument("--wait", type=float, default=10.0, help="how long to wait for the node, s")
+    param_cmd.set_defaults(func=cmd_param)
 
-    sr2 = sub.add_parser("replay", help="publish a bag's messages with their recorded QoS and timing")
-    sr2.add_argument("bag")
-    sr2.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
-    sr2.add_argument("--hold", type=float, default=3.0, help="keep the latched topics up this long after, s")
-    sr2.set_defaults(func=cmd_replay)
+    replay_cmd = sub.add_parser("replay", help="publish a bag's messages with their recorded QoS and timing")
+    replay_cmd.add_argument("bag")
+    replay_cmd.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    replay_cmd.add_argument("--hold", type=float, default=3.0, help="keep the latched topics up this long after, s")
+    replay_cmd.set_defaults(func=cmd_replay)
 
-    se = sub.add_parser("execute", help="follow the plan on /grasp/* publishing /joint_states, checking every step")
-    se.add_argument("--scene", default=str(DEFAULT_SCENE))
-    se.add_argument("--rate", type=float, default=200.0, help="steps per second")
-    se.add_argument("--timeout", type=float, default=30.0, help="how long to wait for a plan, s")
-    se.set_defaults(func=cmd_execute)
+    execute_cmd = sub.add_parser("execute", help="follow the plan on /grasp/* publishing /joint_states, checking every step")
+    execute_cmd.add_argument("--scene", default=str(DEFAULT_SCENE))
+    execute_cmd.add_argument("--rate", type=float, default=200.0, help="steps per second")
+    execute_cmd.add_argument("--timeout", type=float, default=30.0, help="how long to wait for a plan, s")
+    execute_cmd.set_defaults(func=cmd_execute)
 
-    sd2 = sub.add_parser("render", help="draw a recorded plan from its bag")
-    sd2.add_argument("bag")
-    sd2.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sd2.add_argument("--png", required=True)
-    sd2.set_defaults(func=cmd_render)
+    render_cmd = sub.add_parser("render", help="draw a recorded plan from its bag")
+    render_cmd.add_argument("bag")
+    render_cmd.add_argument("--scene", default=str(DEFAULT_SCENE))
+    render_cmd.add_argument("--png", required=True)
+    render_cmd.set_defaults(func=cmd_render)
 
-    sn = sub.add_parser("node", help="run one node of the graph: " + ", ".join(NODES))
-    sn.add_argument("name", choices=NODES)
-    sn.add_argument("--scene", default=str(DEFAULT_SCENE))
-    sn.add_argument("--params", help="ROS 2 parameter file (default: config/nodes/NAME.yaml)")
-    sn.add_argument("--bag-dir", help="grasp_planner: where plans are recorded (default: bags/)")
-    sn.set_defaults(func=cmd_node)
+    node_cmd = sub.add_parser("node", help="run one node of the graph: " + ", ".join(NODE_NAMES))
+    node_cmd.add_argument("name", choices=NODE_NAMES)
+    node_cmd.add_argument("--scene", default=str(DEFAULT_SCENE))
+    node_cmd.add_argument("--params", help="ROS 2 parameter file (default: config/nodes/NAME.yaml)")
+    node_cmd.add_argument("--bag-dir", help="grasp_planner: where plans are recorded (default: bags/)")
+    node_cmd.set_defaults(func=cmd_node)
     return p
 
 
@@ -711,9 +636,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except GraspError as exc:
         print(f"grasp {args.command}: error: {exc.message}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return exit_status(exc.code)
     except KeyboardInterrupt:
-        return 130
+        return EXIT_CANCELED
 
 
 if __name__ == "__main__":

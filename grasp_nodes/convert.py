@@ -116,7 +116,7 @@ def _xyz(v) -> np.ndarray:
 
 def candidate_from_msg(m, object_id: str):
     """A core ContactCandidate from grasp_msgs/ContactCandidate; InvalidRequestError if malformed."""
-    from .core.stability.synthesizer import ContactCandidate
+    from .core.types import ContactCandidate
 
     lists = (m.faces, m.points, m.centres, m.normals, m.region_starts, m.region_ends, m.region_sizes, m.effective_friction)
     if any(len(x) != 3 for x in lists):
@@ -273,21 +273,41 @@ def plan_messages(robot, scene, result, stamp=None) -> dict:
     return msgs
 
 
-def result_from_answer(answer, result_msg):
-    """A core PlanResult from a /plan_grasp answer and the latched /grasp/result (for the
-    JSON of `grasp call`, written by the same code as `grasp plan`'s)."""
-    from .core.walk import PlanResult
+def plan_from_messages(result_msg, final_state=None, approach=None, arm_path=None):
+    """A core PlanResult rebuilt from a plan's messages: its grasp_msgs/GraspResult and, for
+    a plan that succeeded, the final JointState and the approach and arm-path
+    JointTrajectories (from a bag, the latched topics or a /plan_grasp answer).  The one
+    way back from messages to a plan: ``grasp render`` and the JSON of ``grasp call`` use it."""
+    from .core.errors import ResultCode
+    from .core.types import PlanResult
 
     def rows(traj):
-        return np.array([p.positions for p in traj.points]) if traj.points else None
+        return np.array([p.positions for p in traj.points]) if traj is not None and traj.points else None
 
-    ok = answer.error_code == 1
+    r = result_msg
+    ok = r.error_code == ResultCode.SUCCESS and final_state is not None and len(final_state.position) > 0
     return PlanResult(
-        result_msg.scene, result_msg.object_id, answer.error_code, answer.message, answer.stage,
-        dict(zip(answer.stage_names, answer.stage_times)),
-        candidate_from_msg(result_msg.contacts, result_msg.object_id) if ok else None,
-        np.array(answer.final_state.position) if ok else None, rows(answer.approach), rows(answer.arm_path),
-        [rejection_from_msg(r) for r in answer.rejections])
+        r.scene, r.object_id, int(r.error_code), r.message, r.stage, dict(zip(r.stage_names, r.stage_times)),
+        candidate_from_msg(r.contacts, r.object_id) if ok else None,
+        np.array(final_state.position) if ok else None, rows(approach) if ok else None, rows(arm_path) if ok else None,
+        [rejection_from_msg(m) for m in r.rejections])
+
+
+def plan_from_bag(messages: dict):
+    """A core PlanResult from a bag's messages ({topic name: message}); None without a /grasp/result."""
+    from . import interfaces as ifc
+
+    res = messages.get(ifc.RESULT.name)
+    if res is None:
+        return None
+    return plan_from_messages(res, messages.get(ifc.FINAL_STATE.name), messages.get(ifc.APPROACH.name),
+                              messages.get(ifc.ARM_PATH.name))
+
+
+def result_from_answer(answer, result_msg):
+    """A core PlanResult from a /plan_grasp answer (action result or service response) and
+    the latched /grasp/result of the same plan."""
+    return plan_from_messages(result_msg, answer.final_state, answer.approach, answer.arm_path)
 
 
 def rejection_msg(r):
@@ -300,6 +320,6 @@ def rejection_msg(r):
 
 def rejection_from_msg(m):
     """A core Rejection from grasp_msgs/StageRejection."""
-    from .core.errors import Rejection
+    from .core.types import Rejection
 
     return Rejection(m.stage, int(m.code), m.reason, int(m.candidate), m.realisation)

@@ -23,6 +23,7 @@ endforeach()
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContactCandidate.msg"
   "msg/GraspResult.msg"
+  "msg/ResultCode.msg"
   "msg/StageRejection.msg"
   "srv/CheckState.srv"
   "srv/PlanApproach.srv"

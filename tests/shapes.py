@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_nodes.core.polyhedron import Polyhedron
+from grasp_nodes.core.polyhedron import Polyhedron, PolyhedronError
 from grasp_nodes.core.world import Scene, SceneObject
 
 
@@ -21,7 +21,7 @@ def prism(outline_xz, length: float) -> Polyhedron:
     poly = None
     try:
         poly = Polyhedron(np.array(front + back), faces)
-    except ValueError:
+    except PolyhedronError:
         faces = [f[::-1] for f in faces]
         poly = Polyhedron(np.array(front + back), faces)
     return poly

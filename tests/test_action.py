@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from conftest import REPO, grasp_cmd, plan_request, start_graph
+from conftest import REPO, grasp_cmd, start_graph
 from test_plan_cli import _read_bag
 
 from grasp_nodes import interfaces as ifc
@@ -57,22 +57,31 @@ def test_action_feedback_and_result_equal_the_service(graph, tmp_path):
     bags = tmp_path / "bags"
     bags.mkdir()
     procs, cli = start_graph(graph, tmp_path, bag_dir=str(bags))
-    g = graph.client
-    caller = ActionCaller(g)
-    feedback: list = []
-    handle = caller.send(feedback, object_id="block_a", time_budget=60.0)
-    got = handle.get_result_async()
-    assert caller.spin_until(got.done, 70.0)
     from action_msgs.msg import GoalStatus
 
-    assert got.result().status == GoalStatus.STATUS_SUCCEEDED
-    result = got.result().result
+    from grasp_nodes.client import GraspClient
+
+    g = graph.client
+    client = GraspClient(g.node, spin=lambda t: g.executor.spin_once(timeout_sec=t))
+    assert client.wait_until_ready(60.0) and client.wait_until_ready(60.0, service=True)
+
+    class Feedback(list):  # the client's progress hook, recording every feedback message
+        def show(self, fb):
+            self.append((time.monotonic(), fb))
+
+        def end(self):
+            pass
+
+    feedback = Feedback()
+    result = client.plan("block_a", budget=60.0, progress=feedback)
+    assert client.last_status == GoalStatus.STATUS_SUCCEEDED
     assert result.error_code == 1, result.message
     assert {fb.stage for _, fb in feedback} == {"contacts", "wrist", "approach", "path"}
     assert all(b.elapsed >= a.elapsed for (_, a), (_, b) in zip(feedback, feedback[1:]))
     assert max(fb.candidates for _, fb in feedback) >= 1
-    ans = g.call(cli, plan_request(object_id="block_a", time_budget=60.0), timeout=70.0)
+    ans = client.plan_by_service("block_a", budget=60.0)
     _same_answer(result, ans)
+    assert client.latched_result(ans).error_code == 1  # the latched /grasp/result of that plan came
     assert set(_read_bag(Path(result.bag_path))) == {t.name for t in ifc.PLAN_TOPICS}
 
     # grasp param over the planner's standard parameter services
@@ -93,7 +102,7 @@ def test_action_feedback_and_result_equal_the_service(graph, tmp_path):
 
 def test_cancel_mid_plan_and_ctrl_c_of_grasp_call(graph, tmp_path, ros_env):
     """A goal on a long plan (a caged cube: every way dies in the push-out, 60 s budget)
-    cancelled mid-walk ends CANCELED naming its stage, soon after the step that was running;
+    cancelled mid-walk ends ResultCode.CANCELED naming its stage, soon after the step that was running;
     a second goal queues behind it (one slot) and, cancelled while waiting, ends at once;
     the planner serves the next goal; `grasp call` under SIGINT exits 130 after the planner
     confirms, and the planner logs the cancel.  Every bag in the folder reads whole."""
@@ -136,7 +145,7 @@ def test_cancel_mid_plan_and_ctrl_c_of_grasp_call(graph, tmp_path, ros_env):
     assert t_done - max(t_cancel, last_fb) < 1.0, (t_done - t_cancel, t_done - last_fb)
     assert res.bag_path == "" and not list(bags.glob("*.mcap"))  # a cancelled goal records no bag
 
-    # the next goal is served (a short budget: it ends TIMED_OUT, with its bag)
+    # the next goal is served (a short budget: it ends ResultCode.TIMED_OUT, with its bag)
     nxt: list = []
     h2 = caller.send(nxt, object_id="cube", time_budget=2.0)
     got2 = h2.get_result_async()

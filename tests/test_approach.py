@@ -14,13 +14,14 @@ from grasp_nodes.core.approach import plan_approach
 from grasp_nodes.core.approach.direction import DirectionSearch, wrist_frame
 from grasp_nodes.core.approach.path import open_around
 from grasp_nodes.core.collision import CollisionChecker
-from grasp_nodes.core.errors import Reject, Rejection
+from grasp_nodes.core.errors import ResultCode
 from grasp_nodes.core.feasibility import feasible_grasp, wrist_stage
 from grasp_nodes.core.feasibility.ideal import HandGeometry, uncrossed
 from grasp_nodes.core.geometry import transform
 from grasp_nodes.core.polyhedron import Polyhedron
 from grasp_nodes.core.stability import synthesize
 from grasp_nodes.core.stability.synthesizer import contacts_in_plane
+from grasp_nodes.core.types import Rejection
 from grasp_nodes.core.world import Scene, SceneObject, load_scene
 
 
@@ -109,7 +110,7 @@ def test_example_2_thumb_opens_around_the_stem(robot, stem, opens):
         assert out.opening[:, 2].max() > stem  # the thumb opened past the stem
         assert np.allclose(out.q[-1], g.q)
     else:
-        assert isinstance(out, Rejection) and out.code == Reject.FINGER_CANNOT_OPEN
+        assert isinstance(out, Rejection) and out.code == ResultCode.FINGER_CANNOT_OPEN
 
 
 def test_default_scene_approach_is_free_and_ends_on_the_contacts(robot, default_scene, rng):
@@ -150,7 +151,7 @@ def test_example_1_local_control_moves_the_wrist_off_the_block(robot, rng):
     assert w.grasp is not None
     rigid = plan_approach(robot, scene, checker, "target", w.grasp.q, w.grasp.candidate,
                           ApproachConfig(push=PushConfig(max_iterations=0)))
-    assert isinstance(rigid, Rejection) and rigid.code == Reject.APPROACH_COLLIDES  # without local control it hits the block
+    assert isinstance(rigid, Rejection) and rigid.code == ResultCode.APPROACH_COLLIDES  # without local control it hits the block
     out = plan_approach(robot, scene, checker, "target", w.grasp.q, w.grasp.candidate)
     assert not isinstance(out, Rejection), out
     assert out.pushes.sum() > 0

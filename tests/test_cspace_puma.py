@@ -10,8 +10,9 @@ from independent import link_origins, links_inside_objects
 
 from grasp_nodes.core.collision import CollisionChecker
 from grasp_nodes.core.cspace.exact import PayloadChecker
-from grasp_nodes.core.cspace.planner import PathError, piece_is_free, plan_arm_path
+from grasp_nodes.core.cspace.planner import piece_is_free, plan_arm_path
 from grasp_nodes.core.cspace.puma_map import load_or_build
+from grasp_nodes.core.errors import PathError
 from grasp_nodes.core.geometry import rot_x, transform
 from grasp_nodes.core.world import load_scene
 

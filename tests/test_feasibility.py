@@ -11,7 +11,7 @@ from conftest import REPO
 from independent import surface_points
 
 from grasp_nodes.core.collision import CollisionChecker
-from grasp_nodes.core.errors import Reject
+from grasp_nodes.core.errors import ResultCode
 from grasp_nodes.core.feasibility import PushConfig, WristGrasp, feasible_grasp, push_out, wrist_stage
 from grasp_nodes.core.feasibility.ideal import HandGeometry, ik_for_palm, starting_palm_pose, uncrossed
 from grasp_nodes.core.feasibility.pushout import fingertip_centres, step
@@ -97,7 +97,7 @@ def test_default_scene_stage_returns_a_checked_grasp(robot, urdf, default_scene,
     assert result.grasp is not None
     # Every way tried before the grasp says why it failed, with a code.  (Ways of later
     # candidates may come first: the walk is best-first over all of them.)
-    assert all(0 <= r.candidate < len(contacts.candidates) and r.reason and r.code in Reject.names()
+    assert all(0 <= r.candidate < len(contacts.candidates) and r.reason and r.code in ResultCode.names()
                for r in result.rejections)
     independent_check(urdf, default_scene, result.grasp.q, "block_a", result.grasp.candidate.centres, rng)
 
@@ -124,7 +124,7 @@ def test_target_out_of_reach_is_rejected(tmp_path, robot):
     contacts = synthesize(scene, "target", robot.fingertip_radius)
     result = wrist_stage(robot, scene, "target", contacts.candidates)
     assert result.grasp is None and result.rejections
-    assert all(r.code == Reject.OUT_OF_REACH for r in result.rejections)
+    assert all(r.code == ResultCode.OUT_OF_REACH for r in result.rejections)
 
 
 def test_candidate_that_only_fits_past_a_joint_limit(robot, default_scene):
@@ -134,7 +134,7 @@ def test_candidate_that_only_fits_past_a_joint_limit(robot, default_scene):
 
     contacts = synthesize(default_scene, "block_a", robot.fingertip_radius)
     result = wrist_stage(robot, default_scene, "block_a", contacts.candidates)
-    limited = [r for r in result.rejections if r.code == Reject.NO_IK and r.realisation == "the ideal grasp"]
+    limited = [r for r in result.rejections if r.code == ResultCode.NO_IK and r.realisation == "the ideal grasp"]
     assert limited
     cand = uncrossed(contacts.candidates[limited[0].candidate], HandGeometry.of(robot))
     T0, _ = starting_palm_pose(cand, HandGeometry.of(robot))
@@ -162,8 +162,8 @@ def test_enclosed_object_ends_in_rejection(tmp_path, robot):
     # Every candidate is tried; each is given up after its ways fail the push-out a few times.
     assert result.grasp is None and {r.candidate for r in result.rejections} == set(range(min(6, len(contacts.candidates))))
     for r in result.rejections:
-        assert r.reason and r.code in Reject.names()  # every way says why
-    assert {r.code for r in result.rejections} & {Reject.STILL_COLLIDING, Reject.PRUNED, Reject.NO_IK}
+        assert r.reason and r.code in ResultCode.names()  # every way says why
+    assert {r.code for r in result.rejections} & {ResultCode.STILL_COLLIDING, ResultCode.PRUNED, ResultCode.NO_IK}
 
 
 def test_pruning_when_the_object_is_taller_than_the_fingers(tmp_path, robot):

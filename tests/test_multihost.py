@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from conftest import REPO, grasp_cmd
 
-from grasp_nodes.processes import stop_all
+from grasp_nodes.graph import stop_all
 
 pytestmark = pytest.mark.slow
 

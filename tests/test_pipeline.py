@@ -8,10 +8,11 @@ from conftest import REPO, write_scene
 from grasp_nodes.core.approach import plan_approach
 from grasp_nodes.core.collision import CollisionChecker
 from grasp_nodes.core.cspace.puma_map import load_or_build
-from grasp_nodes.core.errors import Reject, Rejection
+from grasp_nodes.core.errors import ResultCode
 from grasp_nodes.core.feasibility import feasible_grasp
-from grasp_nodes.core.pipeline import SUCCESS, plan_grasp
+from grasp_nodes.core.pipeline import plan_grasp
 from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.types import Rejection
 from grasp_nodes.core.world import load_scene
 
 FAR = """
@@ -46,20 +47,20 @@ def test_an_unapproachable_first_candidate_sends_the_walk_on(tmp_path, robot):
     assert unapproachable is not None and good is not None
     cmap = load_or_build(robot, REPO / "build" / "cache")
     result = plan_grasp(robot, scene, cmap, "target", candidates=[unapproachable, good], checker=checker)
-    assert result.code == SUCCESS
+    assert result.code == ResultCode.SUCCESS
     # The first candidate's single placement has no approach; the walk either tried it and
     # went on, or scored it behind the other (its wrist centre is near the workspace's edge,
     # a margin in the score).  Either way the plan's approach exists and every way tried
     # says why it failed, by code.
     if result.index == 0:
         assert result.realisation != "the ideal grasp"
-    assert all(r.code in Reject.names() and r.reason for r in result.rejections)
+    assert all(r.code in ResultCode.names() and r.reason for r in result.rejections)
     assert np.allclose(result.approach[-1], result.final_state) and np.allclose(result.arm_path[-1], result.approach[0])
 
 
 def test_default_scene_rejections_name_their_stage(robot, default_scene):
     cmap = load_or_build(robot, REPO / "build" / "cache")
     result = plan_grasp(robot, default_scene, cmap)
-    assert result.code == SUCCESS and result.object_id == "block_a"
+    assert result.code == ResultCode.SUCCESS and result.object_id == "block_a"
     assert result.rejections and all(r.stage in ("wrist", "approach", "path") and r.reason for r in result.rejections)
     assert set(result.timings) == {"contacts", "wrist", "approach", "path", "total"}

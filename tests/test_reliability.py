@@ -21,7 +21,7 @@ from conftest import REPO, NodeProcess, grasp_cmd, plan_request, planner_params,
 from test_plan_cli import _read_bag
 
 from grasp_nodes import interfaces as ifc
-from grasp_nodes.core.errors import Reject
+from grasp_nodes.core.errors import ResultCode
 from grasp_nodes.core.geometry import rot_x, transform
 
 
@@ -76,9 +76,9 @@ def test_bad_requests_get_one_clear_error_and_the_graph_keeps_serving(graph, tmp
     into_table = robot.full_q(robot.arm_ik(transform(rot_x(np.pi), [0.6, -0.3, 0.375]))[0])
     for s, q, code, failure, words in [
         (nan_start, goal, -4, "", "non-finite"),
-        (past_limit, goal, Reject.PATH_START, "start", "joint limits"),
-        (into_table, goal, Reject.PATH_START, "start", "in collision"),
-        (start, into_table, Reject.PATH_GOAL, "goal", "in collision"),
+        (past_limit, goal, ResultCode.PATH_START, "start", "joint limits"),
+        (into_table, goal, ResultCode.PATH_START, "start", "in collision"),
+        (start, into_table, ResultCode.PATH_GOAL, "goal", "in collision"),
     ]:
         ans = g.call(path_cli, P.Request(start=joint_state_from_q(s, names), goal=joint_state_from_q(q, names)))
         assert ans.error_code == code and ans.failure == failure and words in ans.message, (ans.failure, ans.message)
@@ -123,7 +123,7 @@ def test_graph_and_process_agree_where_the_best_candidate_is_rejected(graph, tmp
     edge = _same_plans(tmp_path, ros_env, scene, "edge", 1)
     assert edge["code"] == 1 and edge["rejections"]
     prism = _same_plans(tmp_path, ros_env, scene, "prism", 1)
-    expensive = {Reject.STILL_COLLIDING, Reject.TIPS_OFF, Reject.FINAL_COLLISION, Reject.JOINT_LIMITS}
+    expensive = {ResultCode.STILL_COLLIDING, ResultCode.TIPS_OFF, ResultCode.FINAL_COLLISION, ResultCode.JOINT_LIMITS}
     assert prism["code"] == 1 and any(r["candidate"] == 0 and (r["code"] in expensive or r["stage"] in ("approach", "path"))
                                       for r in prism["rejections"])
 

@@ -12,12 +12,13 @@ from independent import links_inside_objects
 
 from grasp_nodes.core.collision import CollisionChecker
 from grasp_nodes.core.cspace.puma_map import load_or_build
-from grasp_nodes.core.errors import Reject, Rejection
+from grasp_nodes.core.errors import ResultCode
 from grasp_nodes.core.feasibility import feasible_grasp
 from grasp_nodes.core.feasibility.ideal import HandGeometry
 from grasp_nodes.core.feasibility.realise import Holder, finger_orders
-from grasp_nodes.core.pipeline import SUCCESS, plan_grasp
+from grasp_nodes.core.pipeline import plan_grasp
 from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.types import Rejection
 from grasp_nodes.core.walk import InProcessStages, walk
 from grasp_nodes.core.world import load_scene
 
@@ -46,14 +47,14 @@ def test_a_later_way_of_holding_the_best_contacts_succeeds(robot, cmap, rng):
     best = synthesize(scene, "target", robot.fingertip_radius).candidates[0]
     # The report's single placement of the best contacts: no arm IK within the limits.
     first = feasible_grasp(robot, scene, checker, "target", best)
-    assert isinstance(first, Rejection) and first.code == Reject.NO_IK
+    assert isinstance(first, Rejection) and first.code == ResultCode.NO_IK
     T_base_palm = np.linalg.inv(scene.T_world_base) @ _ideal_palm(robot, best)
     assert robot.arm_ik(T_base_palm) == []  # checked again by the closed-form IK itself
     result = plan_grasp(robot, scene, cmap, "target", checker=checker)
-    assert result.code == SUCCESS and result.index == 0, result.message
+    assert result.code == ResultCode.SUCCESS and result.index == 0, result.message
     assert result.realisation != "the ideal grasp"
     ideal = [r for r in result.rejections if r.candidate == 0 and r.realisation == "the ideal grasp"]
-    assert ideal and ideal[0].code == Reject.NO_IK
+    assert ideal and ideal[0].code == ResultCode.NO_IK
     _check_plan(robot, scene, result, rng)
     # The contacts held are the best candidate's faces, in a turned plane or another finger order.
     assert sorted(result.candidate.faces) == sorted(best.faces)
@@ -75,7 +76,7 @@ class _FirstApproachFails(InProcessStages):
     def approach(self, target, grasp, deadline):
         self.calls += 1
         if self.calls == 1:
-            return Rejection("approach", Reject.APPROACH_COLLIDES, "injected by the test")
+            return Rejection("approach", ResultCode.APPROACH_COLLIDES, "injected by the test")
         return super().approach(target, grasp, deadline)
 
 
@@ -85,9 +86,9 @@ def test_a_rejected_approach_sends_the_walk_on(robot, cmap, default_scene, rng):
     checker = CollisionChecker(robot, default_scene)
     stages = _FirstApproachFails(robot, default_scene, checker, ArmPlanner(robot, default_scene, cmap, checker))
     result = walk(stages, robot, default_scene, checker, "block_a")
-    assert result.code == SUCCESS
+    assert result.code == ResultCode.SUCCESS
     injected = [r for r in result.rejections if r.reason == "injected by the test"]
-    assert len(injected) == 1 and injected[0].stage == "approach" and injected[0].code == Reject.APPROACH_COLLIDES
+    assert len(injected) == 1 and injected[0].stage == "approach" and injected[0].code == ResultCode.APPROACH_COLLIDES
     assert result.tried >= 2
     _check_plan(robot, default_scene, result, rng)
 
@@ -103,13 +104,13 @@ def test_rejections_are_typed(robot, cmap, tmp_path):
 """)
     scene = load_scene(far, robot.lower, robot.upper)
     result = plan_grasp(robot, scene, cmap, "target")
-    assert result.code != SUCCESS and result.stage == "wrist"
-    assert [(r.stage, r.code, r.candidate) for r in result.rejections] == [("wrist", Reject.OUT_OF_REACH, -1)]
+    assert result.code != ResultCode.SUCCESS and result.stage == "wrist"
+    assert [(r.stage, r.code, r.candidate) for r in result.rejections] == [("wrist", ResultCode.OUT_OF_REACH, -1)]
     # Every code has a name, and grasp_msgs declares the same numbers.
-    from grasp_msgs.msg import StageRejection
+    from grasp_msgs.msg import ResultCode as ResultCodeMsg
 
-    for code, name in Reject.names().items():
-        assert getattr(StageRejection, name) == code
+    for code, name in ResultCode.names().items():
+        assert getattr(ResultCodeMsg, name) == code
 
 
 def test_realisations_cover_the_ways_to_hold(robot, default_scene):
@@ -141,7 +142,7 @@ def test_same_request_same_plan_with_given_candidates(robot, cmap, default_scene
     # The walk is deterministic: the same request twice gives the same plan.
     a = plan_grasp(robot, default_scene, cmap)
     b = plan_grasp(robot, default_scene, cmap)
-    assert a.code == b.code == SUCCESS and a.index == b.index and a.realisation == b.realisation
+    assert a.code == b.code == ResultCode.SUCCESS and a.index == b.index and a.realisation == b.realisation
     assert np.array_equal(a.final_state, b.final_state) and np.array_equal(a.arm_path, b.arm_path)
     assert [dataclasses.astuple(r) for r in a.rejections] == [dataclasses.astuple(r) for r in b.rejections]
 
@@ -177,8 +178,8 @@ def test_just_beyond_reach_is_answered_quickly_by_candidate(robot, cmap, tmp_pat
     scene = load_scene(path, robot.lower, robot.upper)
     result = plan_grasp(robot, scene, cmap, "target")
     # No way reaches the wrist stage: each is refused by a cheap test, most candidates whole.
-    assert result.code != SUCCESS and result.tried == 0
-    cheap = {Reject.OUT_OF_REACH, Reject.NO_IK, Reject.NO_HAND_IK, Reject.NO_CONTACTS, Reject.PRUNED}
+    assert result.code != ResultCode.SUCCESS and result.tried == 0
+    cheap = {ResultCode.OUT_OF_REACH, ResultCode.NO_IK, ResultCode.NO_HAND_IK, ResultCode.NO_CONTACTS, ResultCode.PRUNED}
     assert result.rejections and all(r.code in cheap for r in result.rejections)
     whole = {r.candidate for r in result.rejections if r.realisation == "every way"}
     assert len(whole) > len({r.candidate for r in result.rejections}) / 2
@@ -187,11 +188,11 @@ def test_just_beyond_reach_is_answered_quickly_by_candidate(robot, cmap, tmp_pat
 def test_cancel_stops_the_walk_at_the_end_of_the_step_it_came_in(robot, cmap):
     """A cancel asked for in the middle of a long walk (a cube caged by posts: every way dies
     in the push-out) stops it within 100 ms of the end of the step that was running, with
-    code CANCELED and the stage it was in; the events came for every step before."""
+    code ResultCode.CANCELED and the stage it was in; the events came for every step before."""
     import time
 
     from grasp_nodes.core.cspace.planner import ArmPlanner
-    from grasp_nodes.core.walk import CANCELED, STAGES
+    from grasp_nodes.core.types import STAGES
 
     scene = load_scene(REPO / "tests" / "scenes" / "cage.yaml", robot.lower, robot.upper)
     checker = CollisionChecker(robot, scene)
@@ -205,7 +206,7 @@ def test_cancel_stops_the_walk_at_the_end_of_the_step_it_came_in(robot, cmap):
 
     result = walk(stages, robot, scene, checker, "cube", budget=60.0, events=events, cancelled=lambda: bool(asked))
     t_end = time.monotonic()
-    assert result.code == CANCELED and result.stage in STAGES and "cancelled" in result.message
+    assert result.code == ResultCode.CANCELED and result.stage in STAGES and "cancelled" in result.message
     assert result.timings["total"] < 30.0  # well before the budget
     step_end = seen[-1][0]  # the step running when the cancel came reported its end last
     assert step_end >= asked[0] and t_end - step_end < 0.1

@@ -20,7 +20,7 @@ cmake -S "$ROOT/msgs" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF
   || { tail -40 "$BUILD/cmake.log"; exit 1; }
 cmake --build "$BUILD" -j2 > "$BUILD/build.log" 2>&1 || { tail -40 "$BUILD/build.log"; exit 1; }
 cmake --install "$BUILD" > "$BUILD/install.log" 2>&1 || { tail -40 "$BUILD/install.log"; exit 1; }
-"$VENV/bin/python" -c "from grasp_msgs.srv import PlanGrasp, CheckState; from grasp_msgs.msg import StageRejection; from grasp_msgs.action import PlanGrasp" \
+"$VENV/bin/python" -c "from grasp_msgs.srv import PlanGrasp, CheckState; from grasp_msgs.msg import StageRejection, ResultCode; from grasp_msgs.action import PlanGrasp" \
   || { echo "grasp_msgs built but does not import"; exit 1; }
 touch "$STAMP"
 echo "grasp_msgs installed"

@@ -14,8 +14,8 @@ from .cspace.puma_map import CSpaceMap
 from .errors import GraspError, InvalidRequestError
 from .robot import RobotModel
 from .selection import default_target
-from .stability.synthesizer import ContactCandidate
-from .walk import INVALID_REQUEST, PLANNING_FAILED, STAGES, SUCCESS, TIMED_OUT, InProcessStages, PlanResult, WalkLimits, walk
+from .types import ContactCandidate, PlanResult
+from .walk import InProcessStages, WalkLimits, walk
 from .world import Scene
 
 
@@ -93,5 +93,4 @@ def check_request(robot: RobotModel, scene: Scene, object_id: str | None, faces)
     return target
 
 
-__all__ = ["PlanResult", "plan_grasp", "result_to_json", "check_request", "check_start",
-           "GraspError", "SUCCESS", "PLANNING_FAILED", "INVALID_REQUEST", "TIMED_OUT", "STAGES"]
+__all__ = ["PlanResult", "plan_grasp", "result_to_json", "check_request", "check_start", "GraspError"]

@@ -13,9 +13,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import GraspError, ResultCode
 
-class PolyhedronError(ValueError):
+
+class PolyhedronError(GraspError):
     """Raised with a message naming the offending face or edge; the loader adds file/object."""
+
+    code = ResultCode.INVALID_SCENE
 
     def __init__(self, message: str, field: str):
         super().__init__(message)

@@ -23,20 +23,18 @@ import dataclasses
 import heapq
 import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from .collision import CollisionChecker
-from .errors import GraspError, Reject, Rejection
+from .errors import GraspError, PathError, ResultCode, StageTimeout
 from .feasibility.realise import W_FAILED, W_RANK, Holder, Realisation, reach_bounds
+from .params import param
 from .robot import RobotModel
-from .stability.synthesizer import ContactCandidate
+from .types import ContactCandidate, PlanResult, Rejection
 from .world import Scene
-
-SUCCESS, PLANNING_FAILED, INVALID_REQUEST, TIMED_OUT, CANCELED = 1, -1, -4, -6, -8
-STAGES = ("contacts", "wrist", "approach", "path")
 
 
 @dataclass(frozen=True)
@@ -62,21 +60,20 @@ class Cancelled(Exception):
         self.stage = stage
 
 
-class StageTimeout(GraspError):
-    """A stage did not answer within the request's budget (or is not there): the walk stops."""
-
-    code = TIMED_OUT
-
-    def __init__(self, stage: str, message: str):
-        super().__init__(message)
-        self.stage = stage
-
-
 @dataclass
 class JointPath:
     """A joint-space path ``q`` (N, 15), rad: what the walk needs of an approach or arm path."""
 
     q: np.ndarray
+
+
+@dataclass
+class PlannerConfig:
+    """Tunables of the grasp planner that runs the walk through the graph (SI units)."""
+
+    default_budget: float = param(30.0, "time budget of a request that gives none, s", 0.1, 600.0)
+    stage_timeout: float = param(20.0, "longest wait for one stage call, s", 0.1, 600.0)
+    max_in_flight: int = param(3, "requests planned at once (read at start)", 1, 16, read_only=True)
 
 
 @dataclass
@@ -88,33 +85,6 @@ class WalkLimits:
     first: int = 24
     most: int = 192
     tries: int = 6
-
-
-@dataclass
-class PlanResult:
-    """The outcome of one request: the plan (``candidate``, ``final_state`` (15,),
-    ``approach`` (N, 15), ``arm_path`` (M, 15), rad) or the failure (``code``, ``stage``,
-    ``message``), with every rejection on the way and the seconds spent per stage."""
-
-    scene: str
-    object_id: str
-    code: int
-    message: str
-    stage: str = ""
-    timings: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in (*STAGES, "total")})
-    candidate: ContactCandidate | None = None
-    final_state: np.ndarray | None = None
-    approach: np.ndarray | None = None
-    arm_path: np.ndarray | None = None
-    rejections: list[Rejection] = field(default_factory=list)
-    grasp: object | None = None  # the wrist stage's WristGrasp (in process) of the plan
-    index: int = -1  # the candidate's rank
-    realisation: str = ""  # how the plan holds it
-    tried: int = 0  # realisations that reached the wrist stage
-
-    @property
-    def ok(self) -> bool:
-        return self.code == SUCCESS
 
 
 class Stages(Protocol):
@@ -133,10 +103,6 @@ class Stages(Protocol):
         ...
 
 
-PATH_CODES = {"start": Reject.PATH_START, "no_path": Reject.PATH_START, "goal": Reject.PATH_GOAL,
-              "unreachable": Reject.PATH_NOT_CONNECTED, "verification": Reject.PATH_VERIFICATION}
-
-
 class InProcessStages:
     """The stages as core calls in this process (``grasp plan``, tests, benchmarks)."""
 
@@ -151,7 +117,7 @@ class InProcessStages:
         cfg = dataclasses.replace(self.synthesis or SynthesisConfig(), max_candidates=max_candidates)
         res = synthesize(self.scene, target, self.robot.fingertip_radius, faces, cfg,
                          deadline=time.perf_counter() + (deadline - time.monotonic()))
-        return res.candidates or Rejection("contacts", Reject.NO_CONTACTS, res.reason or "no stable contacts")
+        return res.candidates or Rejection("contacts", ResultCode.NO_CONTACTS, res.reason or "no stable contacts")
 
     def wrist(self, target, realisation, deadline):
         from .feasibility import feasible_grasp
@@ -165,12 +131,10 @@ class InProcessStages:
         return plan_approach(self.robot, self.scene, self.checker, target, grasp.q, grasp.candidate, self.approach_config)
 
     def path(self, q_start, q_goal, deadline):
-        from .cspace.planner import PathError
-
         try:
             return self.arm_planner.plan(q_start, q_goal)
         except PathError as exc:
-            return Rejection("path", PATH_CODES.get(exc.which, Reject.PATH_NOT_CONNECTED), f"{exc.which}: {exc.message}")
+            return Rejection("path", exc.code, f"{exc.which}: {exc.message}")
 
 
 def out_of_reach(robot: RobotModel, scene: Scene, target: str) -> Rejection | None:
@@ -183,7 +147,7 @@ def out_of_reach(robot: RobotModel, scene: Scene, target: str) -> Rejection | No
     V_base = (np.linalg.inv(scene.T_world_base) @ np.c_[V, np.ones(len(V))].T).T[:, :3]
     nearest = float(np.linalg.norm(V_base - shoulder, axis=1).min())
     if nearest > arm + hand:
-        return Rejection("wrist", Reject.OUT_OF_REACH,
+        return Rejection("wrist", ResultCode.OUT_OF_REACH,
                          f"'{target}' is out of reach: its nearest point is {nearest:.2f} m from the shoulder; the arm "
                          f"reaches {arm:.2f} m and the hand {hand:.2f} m beyond")
     return None
@@ -201,13 +165,13 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
 
     ``events`` is called with a :class:`WalkEvent` as each stage is entered and left (a
     ROS action's feedback); ``cancelled()`` is asked before every step, and once it is
-    true the walk stops there with code CANCELED and the stage it was in.
+    true the walk stops there with code ResultCode.CANCELED and the stage it was in.
     """
     t0 = time.monotonic()
     deadline = t0 + budget
     say = progress or (lambda s: None)
     lim = limits or WalkLimits()
-    result = PlanResult(scene.name, target, PLANNING_FAILED, "")
+    result = PlanResult(scene.name, target, ResultCode.PLANNING_FAILED, "")
     timings = result.timings
     current = {"stage": "contacts", "candidate": -1, "pool": 0}
 
@@ -273,7 +237,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
         q_start = robot.full_q(scene.start_arm)
         while heap:
             if time.monotonic() > deadline:
-                result.code, result.stage = TIMED_OUT, result.stage or "wrist"
+                result.code, result.stage = ResultCode.TIMED_OUT, result.stage or "wrist"
                 result.message = (f"time budget of {budget:g} s spent after {result.tried} realisations of "
                                   f"{len(pool)} candidates; last: {result.message}")
                 return _finish(result, t0)
@@ -316,7 +280,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 try:
                     made = timed("wrist", holder.realise, pool[k], spec, W_RANK * k)
                 except INTERNAL_ERRORS as exc:
-                    made = Rejection("wrist", Reject.INTERNAL, f"internal error: {type(exc).__name__}: {exc}")
+                    made = Rejection("wrist", ResultCode.INTERNAL, f"internal error: {type(exc).__name__}: {exc}")
                 if isinstance(made, Rejection):
                     reject(made, k, made.realisation or spec.label())
                 elif made is not None:
@@ -356,7 +320,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 continue
             except INTERNAL_ERRORS as exc:
                 # A numerical failure on one candidate's geometry rejects that realisation only.
-                reject(Rejection(stage, Reject.INTERNAL, f"internal error: {type(exc).__name__}: {exc}"), k, real.label, True)
+                reject(Rejection(stage, ResultCode.INTERNAL, f"internal error: {type(exc).__name__}: {exc}"), k, real.label, True)
                 continue
             result.grasp, result.index, result.realisation = grasp, k, real.label
             result.candidate, result.final_state = grasp.candidate, grasp.q
@@ -370,14 +334,14 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                                   f"the wrist stage); last: {result.message}")
             return _finish(result, t0)
     except StageTimeout as exc:
-        result.code, result.stage, result.message = TIMED_OUT, exc.stage, exc.message
+        result.code, result.stage, result.message = ResultCode.TIMED_OUT, exc.stage, exc.message
         return _finish(result, t0)
     except Cancelled as exc:
-        result.code, result.stage = CANCELED, exc.stage
+        result.code, result.stage = ResultCode.CANCELED, exc.stage
         result.message = (f"cancelled in the {exc.stage} stage after {result.tried} realisations of "
                           f"{current['pool']} candidates")
         return _finish(result, t0)
-    result.code, result.stage = SUCCESS, ""
+    result.code, result.stage = ResultCode.SUCCESS, ""
     result.message = f"grasp of '{target}' with candidate {result.index} ({result.realisation})"
     return _finish(result, t0)
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .errors import SceneError
+from .errors import InvalidRequestError, SceneError
 from .geometry import transform_from_xyz_rpy
 from .polyhedron import Polyhedron, PolyhedronError
 
@@ -60,11 +60,11 @@ class Scene:
     objects: list[SceneObject]
 
     def object(self, object_id: str) -> SceneObject:
-        """The object with this id; KeyError names the ids that exist."""
+        """The object with this id; InvalidRequestError names the ids that exist."""
         for o in self.objects:
             if o.id == object_id:
                 return o
-        raise KeyError(f"no object '{object_id}' in scene '{self.name}' (objects: {', '.join(o.id for o in self.objects)})")
+        raise InvalidRequestError(f"no object '{object_id}' in scene '{self.name}' (objects: {', '.join(o.id for o in self.objects)})")
 
     @property
     def object_ids(self) -> list[str]:

@@ -1,58 +1,59 @@
 """cspace_planner node: the global arm path (report ch. 5) (layer: ROS).
 
-A lifecycle node: configure loads the robot, the scene and the precomputed map (built
-and cached on first use); activate offers /cspace_planner/plan
-(grasp_msgs/srv/PlanArmPath) and latches the last path on /cspace_planner/path.
+A lifecycle node.  Configure loads the robot, the scene and the precomputed map (built and
+cached on first use unless ``build_map`` is false) and fails, logging why, when any of
+them cannot be had; activate offers /cspace_planner/plan (grasp_msgs/srv/PlanArmPath) and
+latches the last path on /cspace_planner/path; deactivate withdraws the service; cleanup
+frees the map, the planner and the publisher.
 """
 
 from __future__ import annotations
 
-import time
+from pathlib import Path
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
 
 from .. import interfaces as ifc
 from ..convert import q_from_joint_state, trajectory_msg
-from ..core.collision import CollisionChecker
-from ..core.cspace.planner import ArmPlanner, PathConfig, PathError
+from ..core.cspace.planner import ArmPlanner, PathConfig
 from ..core.cspace.puma_map import load_or_build
-from ..core.errors import GraspError, Reject
+from ..core.errors import PathError, ResultCode, message_of
 from ..core.paths import REPO_ROOT
-from ..core.walk import PATH_CODES
-from .common import declare_int, declare_scene, declare_string, load_world, publish_soon, run
-
-SUCCESS = 1
+from .common import GraphNode, config_from, declare_string, publish_soon, run
 
 
-class CSpacePlannerNode(LifecycleNode):
+class CSpacePlannerNode(GraphNode, LifecycleNode):
+    config_classes = (PathConfig,)
+
     def __init__(self, scene_path: str | None = None):
-        super().__init__("cspace_planner")
-        declare_scene(self, scene_path)
-        declare_string(self, "cache_dir", str(REPO_ROOT / "build" / "cache"), "where the precomputed map is cached")
-        declare_int(self, "seed_spacing", 10, 1, 64, "seeds every r cells (read at configure: a change needs a restart)",
-                    read_only=True)
-        declare_int(self, "growth_radius", 8, 1, 64, "growth threshold g (read at configure: a change needs a restart)",
-                    read_only=True)
-        self._service = None
-        self._path_pub = None
+        LifecycleNode.__init__(self, "cspace_planner")
+        self.setup(scene_path)
+        # Both read at configure: a change takes effect at the next configure.
+        declare_string(self, "cache_dir", str(REPO_ROOT / "build" / "cache"), "where the precomputed map is cached",
+                       read_only=False)
+        self.declare_parameter("build_map", True, ParameterDescriptor(
+            description="build (and cache) the map when it is missing or damaged; if false, configure fails instead"))
+        self._service = self._path_pub = self.cmap = self.planner = None
 
     def on_configure(self, state: State) -> TransitionCallbackReturn:
-        from pathlib import Path
-
-        self.robot, self.scene = load_world(self)
-        self.checker = CollisionChecker(self.robot, self.scene)
-        self.cmap = load_or_build(self.robot, Path(self.get_parameter("cache_dir").value),
-                                  progress=lambda s: self.get_logger().info(s))
-        p = self.get_parameter
-        self.planner = ArmPlanner(self.robot, self.scene, self.cmap, self.checker,
-                                  PathConfig(spacing=p("seed_spacing").value, radius=p("growth_radius").value))
+        try:
+            self.load_world()
+            self.cmap = load_or_build(self.robot, Path(self.get_parameter("cache_dir").value),
+                                      progress=lambda s: self.get_logger().info(s),
+                                      build=self.get_parameter("build_map").value)
+            self.planner = ArmPlanner(self.robot, self.scene, self.cmap, self.checker, config_from(self, PathConfig))
+        except Exception as exc:  # noqa: BLE001 - configure fails and says why; the node stays up
+            self.get_logger().error(f"configure failed: {message_of(exc)}")
+            self.cmap = self.planner = None
+            return TransitionCallbackReturn.FAILURE
         self._path_pub = ifc.publisher(self, ifc.CSPACE_PATH)
         self.get_logger().info(f"configured: map {self.cmap.key}, {self.planner.free.mean():.0%} of C-space free, "
                                f"planner ready in {self.planner.prepare_time * 1000:.0f} ms")
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
-        self._service = ifc.service(self, ifc.PLAN_ARM_PATH, self.on_plan)
+        self._service = self.serve(ifc.PLAN_ARM_PATH, self.on_plan)
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
@@ -62,34 +63,32 @@ class CSpacePlannerNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        self.cmap = self.planner = None
+        if self._path_pub is not None:
+            self.destroy_publisher(self._path_pub)
+        self._path_pub = self.cmap = self.planner = None
         return TransitionCallbackReturn.SUCCESS
 
-    def on_plan(self, request, response):
-        t0 = time.perf_counter()
+    def on_plan(self, request, response) -> None:
+        q0 = q_from_joint_state(request.start, self.robot.joint_names)
+        q1 = q_from_joint_state(request.goal, self.robot.joint_names)
         try:
-            q0 = q_from_joint_state(request.start, self.robot.joint_names)
-            q1 = q_from_joint_state(request.goal, self.robot.joint_names)
             path = self.planner.plan(q0, q1)
         except PathError as exc:
-            response.error_code = PATH_CODES.get(exc.which, Reject.PATH_NOT_CONNECTED)
-            response.failure, response.message = exc.which, exc.message
-        except GraspError as exc:
-            response.error_code, response.message = exc.code, exc.message
-        else:
-            response.error_code, response.message = SUCCESS, f"{len(path.q)} points"
-            response.path = trajectory_msg(path.q, self.robot.joint_names, self.get_clock().now().to_msg())
-            publish_soon(self, self._path_pub, response.path)
-        response.planning_time = time.perf_counter() - t0
-        return response
+            response.failure = exc.which
+            raise
+        response.error_code, response.message = ResultCode.SUCCESS, f"{len(path.q)} points"
+        response.path = trajectory_msg(path.q, self.robot.joint_names, self.get_clock().now().to_msg())
+        publish_soon(self, self._path_pub, response.path)
 
-
-def _configured(scene_path):
-    node = CSpacePlannerNode(scene_path)
-    node.trigger_configure()
-    node.trigger_activate()
-    return node
+    @classmethod
+    def started(cls, scene_path: str | None = None) -> CSpacePlannerNode:
+        """A node taken through configure and activate, as a launch file would; one whose
+        configure failed stays unconfigured (and says why), its service not offered."""
+        node = cls(scene_path)
+        if node.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            node.trigger_activate()
+        return node
 
 
 def main(scene_path: str | None = None) -> None:
-    run(_configured, scene_path)
+    run(CSpacePlannerNode.started, scene_path)

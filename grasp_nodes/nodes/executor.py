@@ -9,23 +9,29 @@ the target only at the last step.  Reports success or the first bad step.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from rclpy.node import Node
 
 from .. import interfaces as ifc
 from ..convert import joint_state_from_q
-from ..core.collision import CollisionChecker
-from .common import declare_float, declare_scene, load_world
+from ..core.params import param
+from .common import GraphNode
 
 
-class ExecutorNode(Node):
-    def __init__(self, scene_path: str | None = None, rate: float = 200.0):
-        super().__init__("executor")
-        declare_scene(self, scene_path)
-        declare_float(self, "rate", rate, 1.0, 10000.0, "joint states published per second")
-        self.robot, self.scene = load_world(self)
-        self.checker = CollisionChecker(self.robot, self.scene)
+@dataclass
+class ExecutorConfig:
+    rate: float = param(200.0, "joint states published per second", 1.0, 10000.0)
+
+
+class ExecutorNode(GraphNode, Node):
+    config_classes = (ExecutorConfig,)
+
+    def __init__(self, scene_path: str | None = None, rate: float | None = None):
+        Node.__init__(self, "executor")
+        self.setup(scene_path, rate=rate)
+        self.load_world()
         self.got: dict[str, object] = {}
         for topic in (ifc.ARM_PATH, ifc.APPROACH, ifc.RESULT):
             ifc.subscription(self, topic, lambda m, name=topic.name: self.got.__setitem__(name, m))

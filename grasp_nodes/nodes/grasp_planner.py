@@ -18,7 +18,7 @@ topics and recorded to a bag.
 Goals are queued: up to ``max_in_flight`` goals plan at once on the planner's goal
 threads (apart from the service's slots), the rest wait in the order they came.  A
 cancel is honoured between steps of the walk; a goal cancelled while it waits ends at
-once.  A cancelled goal ends CANCELED (code -8) naming the stage it stopped in, and
+once.  A cancelled goal ends ResultCode.CANCELED (code -8) naming the stage it stopped in, and
 records no bag.
 """
 
@@ -34,15 +34,16 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from .. import interfaces as ifc
-from ..bag import BagRecorder, sweep_partial_bags
+from ..bag import plan_bag_path, record_plan, sweep_partial_bags
 from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q, plan_messages, rejection_msg
 from ..core.collision import CollisionChecker
-from ..core.errors import GraspError, InvalidRequestError, Rejection
+from ..core.errors import InvalidRequestError, ResultCode, StageTimeout, code_of, message_of
 from ..core.feasibility import WristGrasp
 from ..core.paths import BAGS_DIR, bag_file_in
-from ..core.pipeline import INVALID_REQUEST, SUCCESS, check_request, check_start
-from ..core.walk import CANCELED, JointPath, StageTimeout, walk
-from .common import BoundedCallbackGroup, declare_float, declare_int, declare_scene, declare_string, load_world, publish_soon
+from ..core.pipeline import check_request, check_start
+from ..core.types import Rejection
+from ..core.walk import JointPath, PlannerConfig, walk
+from .common import BoundedCallbackGroup, GraphNode, declare_string, publish_soon, run
 
 STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
                   "path": ifc.PLAN_ARM_PATH}
@@ -53,26 +54,26 @@ class GraphStages:
 
     def __init__(self, node: GraspPlannerNode):
         self.node, self.robot = node, node.robot
-        self.S, self.W, self.A, self.P = (ifc.interface_class(s.type) for s in STAGE_SERVICES.values())
+        self.types = {stage: ifc.interface_class(s.type) for stage, s in STAGE_SERVICES.items()}
 
     def _answer(self, stage: str, ans, reason: str | None = None):
-        if ans.error_code == INVALID_REQUEST:  # a stage refusing what we sent it is our bug, said plainly
+        if ans.error_code == ResultCode.INVALID_REQUEST:  # a stage refusing what we sent it is our bug, said plainly
             raise InvalidRequestError(f"the {stage} stage refused the request: {ans.message}")
         return Rejection(stage, int(ans.error_code), reason or ans.message)
 
     def contacts(self, target, faces, max_candidates, deadline):
-        ans = self.node.call("contacts", self.S.Request(object_id=target, faces=list(faces or []),
+        ans = self.node.call("contacts", self.types["contacts"].Request(object_id=target, faces=list(faces or []),
                                                         max_candidates=max_candidates), deadline)
-        if ans.error_code != SUCCESS:
+        if ans.error_code != ResultCode.SUCCESS:
             return self._answer("contacts", ans)
         return [candidate_from_msg(m, target) for m in ans.candidates]
 
     def wrist(self, target, realisation, deadline):
         h = realisation.hold
-        ans = self.node.call("wrist", self.W.Request(object_id=target, candidate=candidate_msg(realisation.candidate),
+        ans = self.node.call("wrist", self.types["wrist"].Request(object_id=target, candidate=candidate_msg(realisation.candidate),
                                                      palm_turn=h.palm_turn, height_fraction=h.height_fraction,
                                                      arm_branch=h.arm_branch), deadline)
-        if ans.error_code != SUCCESS:
+        if ans.error_code != ResultCode.SUCCESS:
             return self._answer("wrist", ans)
         q = np.array(ans.state.position)
         T_world_palm = self.node.scene.T_world_base @ self.robot.fk(q)[self.robot.link_index["palm"]]
@@ -80,32 +81,30 @@ class GraphStages:
                           float(ans.fingertip_error))
 
     def approach(self, target, grasp, deadline):
-        ans = self.node.call("approach", self.A.Request(object_id=target, candidate=candidate_msg(grasp.candidate),
+        ans = self.node.call("approach", self.types["approach"].Request(object_id=target, candidate=candidate_msg(grasp.candidate),
                                                         final_state=joint_state_from_q(grasp.q, self.robot.joint_names)),
                              deadline)
-        if ans.error_code != SUCCESS:
+        if ans.error_code != ResultCode.SUCCESS:
             return self._answer("approach", ans)
         return JointPath(np.array([p.positions for p in ans.approach.points]))
 
     def path(self, q_start, q_goal, deadline):
         names = self.robot.joint_names
-        ans = self.node.call("path", self.P.Request(start=joint_state_from_q(q_start, names),
+        ans = self.node.call("path", self.types["path"].Request(start=joint_state_from_q(q_start, names),
                                                     goal=joint_state_from_q(q_goal, names)), deadline)
-        if ans.error_code != SUCCESS:
+        if ans.error_code != ResultCode.SUCCESS:
             return self._answer("path", ans, f"{ans.failure}: {ans.message}")
         return JointPath(np.array([p.positions for p in ans.path.points]))
 
 
-class GraspPlannerNode(Node):
-    def __init__(self, scene_path: str | None = None, max_in_flight: int = 3):
-        super().__init__("grasp_planner")
-        declare_scene(self, scene_path)
+class GraspPlannerNode(GraphNode, Node):
+    config_classes = (PlannerConfig,)
+
+    def __init__(self, scene_path: str | None = None, max_in_flight: int | None = None):
+        Node.__init__(self, "grasp_planner")
+        self.setup(scene_path, max_in_flight=max_in_flight)
         declare_string(self, "bag_dir", str(BAGS_DIR), "where plans are recorded")
-        declare_float(self, "default_budget", 30.0, 0.1, 600.0, "time budget of a request that gives none, s")
-        declare_float(self, "stage_timeout", 20.0, 0.1, 600.0, "longest wait for one stage call, s")
-        declare_int(self, "max_in_flight", max_in_flight, 1, 16, "requests planned at once (read at start)",
-                    read_only=True)
-        self.robot, self.scene = load_world(self)
+        self.load_world(checker=False)
         self._local = threading.local()  # a collision checker per executor thread (FCL objects are not shared)
         clients = ReentrantCallbackGroup()
         self._stage_clients = {s: ifc.client(self, srv, callback_group=clients) for s, srv in STAGE_SERVICES.items()}
@@ -132,7 +131,8 @@ class GraspPlannerNode(Node):
         if wait <= 0:
             raise StageTimeout(stage, f"time budget spent before the {stage} stage")
         if not ifc.wait_for_server(cli, wait):  # a stage still starting up may come within the budget
-            raise StageTimeout(stage, f"the {stage} stage ({STAGE_SERVICES[stage].name}) is not available")
+            raise StageTimeout(stage, f"the {stage} stage ({STAGE_SERVICES[stage].name}) is not available",
+                               ResultCode.STAGE_UNAVAILABLE)
         done = threading.Event()
         future = cli.call_async(request)
         future.add_done_callback(lambda _f: done.set())
@@ -156,13 +156,13 @@ class GraspPlannerNode(Node):
             target = check_request(self.robot, self.scene, request.object_id or None, faces)
             check_start(self.robot, self.scene, self.checker)
             bag = bag_file_in(self._bag_dir(), request.bag_name) if request.bag_name else None
-        except GraspError as exc:
-            response.error_code, response.message = exc.code, exc.message
+        except Exception as exc:  # noqa: BLE001 - a bad request (or a bug) is answered with its code
+            response.error_code, response.message = code_of(exc), message_of(exc)
             return response
         result = walk(GraphStages(self), self.robot, self.scene, self.checker, target, faces,
                       budget - (time.monotonic() - t0), events=events, cancelled=cancelled)
         result.timings["total"] = time.monotonic() - t0
-        self._answer(result, response, bag, record=result.code != CANCELED)
+        self._answer(result, response, bag, record=result.code != ResultCode.CANCELED)
         return response
 
     # ------------------------------------------------------------ action
@@ -209,15 +209,15 @@ class GraspPlannerNode(Node):
         await done
         self._waiting.pop(gid, None)
         if job.cancelled():
-            result.error_code, result.stage = CANCELED, ""
+            result.error_code, result.stage = ResultCode.CANCELED, ""
             result.message = "cancelled while waiting for a free planning slot"
         elif job.exception() is not None:
             exc = job.exception()
-            result.error_code, result.message = -1, f"internal error: {type(exc).__name__}: {exc}"
-        if result.error_code == CANCELED:
+            result.error_code, result.message = code_of(exc), message_of(exc)
+        if result.error_code == ResultCode.CANCELED:
             self.get_logger().info(f"goal {gid.hex()[:8]}: {result.message}")
             goal_handle.canceled()
-        elif result.error_code == SUCCESS:
+        elif result.error_code == ResultCode.SUCCESS:
             goal_handle.succeed()
         else:
             goal_handle.abort()
@@ -236,15 +236,10 @@ class GraspPlannerNode(Node):
     def _answer(self, result, response, bag: Path | None, record: bool = True) -> None:
         msgs = plan_messages(self.robot, self.scene, result, self.get_clock().now().to_msg())
         if record:
-            bag = bag or self._bag_dir() / (
-                f"{self.scene.name}_{result.object_id}_{time.strftime('%Y%m%d-%H%M%S')}_{time.monotonic_ns() % 10**6:06d}.mcap")
-            rec = BagRecorder(bag)
             try:
-                for topic, msg in msgs.items():
-                    rec.write(topic, msg)
-                response.bag_path = str(rec.close())
-            except Exception as exc:  # a bag that cannot be written is reported, the plan still answered
-                rec.abort()
+                response.bag_path = str(record_plan(bag or plan_bag_path(self._bag_dir(), self.scene.name,
+                                                                         result.object_id), msgs))
+            except Exception as exc:  # noqa: BLE001 - a bag that cannot be written is reported, the plan still answered
                 self.get_logger().error(f"bag not written: {exc}")
             for topic, msg in msgs.items():
                 publish_soon(self, self._pubs[topic], msg)
@@ -263,19 +258,5 @@ class GraspPlannerNode(Node):
 
 
 def main(scene_path: str | None = None) -> None:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-
-    from .common import ROS_ARGS
-
-    rclpy.init(args=["grasp", *ROS_ARGS] if ROS_ARGS else None)
-    try:
-        node = GraspPlannerNode(scene_path)
-        # One thread per request in flight, and two more for the stages' answers and timers.
-        executor = MultiThreadedExecutor(num_threads=node.in_flight + 2)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        rclpy.try_shutdown()
+    # One thread per request in flight, and two more for the stages' answers and timers.
+    run(GraspPlannerNode, scene_path, threads=lambda node: node.in_flight + 2)

@@ -11,35 +11,28 @@ from std_msgs.msg import String
 
 from .. import interfaces as ifc
 from ..convert import point_msg, q_from_joint_state
-from ..core.collision import CollisionChecker
-from ..core.errors import GraspError, InvalidRequestError
-from .common import declare_scene, load_world, run
-
-SUCCESS = 1
+from ..core.errors import InvalidRequestError, ResultCode
+from .common import GraphNode, run
 
 
-class WorldModelNode(Node):
+class WorldModelNode(GraphNode, Node):
     def __init__(self, scene_path: str | None = None):
-        super().__init__("world_model")
-        declare_scene(self, scene_path)
-        self.robot, self.scene = load_world(self)
-        self.checker = CollisionChecker(self.robot, self.scene)
+        Node.__init__(self, "world_model")
+        self.setup(scene_path)
+        self.load_world()
         self._description = ifc.publisher(self, ifc.ROBOT_DESCRIPTION)
         self._description.publish(String(data=self.robot.urdf_text))
-        self._service = ifc.service(self, ifc.CHECK_STATE, self.on_check_state)
-        self.get_logger().info(f"world model of scene '{self.scene.name}' ready: {len(self.scene.objects)} objects")
+        self._service = self.serve(ifc.CHECK_STATE, self.on_check_state)
+        self.ready()
 
-    def on_check_state(self, request, response):
-        try:
-            q = q_from_joint_state(request.state, self.robot.joint_names)
-            target = request.target_id or None
-            if target is not None and target not in self.scene.object_ids:
-                raise InvalidRequestError(f"unknown target_id '{target}' (objects: {', '.join(self.scene.object_ids)})")
-        except GraspError as exc:
-            response.error_code, response.message, response.valid = exc.code, exc.message, False
-            return response
+    def on_check_state(self, request, response) -> None:
+        response.valid = False
+        q = q_from_joint_state(request.state, self.robot.joint_names)
+        target = request.target_id or None
+        if target is not None and target not in self.scene.object_ids:
+            raise InvalidRequestError(f"unknown target_id '{target}' (objects: {', '.join(self.scene.object_ids)})")
         contacts = self.checker.contacts(q, target=target)
-        response.error_code = SUCCESS
+        response.error_code = ResultCode.SUCCESS
         response.within_limits = self.robot.within_limits(q)
         response.valid = response.within_limits and not contacts
         response.links = [c.link for c in contacts]
@@ -48,7 +41,6 @@ class WorldModelNode(Node):
         response.points = [point_msg(c.point) for c in contacts]
         response.message = "valid" if response.valid else (
             f"{len(contacts)} contacts" + ("" if response.within_limits else ", outside joint limits"))
-        return response
 
 
 def main(scene_path: str | None = None) -> None:

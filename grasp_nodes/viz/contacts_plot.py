@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
 
 from ..core.polyhedron import Polyhedron  # noqa: E402
-from ..core.stability.synthesizer import FINGER_ORDER, ContactCandidate  # noqa: E402
+from ..core.stability.synthesizer import FINGER_ORDER  # noqa: E402
+from ..core.types import ContactCandidate  # noqa: E402
 from . import save_figure  # noqa: E402
 
 FINGER_COLOURS = {"left": "#1f77b4", "right": "#2ca02c", "thumb": "#d62728"}

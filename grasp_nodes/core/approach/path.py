@@ -19,12 +19,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..collision import CollisionChecker
-from ..errors import NoIKSolutionError, Reject, Rejection
+from ..errors import NoIKSolutionError, ResultCode
 from ..feasibility.ideal import HandGeometry
 from ..feasibility.pushout import PushConfig, fingertip_centres, push_out
 from ..geometry import invert_transform, transform
+from ..params import param
 from ..robot import FINGERS, RobotModel
-from ..stability.synthesizer import ContactCandidate
+from ..types import ContactCandidate, Rejection
 from ..world import Scene
 from .direction import APPROACH_DISTANCE, DirectionSearch, wrist_frame
 
@@ -35,8 +36,8 @@ def _rejected(code: int, reason: str) -> Rejection:
 
 @dataclass
 class ApproachConfig:
-    distance: float = APPROACH_DISTANCE  # m
-    step: float = 0.005  # m of fingertip motion per step (the 5 mm checking resolution)
+    distance: float = param(APPROACH_DISTANCE, "approach distance, m (the report: 5.5 in)", 0.02, 0.5)
+    step: float = param(0.005, "fingertip motion per approach step, m (the 5 mm checking resolution)", 0.001, 0.02)
     envelope: float = 0.02  # m, nominal growth of the target's envelope
     direction_step_deg: float = 5.0
     push: PushConfig = field(default_factory=lambda: PushConfig(max_iterations=30))
@@ -116,7 +117,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     if direction is None:
         found = search.search(cfg.direction_step_deg)
         if found is None:
-            return _rejected(Reject.NO_DIRECTION, "no clear approach direction: the hand cylinder meets an object in "
+            return _rejected(ResultCode.NO_DIRECTION, "no clear approach direction: the hand cylinder meets an object in "
                              "every direction up to 90 degrees")
         theta, phi, d, _clear = found
     else:
@@ -160,7 +161,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
                 for i in range(3):
                     o = open_around(solid, tips[i], outward[i], clearance, limit=hand.reach)
                     if o is None:
-                        return _rejected(Reject.FINGER_CANNOT_OPEN,
+                        return _rejected(ResultCode.FINGER_CANNOT_OPEN,
                                          f"the {FINGERS[i]} finger cannot open wide enough to pass the target "
                                          f"({(1 - s) * cfg.distance * 1000:.0f} mm before the contact)")
                     opened[i] = o
@@ -169,18 +170,18 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
             q_step, lam = _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
                                       q_prev if q_prev is not None else q_final, (1 - s) * w_len, knuckles2, extension)
             if q_step is None:
-                return _rejected(Reject.APPROACH_NO_IK, f"no IK for the hand {(1 - s) * cfg.distance * 1000:.0f} mm before the contact")
+                return _rejected(ResultCode.APPROACH_NO_IK, f"no IK for the hand {(1 - s) * cfg.distance * 1000:.0f} mm before the contact")
             n_push = 0
             if checker.contacts(q_step, target=object_id):
                 res = push_out(robot, checker, q_step, tips, object_id, cfg.push)
                 n_push = res.iterations
                 if not res.free:
-                    return _rejected(Reject.APPROACH_COLLIDES,
+                    return _rejected(ResultCode.APPROACH_COLLIDES,
                                      f"still colliding {(1 - s) * cfg.distance * 1000:.0f} mm before the contact after "
                                      f"{cfg.push.max_iterations} push-out iterations")
                 q_step = res.q
             if k < steps and checker.fingertip_contacts(q_step, object_id):
-                return _rejected(Reject.APPROACH_TOUCHES,
+                return _rejected(ResultCode.APPROACH_TOUCHES,
                                  f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact")
             qs.append(q_step)
             palms.append(T_wb @ robot.fk(q_step)[robot.link_index["palm"]])
@@ -285,7 +286,7 @@ def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str
             hit += [(-gap, link, object_id) for gap, link in zip(g, checker.tip_links) if -gap > GRAZE]
             if hit:
                 depth, link, other = max(hit)
-                return _rejected(Reject.APPROACH_COLLIDES,
+                return _rejected(ResultCode.APPROACH_COLLIDES,
                                  f"a point between approach steps collides ({link} with {other}, {depth * 1000:.1f} mm)")
         gaps = [g.min() for g in tip_gaps]
         for k, (q0, q1) in enumerate(zip(qs[:-1], qs[1:])):
@@ -321,8 +322,8 @@ def _grazing_refined(checker, object_id: str, q0: np.ndarray, q1: np.ndarray, ga
     for q in inner:
         g = checker.fingertip_gaps(q, object_id)[0]
         if g.min() < -(GRAZE - GRAZE_STEP / 2):
-            return _rejected(Reject.APPROACH_COLLIDES,
+            return _rejected(ResultCode.APPROACH_COLLIDES,
                              f"a fingertip presses {-g.min() * 1000:.1f} mm into the target between approach steps")
         if checker.contacts(q, target=object_id):
-            return _rejected(Reject.APPROACH_COLLIDES, "a point between approach steps collides")
+            return _rejected(ResultCode.APPROACH_COLLIDES, "a point between approach steps collides")
     return inner

@@ -19,27 +19,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..collision import CollisionChecker
-from ..errors import GraspError
+from ..errors import PathError
+from ..params import param
 from ..robot import RobotModel
 from ..world import Scene
 from .puma_map import CSpaceMap
 from .search import SeedGraph, local_control, repulsion_gradient, wavefront
 
 
-class PathError(GraspError):
-    """No arm path; ``which`` is one of: start, goal, unreachable, no_path, verification."""
-
-    code = -2
-
-    def __init__(self, which: str, message: str):
-        super().__init__(message)
-        self.which = which
-
-
 @dataclass
 class PathConfig:
-    spacing: int = 10  # seeds every r cells
-    radius: int = 8  # growth threshold g
+    seed_spacing: int = param(10, "seeds every r cells (read at configure: a change needs a restart)", 1, 64,
+                              read_only=True)
+    growth_radius: int = param(8, "growth threshold g (read at configure: a change needs a restart)", 1, 64,
+                               read_only=True)
     resolution: float = 0.01  # m of link motion between exact checks
     shortcut_tries: int = 60
 
@@ -298,7 +291,7 @@ class ArmPlanner:
         self.robot, self.scene, self.cmap, self.checker = robot, scene, cmap, checker
         self.config = config or PathConfig()
         self.free = cmap.free_method_1(cmap.occupancy(scene)) if free is None else free
-        self.graph = SeedGraph(self.free, self.config.spacing, self.config.radius)
+        self.graph = SeedGraph(self.free, self.config.seed_spacing, self.config.growth_radius)
         self.repulsion = repulsion_gradient(self.free)
         self.prepare_time = time.perf_counter() - t0
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from ..errors import GraspError, ResultCode
 from ..geometry import invert_transform
 from ..robot import RobotModel
 from ..world import Scene
@@ -296,12 +297,21 @@ def build_map(robot: RobotModel, spec: MapSpec | None = None, progress=None) -> 
     return CSpaceMap(spec, lo, hi, origin, voxel, caps, indptr, indices, np.array(threshold), key)
 
 
-def load_or_build(robot: RobotModel, cache_dir: Path, spec: MapSpec | None = None, progress=None) -> CSpaceMap:
-    """The cached map for this URDF, resolution and payload, built (and cached) when missing."""
+class MapError(GraspError):
+    """The precomputed map is missing or damaged and may not be built here."""
+
+    code = ResultCode.STAGE_UNAVAILABLE
+
+
+def load_or_build(robot: RobotModel, cache_dir: Path, spec: MapSpec | None = None, progress=None,
+                  build: bool = True) -> CSpaceMap:
+    """The cached map for this URDF, resolution and payload, built (and cached) when missing
+    or damaged; with ``build`` False a missing or damaged map raises MapError instead."""
     spec = spec or MapSpec()
     caps = capsules_of(robot)
     key = map_key(robot, spec, caps)
     path = cache_dir / f"cspace_map_{key}.npz"
+    problem = f"no map {path.name} in {cache_dir}"
     if path.is_file():
         try:
             with np.load(path) as z:
@@ -311,8 +321,11 @@ def load_or_build(robot: RobotModel, cache_dir: Path, spec: MapSpec | None = Non
                               z["threshold"], str(z["key"]))
             if m.key == key:
                 return m
-        except (OSError, KeyError, ValueError):
-            pass  # a damaged cache is rebuilt
+            problem = f"map {path} holds key {m.key}, not {key}"
+        except (OSError, KeyError, ValueError, EOFError) as exc:  # a damaged cache is rebuilt
+            problem = f"map {path} is damaged ({type(exc).__name__}: {exc})"
+    if not build:
+        raise MapError(problem)
     m = build_map(robot, spec, progress or (lambda s: print(s, file=sys.stderr, flush=True)))
     m.save(path)
     return m

@@ -1,6 +1,6 @@
 """Chapter 3 of the report: a feasible wrist and hand configuration (layer: core)."""
 
-from ..errors import Rejection
+from ..types import Rejection
 from .pushout import PushConfig, push_out
 from .stage import WristConfig, WristGrasp, WristStageResult, feasible_grasp, wrist_stage
 

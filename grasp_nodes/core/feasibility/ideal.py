@@ -18,10 +18,10 @@ from itertools import permutations
 
 import numpy as np
 
-from ..errors import NoIKSolutionError, Reject, Rejection
+from ..errors import NoIKSolutionError, ResultCode
 from ..geometry import cross3, invert_transform, transform
 from ..robot import FINGERS, RobotModel
-from ..stability.synthesizer import ContactCandidate
+from ..types import ContactCandidate, Rejection
 from ..world import SceneObject
 
 _X, _Y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
@@ -186,14 +186,14 @@ def ik_for_palm(robot: RobotModel, T_world_base: np.ndarray, T_world_palm: np.nd
     T_base_palm = invert_transform(T_world_base) @ T_world_palm
     arms = robot.arm_ik(T_base_palm, q_ref[:6])
     if not arms:
-        return None, Rejection("wrist", Reject.NO_IK, "no IK: the arm cannot put the wrist there within its joint limits")
+        return None, Rejection("wrist", ResultCode.NO_IK, "no IK: the arm cannot put the wrist there within its joint limits")
     if branch >= len(arms):
-        return None, Rejection("wrist", Reject.NO_IK, f"no IK: the arm has {len(arms)} solutions within its joint "
+        return None, Rejection("wrist", ResultCode.NO_IK, f"no IK: the arm has {len(arms)} solutions within its joint "
                                f"limits here, not a branch {branch}")
     T_palm_world = invert_transform(T_world_palm)
     tips = (T_palm_world[:3, :3] @ centres.T).T + T_palm_world[:3, 3]
     try:
         hand = robot.hand_ik(tips, q_ref[6:])
     except NoIKSolutionError as exc:  # it names the finger
-        return None, Rejection("wrist", Reject.NO_HAND_IK, f"no IK: {exc}")
+        return None, Rejection("wrist", ResultCode.NO_HAND_IK, f"no IK: {exc}")
     return np.concatenate([arms[branch], hand]), None

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..collision import CollisionChecker
 from ..geometry import invert_transform, rpy_from_matrix
+from ..params import param
 from ..robot import FINGERS, RobotModel
 
 TIP_LINKS = tuple(f"{f}_fingertip" for f in FINGERS)
@@ -30,12 +31,12 @@ TIP_LINKS = tuple(f"{f}_fingertip" for f in FINGERS)
 class PushConfig:
     """Tunables of the push-out, SI units."""
 
-    stiffness: float = 2.5  # the report's stiffness factor; K = stiffness * base_stiffness * I
+    stiffness: float = param(2.5, "joint stiffness factor of eq. 3.12 (K = stiffness * base_stiffness * I)", 0.1, 1000.0)
     base_stiffness: float = 1.0  # N m / rad per unit stiffness factor
     force: float = 1.0  # N per contact point
     limit_weight: float = 0.5  # c_j, N m
     limit_cutoff: float = 0.1  # d_o, rad
-    max_iterations: int = 60
+    max_iterations: int = param(60, "push-out iterations before giving up", 1, 10000)
     damping: float = 1e-6  # added to J K^-1 J^T only when it is nearly singular (a stretched finger)
     max_step: float = 0.1  # rad: a step larger than this is scaled down (eq. 3.12 assumes small motions)
 

@@ -37,10 +37,11 @@ from itertools import product
 import numpy as np
 
 from ..collision import CollisionChecker
-from ..errors import NoIKSolutionError, Reject, Rejection
+from ..errors import NoIKSolutionError, ResultCode
 from ..geometry import invert_transform
 from ..robot import FINGERS, RobotModel
-from ..stability.synthesizer import ContactCandidate, contacts_in_plane
+from ..stability.synthesizer import contacts_in_plane
+from ..types import ContactCandidate, Rejection
 from ..world import Scene
 from .ideal import HandGeometry, finger_orders, hold_palm_pose, prune_reason, reordered, starting_palm_pose
 
@@ -55,7 +56,7 @@ MIN_TILT_LEEWAY = math.radians(10.0)  # the report turns only planes with real l
 HEIGHT_FRACTIONS = (1.0, 0.8, 0.6)  # of step 4's height: lower, the fingers bend more
 LIMIT_SCALE, REACH_SCALE = 0.2, 0.05  # rad, m: margins beyond these cost nothing
 # Tests whose outcome no palm turn changes: the wrist centre does not move when the palm turns.
-TURN_INDEPENDENT = frozenset({Reject.NO_CONTACTS, Reject.PRUNED, Reject.OUT_OF_REACH})
+TURN_INDEPENDENT = frozenset({ResultCode.NO_CONTACTS, ResultCode.PRUNED, ResultCode.OUT_OF_REACH})
 
 
 @dataclass(frozen=True)
@@ -160,7 +161,7 @@ class Holder:
         d = [self.patch_distance(f) for f in cand.faces]
         i = int(np.argmax(d))
         if d[i] > limit:
-            return Rejection("wrist", Reject.OUT_OF_REACH, f"the {FINGERS[i]} finger's patch {cand.faces[i]} is "
+            return Rejection("wrist", ResultCode.OUT_OF_REACH, f"the {FINGERS[i]} finger's patch {cand.faces[i]} is "
                              f"{d[i]:.3f} m from the shoulder, beyond the arm's {self.arm_reach:.3f} m and the hand's "
                              f"{self.hand_reach:.3f} m", realisation="every way")
         return None
@@ -230,10 +231,10 @@ class Holder:
         held = self.held(cand, spec)
         label = spec.label()
         if held is None:
-            return Rejection("wrist", Reject.NO_CONTACTS, "the turned grasp plane has no certified contacts", realisation=label)
+            return Rejection("wrist", ResultCode.NO_CONTACTS, "the turned grasp plane has no certified contacts", realisation=label)
         why = prune_reason(self.scene.object(self.target), held, self.hand, self.robot.fingertip_radius)
         if why:
-            return Rejection("wrist", Reject.PRUNED, why, realisation=label)
+            return Rejection("wrist", ResultCode.PRUNED, why, realisation=label)
         robot, hand = self.robot, self.hand
         base = base_score + spec.prior + W_REGION * (1 - min(1.0, held.smallest_region / max(self.best_region, 1e-12)))
         _, height = starting_palm_pose(held, hand)
@@ -243,7 +244,7 @@ class Holder:
             T_palm = hold_palm_pose(held, hand, 0.0, frac, height)
             reach = robot.wrist_reach_margin(self.T_base_world @ T_palm)  # the same for every palm turn
             if reach < 0:
-                last = Rejection("wrist", Reject.OUT_OF_REACH, f"the wrist centre lies {-reach * 1000:.0f} mm outside the "
+                last = Rejection("wrist", ResultCode.OUT_OF_REACH, f"the wrist centre lies {-reach * 1000:.0f} mm outside the "
                                  "arm's workspace", realisation=label)
                 continue
             for turn in spec.turns:
@@ -263,20 +264,20 @@ class Holder:
         label = spec.label(turn)
         arms = robot.arm_ik(self.T_base_world @ T_palm, self.q_start[:6])
         if not arms:
-            return Rejection("wrist", Reject.NO_IK, "no IK: the arm cannot put the wrist there within its joint limits",
+            return Rejection("wrist", ResultCode.NO_IK, "no IK: the arm cannot put the wrist there within its joint limits",
                              realisation=label)
         T_palm_world = invert_transform(T_palm)
         tips = (T_palm_world[:3, :3] @ held.centres.T).T + T_palm_world[:3, 3]
         try:
             q_hand = robot.hand_ik(tips, self.q_start[6:])
         except NoIKSolutionError as exc:  # it names the finger
-            return Rejection("wrist", Reject.NO_HAND_IK, f"no IK: {exc}", realisation=label)
+            return Rejection("wrist", ResultCode.NO_HAND_IK, f"no IK: {exc}", realisation=label)
         centre = T_palm[:3, 3] + T_palm[:3, 2] * hand_centre_height(self.hand)
         for obj in self.scene.objects:
             # A hand whose middle is inside another object (a palm under the table) is beyond
             # eq. 3.12, which moves the wrist only as far as the held fingertips allow.
             if obj.id != self.target and obj.solid.contains(centre[None])[0]:
-                return Rejection("wrist", Reject.HAND_HITS_OBSTACLE, f"the middle of the hand is inside '{obj.id}'",
+                return Rejection("wrist", ResultCode.HAND_HITS_OBSTACLE, f"the middle of the hand is inside '{obj.id}'",
                                  realisation=label)
         out = []
         for b, q_arm in enumerate(arms):

@@ -18,10 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..collision import CollisionChecker
-from ..errors import Reject, Rejection
+from ..errors import ResultCode
 from ..geometry import invert_transform
+from ..params import param
 from ..robot import FINGERS, RobotModel
-from ..stability.synthesizer import ContactCandidate, contacts_in_plane
+from ..stability.synthesizer import contacts_in_plane
+from ..types import ContactCandidate, Rejection
 from ..world import Scene
 from .ideal import HandGeometry, hold_palm_pose, ik_for_palm, prune_reason, starting_palm_pose, uncrossed
 from .pushout import PushConfig, PushResult, fingertip_centres, push_out
@@ -33,7 +35,7 @@ TIP_TOLERANCE = 1e-3  # m: fingertip centres this close to their contacts count 
 @dataclass
 class WristConfig:
     push: PushConfig = field(default_factory=PushConfig)
-    adjust_rounds: int = 2  # grasp-plane adjustments (3.4) per candidate
+    adjust_rounds: int = param(2, "grasp-plane adjustments per candidate (report 3.4)", 0, 10)
     adjust_min_deg: float = 2.0  # wrist turned less than this: no adjustment
     adjust_min_leeway_deg: float = 10.0  # the report adjusts only planes with real leeway
 
@@ -82,11 +84,11 @@ def _polish(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, centres
 
 def _check_final(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target: str) -> Rejection | None:
     if not robot.within_limits(q):
-        return Rejection("wrist", Reject.JOINT_LIMITS, "joint limits: the final configuration is outside the joint limits")
+        return Rejection("wrist", ResultCode.JOINT_LIMITS, "joint limits: the final configuration is outside the joint limits")
     contacts = checker.contacts(q, target=target)
     if contacts:
         c = max(contacts, key=lambda c: c.depth)
-        return Rejection("wrist", Reject.FINAL_COLLISION, f"{len(contacts)} contacts remain after the IK polish "
+        return Rejection("wrist", ResultCode.FINAL_COLLISION, f"{len(contacts)} contacts remain after the IK polish "
                          f"({c.link} with {c.other}, {c.depth * 1000:.1f} mm)")
     return None
 
@@ -119,7 +121,7 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
     obj = scene.object(object_id)
     why = prune_reason(obj, cand, hand, robot.fingertip_radius)
     if why:
-        return Rejection("wrist", Reject.PRUNED, why)
+        return Rejection("wrist", ResultCode.PRUNED, why)
     q_ref = robot.full_q(scene.start_arm)
     pushes: list[PushResult] = []
     current = uncrossed(cand, hand) if hold is None else cand
@@ -143,11 +145,11 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
             last = bad
         elif not pushed.free:
             h = pushed.history[-1]
-            last = Rejection("wrist", Reject.STILL_COLLIDING,
+            last = Rejection("wrist", ResultCode.STILL_COLLIDING,
                              f"still colliding after {cfg.push.max_iterations} iterations "
                              f"({h.arm_contacts} arm and {sum(h.finger_contacts.values())} finger contacts)")
         else:
-            last = Rejection("wrist", Reject.TIPS_OFF, f"fingertips {err * 1000:.1f} mm off their contacts after the IK polish")
+            last = Rejection("wrist", ResultCode.TIPS_OFF, f"fingertips {err * 1000:.1f} mm off their contacts after the IK polish")
         # 3.4: turn the grasp plane towards the first-joint plane of where the wrist went.
         T_now = checker.T_world_base @ robot.fk(pushed.q)[robot.link_index["palm"]]
         toward = -T_now[:3, 2]  # the palm axis, as an approach_from direction

@@ -1,5 +1,5 @@
 """Chapter 2 of the report: stable fingertip contacts (layer: core)."""
 
-from .synthesizer import ContactCandidate, SynthesisConfig, SynthesisResult, synthesize
+from .synthesizer import SynthesisConfig, SynthesisResult, synthesize
 
-__all__ = ["ContactCandidate", "SynthesisConfig", "SynthesisResult", "synthesize"]
+__all__ = ["SynthesisConfig", "SynthesisResult", "synthesize"]

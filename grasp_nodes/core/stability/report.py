@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from .synthesizer import FINGER_ORDER, ContactCandidate, SynthesisResult
+from ..types import ContactCandidate
+from .synthesizer import FINGER_ORDER, SynthesisResult
 
 
 def _l(a) -> list:

@@ -21,11 +21,13 @@ import numpy as np
 
 from ..errors import InvalidRequestError
 from ..geometry import cross3
+from ..params import param
 from ..polyhedron import _plane_basis
+from ..types import ContactCandidate
 from ..world import Scene
 from .certificate import certify
 from .exposure import FaceExposure, PatchGrouping, group_patches, patch_exposures
-from .grasp_plane import Leeway, candidate_orientations, effective_friction
+from .grasp_plane import candidate_orientations, effective_friction
 from .planar import (
     Edge,
     concave_pair,
@@ -46,75 +48,16 @@ FINGER_ORDER = ("left", "right", "thumb")
 class SynthesisConfig:
     """Tunables of the contact synthesizer (SI units)."""
 
-    per_family: int = 4  # representative planes of a family (the report: 4 to 8)
-    nearly_parallel_deg: float = 20.0  # force lines within this of their best fit: focus at infinity
-    nominal_depth: float = 0.015  # m, grasp plane this far in from the approach end of the offset range
+    per_family: int = param(4, "representative planes of a family of grasp planes (the report: 4 to 8)", 2, 12)
+    nearly_parallel_deg: float = param(20.0, "force lines within this of their best fit have their focus at infinity, deg",
+                                       0.0, 45.0)
+    nominal_depth: float = param(0.015, "grasp plane this far in from the approach end of its offset range, m", 0.0, 0.1)
     min_reachable_area: float = 1e-6  # m^2: a patch with less reachable area than this is not used
-    max_candidates: int = 24
+    max_candidates: int = param(24, "candidates returned per request that asks for none", 1, 200)
     certificate_margin: float = 0.9  # equilibrium forces must lie in cones of this times mu
     patch_cone_deg: float = 10.0  # mesh triangles whose normals lie within this of a patch's form one patch
     max_span: float = 0.12  # m: three contacts further apart than this are beyond the hand
     max_solved_sets: int = 400  # finger-to-patch sets solved at most per request (best-first)
-
-
-@dataclass
-class ContactCandidate:
-    """One stable fingertip grasp of the target.
-
-    Arrays are in the world frame, one row per finger (left, right, thumb):
-    ``points`` surface contact points (3, 3); ``centres`` fingertip centres (3, 3),
-    on the object grown by the fingertip radius and in the grasp plane;
-    ``normals`` inward unit surface normals (3, 3); ``regions`` the contact region of
-    each fingertip centre as a segment (3, 2, 3); ``region_sizes`` (3,) m;
-    ``eff_friction`` (3,).  The grasp plane is ``plane_normal . x = plane_offset``;
-    ``approach_from`` (3,) is the unit vector from the plane towards the palm.
-    ``focus`` (3,) is the focus point, or None when it is at infinity and the
-    forces run along ``force_direction`` (3,).
-    """
-
-    object_id: str
-    faces: tuple[int, int, int]
-    cls: str
-    method: str
-    orientation: str
-    plane_normal: np.ndarray
-    plane_offset: float
-    approach_from: np.ndarray
-    focus: np.ndarray | None
-    force_direction: np.ndarray | None
-    points: np.ndarray
-    centres: np.ndarray
-    normals: np.ndarray
-    regions: np.ndarray
-    region_sizes: np.ndarray
-    eff_friction: np.ndarray
-    leeway: float
-    leeway_axis: np.ndarray
-    approx_smallest: float | None = None
-    exact_smallest: float | None = None
-    epsilon: float = 0.0
-    residual: float = float("nan")
-    certified: bool = False
-    priority: int = 1  # 0: a preferred configuration with its focus at infinity (6.2.1)
-    leeway_curve: Leeway | None = field(default=None, repr=False)
-    on_surface: bool = True  # False until a candidate on a nearly planar patch is settled (see settled())
-
-    @property
-    def smallest_region(self) -> float:
-        return float(self.region_sizes.min())
-
-    @property
-    def smallest_friction(self) -> float:
-        return float(self.eff_friction.min())
-
-    def rank_key(self) -> tuple:
-        """Preferred configurations first (6.2.1), then the largest smallest region,
-        then approaches from above (the table is below)."""
-        key = self.__dict__.get("_rank_key")
-        if key is None:
-            key = (self.priority, -round(self.smallest_region, 6), -float(self.approach_from[2]))
-            self.__dict__["_rank_key"] = key
-        return key
 
 
 @dataclass
