@@ -41,8 +41,10 @@ EVAL_JOBS ?= 2
 eval-objects: setup
 	$(BIN)/python -m bench.eval_objects --jobs $(EVAL_JOBS)
 
+# ruff over everything, mypy over the pure core (grasp_nodes/core, see [tool.mypy]).
 lint: setup
 	$(BIN)/ruff check grasp_nodes tests bench tools
+	$(BIN)/mypy
 
 clean:
 	rm -rf build $(VENV)

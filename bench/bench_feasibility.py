@@ -17,7 +17,7 @@ def run() -> list[Row]:
     from grasp_nodes.core.feasibility import PushConfig, push_out, wrist_stage
     from grasp_nodes.core.feasibility.ideal import HandGeometry, ik_for_palm, starting_palm_pose, uncrossed
     from grasp_nodes.core.feasibility.pushout import fingertip_centres, step
-    from grasp_nodes.core.paths import DEFAULT_SCENE
+    from grasp_nodes.core.files import DEFAULT_SCENE
     from grasp_nodes.core.robot import RobotModel
     from grasp_nodes.core.stability import synthesize
     from grasp_nodes.core.world import load_scene

@@ -11,7 +11,7 @@ def run() -> list[Row]:
     import yourdfpy
 
     from grasp_nodes.core.collision import CollisionChecker
-    from grasp_nodes.core.paths import DEFAULT_SCENE
+    from grasp_nodes.core.files import DEFAULT_SCENE
     from grasp_nodes.core.robot import RobotModel
     from grasp_nodes.core.world import load_scene
 

@@ -41,7 +41,7 @@ def _prism(outline, length):
 
 
 def run() -> list[Row]:
-    from grasp_nodes.core.paths import DEFAULT_SCENE
+    from grasp_nodes.core.files import DEFAULT_SCENE
     from grasp_nodes.core.robot import RobotModel
     from grasp_nodes.core.stability import synthesize
     from grasp_nodes.core.world import load_scene

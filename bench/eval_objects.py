@@ -197,7 +197,7 @@ def _worker_init() -> None:
 def evaluate(job: tuple) -> dict:
     """Plan on one scene and check the plan: the summary row of object ``k``."""
     k, mesh_rel, path, budget, seed = job
-    from grasp_nodes.core.errors import GraspError
+    from grasp_nodes.core.errors import code_of, message_of
     from grasp_nodes.core.pipeline import plan_grasp, result_to_json
     from grasp_nodes.core.world import load_scene
 
@@ -220,10 +220,8 @@ def evaluate(job: tuple) -> dict:
         else:
             row["outcome"] = "no plan"
             row["rejections"] = plan.get("rejections", [])[:40]
-    except GraspError as exc:
-        row.update(seconds=time.perf_counter() - t0, outcome="error", message=exc.message, code=exc.code)
-    except Exception as exc:  # an evaluation reports a crash as a row, it does not stop
-        row.update(seconds=time.perf_counter() - t0, outcome="error", message=f"{type(exc).__name__}: {exc}", code=99999)
+    except Exception as exc:  # noqa: BLE001 - an evaluation reports a refusal or a crash as a row, it does not stop
+        row.update(seconds=time.perf_counter() - t0, outcome="error", message=message_of(exc), code=code_of(exc))
     return row
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .core.errors import EXIT_CANCELED, EXIT_NO_PLAN, EXIT_OK, GraspError, InvalidRequestError, exit_status
-from .core.paths import DEFAULT_SCENE
+from .core.files import DEFAULT_SCENE
 
 
 def _parse_floats(text: str, what: str) -> np.ndarray:
@@ -44,7 +44,7 @@ def cmd_plan(args) -> int:
     from .bag import plan_bag_path, record_plan
     from .convert import plan_messages
     from .core.cspace.puma_map import load_or_build
-    from .core.paths import BAGS_DIR, REPO_ROOT
+    from .core.files import BAGS_DIR, REPO_ROOT
     from .core.pipeline import check_request, plan_grasp, result_to_json
 
     robot, scene = _load(args.scene)
@@ -58,7 +58,7 @@ def cmd_plan(args) -> int:
     c = result.candidate
     print(f"object   '{target}' in scene '{scene.name}'")
     if result.ok:
-        print(f"faces    left {c.faces[0]}, right {c.faces[1]}, thumb {c.faces[2]} ({c.cls}); smallest contact region "
+        print(f"faces    left {c.faces[0]}, right {c.faces[1]}, thumb {c.faces[2]} ({c.grasp_class}); smallest contact region "
               f"{c.smallest_region * 1000:.1f} mm")
         print(f"path     {len(result.arm_path)} arm-path points, {len(result.approach)} approach points")
     else:
@@ -144,7 +144,7 @@ def cmd_contacts(args) -> int:
     """Rank stable fingertip contacts on an object (report chapter 2)."""
     from .core.selection import default_target
     from .core.stability import synthesize
-    from .core.stability.report import format_table, result_to_dict
+    from .core.stability.summary import format_table, result_to_dict
 
     robot, scene = _load(args.scene)
     target = args.object or default_target(robot, scene)
@@ -184,7 +184,7 @@ def cmd_contacts(args) -> int:
 def cmd_wrist(args) -> int:
     """Contacts, then a feasible wrist and hand configuration (report chapter 3)."""
     from .core.feasibility import wrist_stage
-    from .core.feasibility.report import wrist_to_dict
+    from .core.feasibility.summary import wrist_to_dict
     from .core.selection import default_target
     from .core.stability import synthesize
 
@@ -243,7 +243,7 @@ def cmd_path(args) -> int:
     from .core.cspace.planner import plan_arm_path
     from .core.cspace.puma_map import load_or_build
     from .core.errors import PathError
-    from .core.paths import REPO_ROOT
+    from .core.files import REPO_ROOT
 
     robot, scene = _load(args.scene)
     goal = _parse_floats(args.goal, "--goal")

@@ -91,14 +91,14 @@ def candidate_msg(c):
 
     m = ContactCandidate()
     m.faces = [int(f) for f in c.faces]
-    m.grasp_class, m.method = c.cls, c.method
+    m.grasp_class, m.method = c.grasp_class, c.method
     m.points = [point_msg(p) for p in c.points]
     m.centres = [point_msg(p) for p in c.centres]
     m.normals = [vector_msg(n) for n in c.normals]
     m.region_starts = [point_msg(r[0]) for r in c.regions]
     m.region_ends = [point_msg(r[1]) for r in c.regions]
     m.region_sizes = [float(v) for v in c.region_sizes]
-    m.effective_friction = [float(v) for v in c.eff_friction]
+    m.effective_friction = [float(v) for v in c.effective_friction]
     m.plane_normal, m.plane_offset = vector_msg(c.plane_normal), float(c.plane_offset)
     m.approach_from = vector_msg(c.approach_from)
     m.focus_at_infinity = c.focus is None

@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .core.paths import REPO_ROOT
+from .core.files import REPO_ROOT
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ def robot():
 
 @pytest.fixture(scope="session")
 def default_scene(robot):
-    from grasp_nodes.core.paths import DEFAULT_SCENE
+    from grasp_nodes.core.files import DEFAULT_SCENE
     from grasp_nodes.core.world import load_scene
 
     return load_scene(DEFAULT_SCENE, robot.lower, robot.upper)

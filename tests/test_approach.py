@@ -12,7 +12,7 @@ from independent import links_inside_objects
 
 from grasp_nodes.core.approach import plan_approach
 from grasp_nodes.core.approach.direction import DirectionSearch, wrist_frame
-from grasp_nodes.core.approach.path import open_around
+from grasp_nodes.core.approach.straight_line import open_around
 from grasp_nodes.core.collision import CollisionChecker
 from grasp_nodes.core.errors import ResultCode
 from grasp_nodes.core.feasibility import feasible_grasp, wrist_stage

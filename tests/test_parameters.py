@@ -68,7 +68,7 @@ def test_cspace_lifecycle_is_honest(ros_env, tmp_path, robot):
     from rclpy.parameter import Parameter
 
     from grasp_nodes.core.cspace.puma_map import load_or_build
-    from grasp_nodes.core.paths import REPO_ROOT
+    from grasp_nodes.core.files import REPO_ROOT
     from grasp_nodes.nodes.cspace_planner import CSpacePlannerNode
 
     good = load_or_build(robot, REPO_ROOT / "build" / "cache")

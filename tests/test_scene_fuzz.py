@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from grasp_nodes.core.errors import SceneError
-from grasp_nodes.core.paths import DEFAULT_SCENE
+from grasp_nodes.core.files import DEFAULT_SCENE
 from grasp_nodes.core.world import load_scene
 
 BASE = yaml.safe_load(DEFAULT_SCENE.read_text())

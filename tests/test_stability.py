@@ -19,7 +19,7 @@ R = 0.01  # fingertip radius of our hand, m
 
 
 def _best(result, faces=None, cls=None, orientation=None):
-    cands = [c for c in result.candidates if (faces is None or c.faces == faces) and (cls is None or c.cls == cls)
+    cands = [c for c in result.candidates if (faces is None or c.faces == faces) and (cls is None or c.grasp_class == cls)
              and (orientation is None or c.orientation == orientation)]
     assert cands, f"no candidate with faces={faces} cls={cls}; reason: {result.reason}"
     return cands[0]
@@ -80,7 +80,7 @@ def test_two_parallel_faces_fig_2_1():
     result = synthesize(scene_of({"b": poly}), "b", R, faces=(up, up, down))
     assert result.candidates
     for c in result.candidates:
-        assert c.cls == "parallel" and c.method == "infinity" and c.focus is None
+        assert c.grasp_class == "parallel" and c.method == "infinity" and c.focus is None
         assert abs(c.plane_normal @ [0, 1, 0]) < 1e-9  # the family of planes containing the normal
         assert abs(abs(c.force_direction @ [0, 1, 0]) - 1) < 1e-9
         chord = _chord(poly, up, c.plane_normal, c.plane_offset, R)
@@ -100,7 +100,7 @@ def test_thumb_and_left_finger_on_one_face_fig_2_26():
     poly = box((0.04, 0.05, 0.04))
     up, down = face_with_normal(poly, [0, 1, 0]), face_with_normal(poly, [0, -1, 0])
     c = _best(synthesize(scene_of({"b": poly}), "b", R, faces=(up, down, up)))
-    assert c.cls == "parallel"
+    assert c.grasp_class == "parallel"
     across = np.cross(c.plane_normal, c.force_direction)
     w = c.centres @ across
     assert min(w[0], w[2]) < w[1] < max(w[0], w[2])  # right finger between left and thumb
@@ -119,7 +119,7 @@ def test_three_nearly_parallel_faces_fig_2_2():
     bottom = face_with_normal(poly, [0, 0, -1])
     result = synthesize(scene_of({"p": poly}), "p", R, faces=(roof_l, roof_r, bottom))
     c = _best(result, orientation="natural")
-    assert c.cls == "nearly_parallel" and c.method == "infinity"
+    assert c.grasp_class == "nearly_parallel" and c.method == "infinity"
     assert abs(c.plane_normal @ [0, 1, 0]) > 1 - 1e-9  # the plane of the three normals
     assert abs(c.force_direction @ [0, 0, 1]) > math.cos(math.radians(1))  # best fit of the normals: vertical
     x = c.centres[:, 0]
@@ -136,7 +136,7 @@ def test_three_faces_of_a_convex_object_fig_2_3():
     mu = 0.5
     result = synthesize(scene_of({"t": poly}, friction=mu), "t", R, faces=faces)
     c = _best(result, orientation="natural")
-    assert c.cls == "convex" and c.method == "exact"
+    assert c.grasp_class == "convex" and c.method == "exact"
     assert abs(abs(c.plane_normal @ [0, 1, 0]) - 1) < 1e-9
     # Hand computation: the focus is the incentre of the grown triangle; each region is the
     # friction cone 2 mu (d + r) wide about the middle of its edge (inradius d = s / (2 sqrt 3)).
@@ -162,7 +162,7 @@ def test_three_faces_of_a_concave_object_fig_2_4():
     bottom = face_with_normal(poly, [0, 0, -1])
     result = synthesize(scene_of({"v": poly}), "v", R, faces=(wall_l, wall_r, bottom))
     c = _best(result, orientation="natural")
-    assert c.cls == "concave"
+    assert c.grasp_class == "concave"
     assert abs(c.focus[0]) < 1e-6 and c.focus[2] > 0.02  # on the bisector, outside the object
     assert c.exact_smallest >= c.approx_smallest - 1e-9
     assert c.centres[0, 0] < 0 < c.centres[1, 0]

@@ -19,7 +19,6 @@ import fcl
 import numpy as np
 
 from .certify import FreeCertificate
-from .geometry import quat_wxyz_from_xyzw
 from .robot import FINGERS, HAND_ROOT_LINK, RobotModel
 from .world import Scene, SceneObject
 
@@ -49,15 +48,10 @@ def fcl_transform(T: np.ndarray) -> fcl.Transform:
     return fcl.Transform(T[:3, :3], T[:3, 3])
 
 
-def fcl_transform_from_pose(xyz, quat_xyzw) -> fcl.Transform:
-    """An FCL transform from a position and a message-order quaternion (x, y, z, w)."""
-    return fcl.Transform(quat_wxyz_from_xyzw(quat_xyzw), np.asarray(xyz, dtype=float))
-
-
 def fcl_geometry_of_object(obj: SceneObject) -> tuple[fcl.CollisionGeometry, bool]:
     """FCL geometry of a scene object in its own frame, and whether it is a solid FCL shape."""
     if obj.shape == "box":
-        return fcl.Box(*obj.size), True
+        return fcl.Box(*np.asarray(obj.size, dtype=float)), True
     poly = obj.local
     if poly.is_convex():
         flat = []
@@ -96,7 +90,6 @@ class CollisionChecker:
         self._T_link_prim = np.array([p.T_link_shape for p in prims])  # (P, 4, 4)
         self._prim_radius = np.array([p.bounding_radius() for p in prims])
         self._prim_obj = [fcl.CollisionObject(_fcl_primitive(p.kind, p.dims), fcl.Transform()) for p in prims]
-        self._prim_shape = prims
         tips = {f"{f}_fingertip" for f in FINGERS}
         self._is_tip = np.array([p.link in tips for p in prims])
         self._tip_prims = np.nonzero(self._is_tip)[0]
@@ -141,9 +134,14 @@ class CollisionChecker:
         return np.array(pairs, dtype=int).reshape(-1, 2)
 
     # ------------------------------------------------------------ placing
-    def primitive_poses(self, q: np.ndarray, T_links: np.ndarray | None = None) -> np.ndarray:
-        """World poses (P, 4, 4) of every robot collision primitive at q (15,)."""
-        T = self.robot.fk(q) if T_links is None else T_links
+    def primitive_poses(self, q: np.ndarray | None, T_links: np.ndarray | None = None) -> np.ndarray:
+        """World poses (P, 4, 4) of every robot collision primitive at q (15,), or for the
+        link poses ``T_links`` (L, 4, 4) in the base frame when given (q is then not used)."""
+        if T_links is None:
+            assert q is not None, "give q or T_links"
+            T = self.robot.fk(q)
+        else:
+            T = T_links
         return self.T_world_base @ T[self._prim_link_idx] @ self._T_link_prim
 
     def _candidates(self, T_prims: np.ndarray) -> np.ndarray:
@@ -238,7 +236,7 @@ class CollisionChecker:
                                    float(abs(cc.penetration_depth)), True))
         return out
 
-    def in_collision(self, q: np.ndarray, target: str | None = None, include_self: bool = True,
+    def in_collision(self, q: np.ndarray | None, target: str | None = None, include_self: bool = True,
                      T_links: np.ndarray | None = None) -> bool:
         """Fast yes/no: does the robot at q touch any object (or itself)?
 

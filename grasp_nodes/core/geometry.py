@@ -3,8 +3,8 @@
 Conventions: 4x4 homogeneous matrices named ``T_a_b`` map coordinates in frame b
 to frame a; rotation matrices ``R_a_b`` likewise.  ``rpy`` is roll, pitch, yaw about
 fixed x, y, z (URDF), so ``R = Rz(yaw) Ry(pitch) Rx(roll)``.  Quaternions are
-x, y, z, w everywhere except at :func:`quat_wxyz_from_xyzw`, the single place where
-python-fcl's w, x, y, z order is produced.
+x, y, z, w (the messages' order); python-fcl is only ever given rotation matrices, so its
+w, x, y, z order never appears.
 """
 
 from __future__ import annotations
@@ -71,23 +71,6 @@ def invert_transform(T: np.ndarray) -> np.ndarray:
     return Ti
 
 
-def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Apply T (4, 4) to points (N, 3); returns (N, 3)."""
-    return points @ T[:3, :3].T + T[:3, 3]
-
-
-def axis_angle_matrices(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Rotations about the unit ``axis`` (3,) by each of ``angles`` (B,), shape (B, 3, 3).
-
-    Rodrigues' formula, vectorised over the batch.
-    """
-    x, y, z = axis
-    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    s = np.sin(angles)[:, None, None]
-    c = np.cos(angles)[:, None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
-
-
 def quat_xyzw_from_matrix(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) with w >= 0 of a rotation matrix (3, 3)."""
     m = R
@@ -118,17 +101,6 @@ def matrix_from_quat_xyzw(q) -> np.ndarray:
     ])
 
 
-def quat_wxyz_from_xyzw(q) -> np.ndarray:
-    """The one conversion to python-fcl's (w, x, y, z) order from ours (x, y, z, w)."""
-    q = np.asarray(q, dtype=float)
-    return np.array([q[3], q[0], q[1], q[2]])
-
-
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors; np.cross costs ten times as much at this size."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def wrap_angle(a):
-    """Angle(s) wrapped into [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi

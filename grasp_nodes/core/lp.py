@@ -31,19 +31,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def maximize_3d(c: np.ndarray, A: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> tuple[float, np.ndarray] | None:
-    """Maximise c . z subject to A z <= b for z in R^3.
-
-    c: (3,), A: (m, 3), b: (m,).  The feasible set must be bounded in the direction
-    of c and have a vertex (the callers' constraint sets do).  Returns (value, z)
-    or None when no vertex is feasible.
-    """
-    vals, Z = maximize_3d_batch(c, np.asarray(A, dtype=float)[None], np.asarray(b, dtype=float)[None], tol)
-    if not np.isfinite(vals[0]):
-        return None
-    return float(vals[0]), Z[0]
-
-
 def maximize_3d_batch(c: np.ndarray, A: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
     """Solve L programs of the same size at once: A (L, m, 3), b (L, m).
 

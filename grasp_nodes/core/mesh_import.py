@@ -20,6 +20,7 @@ the edge that is open or runs the wrong way:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -200,7 +201,7 @@ def load_mesh_file(path: str, scale=1.0) -> tuple[Polyhedron, MeshReport]:
     make it a solid with :func:`solid_from_mesh`."""
     import trimesh
 
-    mesh = trimesh.load(str(path), force="mesh", process=False)
+    mesh = cast(trimesh.Trimesh, trimesh.load(str(path), force="mesh", process=False))
     if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
         raise MeshError("holds no triangles", "file")
     return solid_from_mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), scale)

@@ -6,6 +6,8 @@ stages in this process.  The grasp_planner node runs the same walk on the stage 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .collision import CollisionChecker
@@ -53,7 +55,7 @@ def result_to_json(robot: RobotModel, friction: float, r: PlanResult) -> dict:
         return [] if a is None else np.round(np.atleast_2d(a), 9).tolist()
 
     c = r.candidate
-    contacts = {"fingers": ["left", "right", "thumb"], "faces": [], "points": [], "normals": [], "region_sizes": [],
+    contacts: dict[str, Any] = {"fingers": ["left", "right", "thumb"], "faces": [], "points": [], "normals": [], "region_sizes": [],
                 "plane": {"normal": [], "offset": 0.0}, "focus": None}
     if c is not None:
         contacts = {"fingers": ["left", "right", "thumb"], "faces": [int(f) for f in c.faces],

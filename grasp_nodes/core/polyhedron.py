@@ -101,7 +101,7 @@ class Polyhedron:
     """
 
     vertices: np.ndarray
-    faces: list[np.ndarray]
+    faces: list  # (F,) index arrays or lists, counter-clockwise from outside
     normals: np.ndarray = field(init=False)
     offsets: np.ndarray = field(init=False)
     areas: np.ndarray = field(init=False)

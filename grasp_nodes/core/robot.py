@@ -13,13 +13,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
 
 from .errors import NoIKSolutionError, URDFError
+from .files import DEFAULT_ROBOT_CONFIG, DEFAULT_URDF, REPO_ROOT
 from .geometry import rot_x, rot_z, transform
-from .paths import DEFAULT_ROBOT_CONFIG, DEFAULT_URDF, REPO_ROOT
 
 ARM_JOINTS = tuple(f"joint_{k}" for k in range(1, 7))
 FINGERS = ("left", "right", "thumb")
@@ -112,8 +113,8 @@ class RobotModel:
         urdf_path, config_path = Path(urdf_path), Path(config_path)
         try:
             h = hashlib.sha256()
-            for f in (urdf_path, config_path, Path(__file__)):
-                h.update(f.read_bytes())
+            for source in (urdf_path, config_path, Path(__file__)):
+                h.update(source.read_bytes())
         except OSError:
             return cls(urdf_path, config_path)  # the constructor names the missing file
         path = cache_dir / f"robot_{h.hexdigest()[:16]}.pickle"
@@ -259,7 +260,7 @@ class RobotModel:
                     l = self._parent[l]
         return reach
 
-    def _tree_levels(self) -> list[tuple[slice, object]]:
+    def _tree_levels(self) -> list[tuple[slice, Any]]:
         """Breadth-first levels of the tree: (children slice, parent index or slice).
 
         Links of one depth are contiguous in BFS order, so FK composes each level
@@ -274,7 +275,7 @@ class RobotModel:
             children = slice(int(idx[0]), int(idx[-1]) + 1)
             par = self._parent[idx]
             if np.all(par == par[0]):
-                parents: object = slice(int(par[0]), int(par[0]) + 1)
+                parents: Any = slice(int(par[0]), int(par[0]) + 1)
             elif np.all(np.diff(par) == 1):
                 parents = slice(int(par[0]), int(par[-1]) + 1)
             else:

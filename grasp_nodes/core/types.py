@@ -8,7 +8,7 @@ hold), :class:`Rejection` (one stage giving up one way of holding one candidate)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -55,7 +55,7 @@ class ContactCandidate:
     on the object grown by the fingertip radius and in the grasp plane;
     ``normals`` inward unit surface normals (3, 3); ``regions`` the contact region of
     each fingertip centre as a segment (3, 2, 3); ``region_sizes`` (3,) m;
-    ``eff_friction`` (3,).  The grasp plane is ``plane_normal . x = plane_offset``;
+    ``effective_friction`` (3,).  The grasp plane is ``plane_normal . x = plane_offset``;
     ``approach_from`` (3,) is the unit vector from the plane towards the palm.
     ``focus`` (3,) is the focus point, or None when it is at infinity and the
     forces run along ``force_direction`` (3,).
@@ -63,7 +63,7 @@ class ContactCandidate:
 
     object_id: str
     faces: tuple[int, int, int]
-    cls: str
+    grasp_class: str  # parallel | nearly_parallel | convex | concave (fig. 2.10)
     method: str
     orientation: str
     plane_normal: np.ndarray
@@ -76,7 +76,7 @@ class ContactCandidate:
     normals: np.ndarray
     regions: np.ndarray
     region_sizes: np.ndarray
-    eff_friction: np.ndarray
+    effective_friction: np.ndarray
     leeway: float
     leeway_axis: np.ndarray
     approx_smallest: float | None = None
@@ -94,7 +94,7 @@ class ContactCandidate:
 
     @property
     def smallest_friction(self) -> float:
-        return float(self.eff_friction.min())
+        return float(self.effective_friction.min())
 
     def rank_key(self) -> tuple:
         """Preferred configurations first (6.2.1), then the largest smallest region,
@@ -124,7 +124,7 @@ class PlanResult:
     approach: np.ndarray | None = None
     arm_path: np.ndarray | None = None
     rejections: list[Rejection] = field(default_factory=list)
-    grasp: object | None = None  # the wrist stage's WristGrasp (in process) of the plan
+    grasp: Any = None  # the wrist stage's WristGrasp (in process) of the plan
     index: int = -1  # the candidate's rank
     realisation: str = ""  # how the plan holds it
     tried: int = 0  # realisations that reached the wrist stage

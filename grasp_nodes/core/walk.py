@@ -24,7 +24,7 @@ import heapq
 import itertools
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -173,7 +173,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
     lim = limits or WalkLimits()
     result = PlanResult(scene.name, target, ResultCode.PLANNING_FAILED, "")
     timings = result.timings
-    current = {"stage": "contacts", "candidate": -1, "pool": 0}
+    current: dict[str, Any] = {"stage": "contacts", "candidate": -1, "pool": 0}
 
     def tell(stage: str, k: int, text: str) -> None:
         current["stage"] = stage

@@ -80,7 +80,8 @@ class _Reader:
     def fail(self, message: str, obj: str | None = None, fld: str | None = None) -> SceneError:
         return SceneError(str(self.path), message, obj, fld)
 
-    def mapping(self, value, fields: set[str], obj: str | None, where: str | None, optional: set[str] = frozenset()) -> dict:
+    def mapping(self, value, fields: set[str], obj: str | None, where: str | None,
+                optional: set[str] | frozenset[str] = frozenset()) -> dict:
         if not isinstance(value, dict):
             raise self.fail(f"must be a mapping with fields {sorted(fields)}", obj, where)
         for key in value:

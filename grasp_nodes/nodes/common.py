@@ -55,7 +55,7 @@ class GraphNode:
     config_classes: tuple = ()
 
     def setup(self, scene_path: str | None, **defaults) -> None:
-        from ..core.paths import DEFAULT_SCENE
+        from ..core.files import DEFAULT_SCENE
 
         declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file (config/scenes schema)")
         for cls in self.config_classes:

@@ -19,7 +19,7 @@ from ..convert import q_from_joint_state, trajectory_msg
 from ..core.cspace.planner import ArmPlanner, PathConfig
 from ..core.cspace.puma_map import load_or_build
 from ..core.errors import PathError, ResultCode, message_of
-from ..core.paths import REPO_ROOT
+from ..core.files import REPO_ROOT
 from .common import GraphNode, config_from, declare_string, publish_soon, run
 
 

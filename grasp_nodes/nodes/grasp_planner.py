@@ -39,7 +39,7 @@ from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q, pla
 from ..core.collision import CollisionChecker
 from ..core.errors import InvalidRequestError, ResultCode, StageTimeout, code_of, message_of
 from ..core.feasibility import WristGrasp
-from ..core.paths import BAGS_DIR, bag_file_in
+from ..core.files import BAGS_DIR, bag_file_in
 from ..core.pipeline import check_request, check_start
 from ..core.types import Rejection
 from ..core.walk import JointPath, PlannerConfig, walk

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
-from ..core.approach.path import Approach  # noqa: E402
+from ..core.approach.straight_line import Approach  # noqa: E402
 from ..core.robot import RobotModel  # noqa: E402
 from ..core.world import Scene  # noqa: E402
 from . import save_figure  # noqa: E402

@@ -144,7 +144,7 @@ def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | 
         # friction cone of the contact edge, drawn from the fingertip centre
         n2 = to2(o + c.normals[i]) - to2(o)
         n2 /= np.linalg.norm(n2) + 1e-12
-        half = math.atan(max(c.eff_friction[i], 1e-9))
+        half = math.atan(max(c.effective_friction[i], 1e-9))
         length = 0.6 * size * 1000
         for s in (-1, 1):
             rot = np.array([[math.cos(s * half), -math.sin(s * half)], [math.sin(s * half), math.cos(s * half)]])
@@ -163,7 +163,7 @@ def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | 
         ax2.text(0, 0, "  forces (focus at infinity)", fontsize=8)
     ax2.set_aspect("equal")
     ax2.set_xlabel("mm in the grasp plane")
-    ax2.set_title(f"grasp plane: {c.cls}, smallest region {c.smallest_region * 1000:.1f} mm")
+    ax2.set_title(f"grasp plane: {c.grasp_class}, smallest region {c.smallest_region * 1000:.1f} mm")
     ax2.legend(fontsize=7, loc="best")
 
     ax3 = fig.add_subplot(1, 3, 3)

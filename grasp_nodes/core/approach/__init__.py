@@ -1,5 +1,5 @@
 """Chapter 4 of the report: near reachability, the approach into the grasp (layer: core)."""
 
-from .path import Approach, ApproachConfig, plan_approach
+from .straight_line import Approach, ApproachConfig, plan_approach
 
 __all__ = ["Approach", "ApproachConfig", "plan_approach"]

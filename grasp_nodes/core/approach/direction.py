@@ -170,11 +170,11 @@ class DirectionSearch:
         thetas = np.arange(0.0, 2 * math.pi - 1e-9, step)
         phis = np.arange(0.0, math.radians(max_phi_deg) + 1e-9, step)
         grown = np.zeros((len(phis), len(thetas)))
-        ex = np.zeros_like(grown) if exact else None
+        ex = np.zeros_like(grown)
         for i, phi in enumerate(phis):
             for j, theta in enumerate(thetas):
                 d = self.frame.direction(theta, phi)
                 grown[i, j] = self.clear_distance_grown(d)
                 if exact:
                     ex[i, j] = self.clear_distance_exact(d)
-        return thetas, phis, grown, ex
+        return thetas, phis, grown, ex if exact else None

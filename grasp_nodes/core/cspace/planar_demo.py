@@ -72,7 +72,9 @@ class TwoLinkWorld:
         sweep = (self.l1 + self.l2) * step + self.l2 * step
         margin = sweep / 2 + self.link_radius + self.cell * math.sqrt(2) / 2
         grow = int(math.ceil(margin / self.cell))
-        covered = np.zeros((n * n, n * n), dtype=bool) if n <= 64 else None
+        if n > 64:  # the map is kept as a dense (n^2, n^2) matrix: 16 MB at n = 64
+            raise ValueError(f"the two-link demo builds its map for at most 64 x 64 cells, not {n} x {n}")
+        covered = np.zeros((n * n, n * n), dtype=bool)
         for a in offs:
             for b in offs:
                 q = base + np.array([a, b]) * self.joint_cell
@@ -121,7 +123,7 @@ class DemoResult:
     start: tuple[int, int]
     goal: tuple[int, int]
     seeded: object
-    executed: list[tuple[int, int]]  # configuration cells the arm passes through
+    executed: list[tuple[int, ...]]  # configuration cells the arm passes through
     wavefront_steps: int
 
 
@@ -133,5 +135,6 @@ def run_demo(world: TwoLinkWorld | None = None, start_q=(math.pi / 2 - 0.15, 0.1
     s, g = world.joint_index(start_q), world.joint_index(goal_q)
     sd = seeded_search(free, s, g, spacing=10, radius=8)
     wf = wavefront(free, s, g)
-    executed = local_control(free, [sd.seeds[k] for k in sd.seed_path], sd.path) if sd.path is not None else []
+    executed = (local_control(free, [sd.seeds[k] for k in sd.seed_path], sd.path)
+                if sd.path is not None and sd.seed_path is not None else [])
     return DemoResult(world, occ, free, s, g, sd, executed, wf.steps)

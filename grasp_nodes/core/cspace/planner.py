@@ -42,7 +42,7 @@ class ArmPath:
     """``q`` (N, 15) rad from start to goal; the grid cells it followed; timings (s)."""
 
     q: np.ndarray
-    cells: list[tuple[int, int, int]]
+    cells: list[tuple[int, ...]]
     free_fraction: float
     seeded_steps: int
     wavefront_steps: int | None
@@ -199,7 +199,7 @@ def piece_is_free(checker: CollisionChecker, a: np.ndarray, b: np.ndarray, resol
 
 
 def _join_directly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, qs: list[np.ndarray],
-                   resolution: float, window: int = 3, tries: int = 4) -> list[list[tuple[int, int, int]] | None]:
+                   resolution: float, window: int = 3, tries: int = 4) -> list[list[tuple[int, ...]] | None]:
     """The first local control to try, for each configuration q of ``qs`` (15,): a straight
     piece from q to one of the nearest free cells' centres (within ``window`` cells, nearest
     by motion first, ``tries`` of them; all configurations checked together).  Returns, per
@@ -219,11 +219,11 @@ def _join_directly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker,
     if not A:
         return [None] * len(qs)
     found = first_free_pieces(checker, np.array(A), np.array(B), groups, resolution)
-    return [[cells[found[k]]] if found.get(k) is not None else None for k in range(len(qs))]
+    return [[cells[j]] if (j := found.get(k)) is not None else None for k in range(len(qs))]
 
 
 def _join_exactly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, q: np.ndarray, resolution: float,
-                  max_visits: int = 600) -> list[tuple[int, int, int]] | None:
+                  max_visits: int = 600) -> list[tuple[int, ...]] | None:
     """Local control from an exact configuration to the grid's free space, where no straight
     piece reaches a nearby free cell (:func:`_join_directly`): a breadth-first walk over
     neighbouring cells whose centres (other joints as in q) and the pieces between them the
@@ -233,31 +233,31 @@ def _join_exactly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, 
     centre = lambda c: np.r_[cmap.centre_of(c), q[3:]]  # noqa: E731
     if not piece_is_free(checker, q, centre(start), resolution):
         return None
-    prev = {start: None}
+    prev: dict[tuple[int, ...], tuple[int, ...] | None] = {start: None}
     queue = [start]
     shape = free.shape
     for cell in queue:
         if free[cell]:
             path = [cell]
-            while prev[path[-1]] is not None:
-                path.append(prev[path[-1]])
+            while (back := prev[path[-1]]) is not None:
+                path.append(back)
             return path[::-1]
         if len(prev) > max_visits:
             break
         nbs = []
         for axis in range(3):
             for step in (-1, 1):
-                nb = list(cell)
-                nb[axis] += step
-                nb = tuple(nb)
+                moved = list(cell)
+                moved[axis] += step
+                nb = tuple(moved)
                 if nb not in prev and all(0 <= nb[k] < shape[k] for k in range(3)):
                     nbs.append(nb)
         if not nbs:
             continue
         # All the pieces out of this cell in one batch for the checker.
         ok = pieces_free(checker, np.array([centre(cell)] * len(nbs)), np.array([centre(nb) for nb in nbs]), resolution)
-        for nb in np.array(nbs)[ok]:
-            nb = tuple(int(v) for v in nb)
+        for row in np.array(nbs)[ok]:
+            nb = tuple(int(v) for v in row)
             prev[nb] = cell
             queue.append(nb)
     return None

@@ -91,7 +91,7 @@ def payload_radius(robot: RobotModel, samples: int = 4000, seed: int = 0) -> flo
 
 @dataclass
 class MapSpec:
-    cells: tuple[int, int, int] = (64, 32, 32)
+    cells: tuple[int, ...] = (64, 32, 32)
     voxels: int = 64  # per axis
     sub: int = 2  # sampled configurations per joint inside a cell
     point_spacing: float = 0.5  # along a capsule axis, in voxels
@@ -111,14 +111,14 @@ class CSpaceMap:
         self.capsules, self.indptr, self.indices, self.threshold, self.key = capsules, indptr, indices, threshold, key
 
     @property
-    def shape(self) -> tuple[int, int, int]:
+    def shape(self) -> tuple[int, ...]:
         return self.spec.cells
 
     @property
     def cell_size(self) -> np.ndarray:
         return (self.hi - self.lo) / np.array(self.spec.cells)
 
-    def cell_of(self, q3) -> tuple[int, int, int]:
+    def cell_of(self, q3) -> tuple[int, ...]:
         k = np.floor((np.asarray(q3[:3], float) - self.lo) / self.cell_size).astype(int)
         return tuple(int(v) for v in np.clip(k, 0, np.array(self.spec.cells) - 1))
 
@@ -126,12 +126,6 @@ class CSpaceMap:
         return self.lo + (np.asarray(cell, float) + 0.5) * self.cell_size
 
     # ----------------------------------------------------------- free space
-    def voxel_centres(self) -> np.ndarray:
-        n = self.spec.voxels
-        g = (np.arange(n) + 0.5) * self.voxel
-        X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
-        return self.origin + np.stack([X, Y, Z], -1).reshape(-1, 3)
-
     def occupancy(self, scene: Scene, exclude: tuple[str, ...] = ()) -> np.ndarray:
         """Voxels (n, n, n) whose centre lies in an object grown by half a voxel diagonal (5.1):
         one vectorised pass per object, in the base_link frame."""
@@ -202,7 +196,7 @@ class CSpaceMap:
     def transposed(self, k: int):
         """Voxel -> configuration cells lists of capsule k (CSR), built once."""
         if not hasattr(self, "_transposed"):
-            self._transposed = {}
+            self._transposed: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         if k not in self._transposed:
             rows = np.repeat(np.arange(len(self.indptr[k]) - 1), np.diff(self.indptr[k]))
             order = np.argsort(self.indices[k], kind="stable")
@@ -246,7 +240,7 @@ def build_map(robot: RobotModel, spec: MapSpec | None = None, progress=None) -> 
     link_of = [robot.link_index[c.link] for c in caps]
     offs = (np.arange(spec.sub) + 0.5) / spec.sub - 0.5
     subs = np.stack(np.meshgrid(offs, offs, offs, indexing="ij"), -1).reshape(-1, 3)  # (S, 3)
-    rows = [[] for _ in caps]
+    rows: list[list] = [[] for _ in caps]
     total = n1 * n2 * n3
     t0 = time.perf_counter()
     chunk = n2 * n3  # one joint-1 slice at a time

@@ -232,7 +232,7 @@ class SeedGraph:
         a, b = int(g.labels[start]), int(g.labels[goal])
         if a == UNSEEN or b == UNSEEN:
             found = seeded_search(self.free, start, goal)
-            seeds = [found.seeds[k] for k in found.seed_path] if found.path is not None else []
+            seeds = [found.seeds[k] for k in found.seed_path] if found.seed_path is not None else []
             return found.path, seeds, found.steps
         seed_path = _graph_path(len(g.seeds), g.edges, a, b, self._adj)
         if seed_path is None:

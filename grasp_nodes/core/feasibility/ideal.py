@@ -109,12 +109,12 @@ def reordered(cand: ContactCandidate, order) -> ContactCandidate:
     if tuple(order) == (0, 1, 2):
         return cand
     o = list(order)
-    return dataclasses.replace(cand, faces=tuple(cand.faces[i] for i in o), points=cand.points[o],
+    return dataclasses.replace(cand, faces=(cand.faces[o[0]], cand.faces[o[1]], cand.faces[o[2]]), points=cand.points[o],
                                centres=cand.centres[o], normals=cand.normals[o], regions=cand.regions[o],
-                               region_sizes=cand.region_sizes[o], eff_friction=cand.eff_friction[o])
+                               region_sizes=cand.region_sizes[o], effective_friction=cand.effective_friction[o])
 
 
-def finger_orders(cand: ContactCandidate, hand: HandGeometry) -> list[tuple[int, int, int]]:
+def finger_orders(cand: ContactCandidate, hand: HandGeometry) -> list[tuple[int, ...]]:
     """Orders that swap fingers over shared faces only (other orders are other candidates),
     the one whose contacts lie nearest their fingers' rays first."""
     orders = {p for p in permutations(range(3)) if all(cand.faces[p[i]] == cand.faces[i] for i in range(3))}

@@ -81,7 +81,7 @@ class HoldSpec:
     :meth:`Holder.realise`: turning the palm about its axis does not move the wrist centre,
     so one workspace test serves them all."""
 
-    order: tuple[int, int, int]
+    order: tuple[int, ...]
     side: int
     tilt: float
     order_rank: int = 0
@@ -256,7 +256,7 @@ class Holder:
                     out.extend(made)
             if out:  # lower first-joint planes only when the fingers cannot reach from this one
                 return out
-        return last
+        return last or Rejection("wrist", ResultCode.INTERNAL, "no palm height or turn to try", realisation=label)
 
     def _branches(self, held: ContactCandidate, spec: HoldSpec, frac: float, turn: float, T_palm: np.ndarray,
                   reach: float, base: float) -> list[Realisation] | Rejection:

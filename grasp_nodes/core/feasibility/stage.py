@@ -119,9 +119,9 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
     cfg = config or WristConfig()
     hand = HandGeometry.of(robot)
     obj = scene.object(object_id)
-    why = prune_reason(obj, cand, hand, robot.fingertip_radius)
-    if why:
-        return Rejection("wrist", ResultCode.PRUNED, why)
+    pruned = prune_reason(obj, cand, hand, robot.fingertip_radius)
+    if pruned:
+        return Rejection("wrist", ResultCode.PRUNED, pruned)
     q_ref = robot.full_q(scene.start_arm)
     pushes: list[PushResult] = []
     current = uncrossed(cand, hand) if hold is None else cand
@@ -131,6 +131,7 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
     for _round in range(cfg.adjust_rounds + 1):
         q0, why = _ideal_configuration(robot, scene, hand, current, q_ref, hold)
         if q0 is None:
+            assert why is not None  # _ideal_configuration gives a configuration or its rejection
             return last if last is not None and _round else why
         # Later rounds (3.4) keep to the branch the first one took.
         q_ref, hold = q0, dataclasses.replace(hold, arm_branch=0)
@@ -169,6 +170,7 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
         nxt.leeway = max(0.0, current.leeway - turn)
         current = uncrossed(nxt, hand)
         adjusted += 1
+    assert last is not None  # every round that did not return set it
     return last
 
 

@@ -114,11 +114,7 @@ def leeway(mu: float, normals: np.ndarray, a: np.ndarray, n_alpha: int = 180) ->
         with np.errstate(invalid="ignore"):
             c1 = np.arccos(np.clip(limit / np.where(R > 0, R, 1), -1, 1))
             c2 = np.arccos(np.clip(-limit / np.where(R > 0, R, 1), -1, 1))
-        roots = []
-        for c in (c1, -c1, c2, -c2):
-            for k in (-1, 0, 1, 2):
-                roots.append(phi + c + k * math.pi)
-        roots = np.stack(roots, axis=-1)  # (A, 3, 16)
+        roots = np.stack([phi + c + k * math.pi for c in (c1, -c1, c2, -c2) for k in (-1, 0, 1, 2)], axis=-1)  # (A, 3, 16)
         roots = np.where((roots > 1e-12) & (roots <= math.pi / 2) & (R[..., None] >= limit), roots, math.pi / 2)
         first = roots.min(axis=(1, 2))
         out = np.minimum(out, first)

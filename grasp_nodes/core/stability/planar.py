@@ -160,7 +160,7 @@ class ParallelSolution:
 
 def force_direction(edges: list[Edge], single: int) -> np.ndarray:
     """Best fit to the three edge normals with the opposing one negated (fig. 2.13)."""
-    g = sum(e.m if i != single else -e.m for i, e in enumerate(edges))
+    g = np.sum([e.m if i != single else -e.m for i, e in enumerate(edges)], axis=0)
     return g / np.linalg.norm(g)
 
 

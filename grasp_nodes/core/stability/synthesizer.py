@@ -157,6 +157,7 @@ def _solve_plane(edges: list[Edge], rank: int, cfg: SynthesisConfig, bound: floa
     single = _single(edges)
     g = force_direction(edges, single)
     dev = parallel_deviation(edges, single, g)
+    pair = None  # the concave pair of edges, when there is one
     if rank == 1 or dev.max() <= math.radians(cfg.nearly_parallel_deg):
         cls = "parallel" if rank == 1 else "nearly_parallel"
         sol = nearly_parallel_contacts(edges, single)
@@ -165,7 +166,7 @@ def _solve_plane(edges: list[Edge], rank: int, cfg: SynthesisConfig, bound: floa
     else:
         pair = concave_pair(edges)
         cls = "concave" if pair else "convex"
-    approx = focus_convex_approx(edges) if cls != "concave" else focus_concave_approx(edges, pair)
+    approx = focus_concave_approx(edges, pair) if cls == "concave" and pair is not None else focus_convex_approx(edges)
     approx_smallest = float(sizes_at(edges, approx).min()) if approx is not None else 0.0
     exact = focus_exact(edges, bound)
     if exact is None or exact[1] <= 1e-9:
@@ -325,8 +326,9 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
             depth = min(cfg.nominal_depth, (hi - lo) / 2)
             offset = hi - depth if side > 0 else lo + depth
             frame = _PlaneFrame(a, offset, ctx.centroid)
-            edges = [_contact_edge(exposures[f], frame, r, float(mu_eff[i])) for i, f in enumerate(mapping)]
-            if any(e is None for e in edges):
+            found_edges = [_contact_edge(exposures[f], frame, r, float(mu_eff[i])) for i, f in enumerate(mapping)]
+            edges = [e for e in found_edges if e is not None]
+            if len(edges) < 3:
                 continue
             sol = _solve_plane(edges, rank, cfg, bound=20 * ctx.radius + 1.0)
             if sol is None:
@@ -417,7 +419,7 @@ def _relabelled_candidates(mapping, priority: int, ctx: _Context, out: list, sol
     for c in solved[canonical]:
         out.append(dataclasses.replace(
             c, faces=tuple(mapping), points=c.points[slot], centres=c.centres[slot], normals=c.normals[slot],
-            regions=c.regions[slot], region_sizes=c.region_sizes[slot], eff_friction=c.eff_friction[slot]))
+            regions=c.regions[slot], region_sizes=c.region_sizes[slot], effective_friction=c.effective_friction[slot]))
     return bool(solved[canonical])
 
 
@@ -677,7 +679,8 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                 cand.residual, cand.certified = float("inf"), False
                 result.weed(why)
                 return False
-            key = tuple(sorted(tuple(np.round(np.r_[p, n], 9)) for p, n in zip(cand.points, cand.normals)))
+            key = tuple(sorted(tuple(round(float(v), 9) for v in np.concatenate([p, n]))
+                               for p, n in zip(cand.points, cand.normals)))
             if key not in certificates:
                 certificates[key] = certify(cand.points, cand.normals, mu, ctx.centroid, ctx.radius, cfg.certificate_margin)
             cert = certificates[key]

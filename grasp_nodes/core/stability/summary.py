@@ -19,7 +19,7 @@ def candidate_to_dict(c: ContactCandidate) -> dict:
     return {
         "fingers": list(FINGER_ORDER),
         "faces": list(c.faces),
-        "class": c.cls,
+        "grasp_class": c.grasp_class,
         "method": c.method,
         "orientation": c.orientation,
         "plane": {"normal": _l(c.plane_normal), "offset": round(c.plane_offset, 9)},
@@ -32,7 +32,7 @@ def candidate_to_dict(c: ContactCandidate) -> dict:
         "regions": _l(c.regions),
         "region_sizes": _l(c.region_sizes),
         "smallest_region": round(c.smallest_region, 9),
-        "effective_friction": _l(c.eff_friction),
+        "effective_friction": _l(c.effective_friction),
         "leeway_deg": round(math.degrees(c.leeway), 6),
         "leeway_axis": _l(c.leeway_axis),
         "epsilon": round(c.epsilon, 9),
@@ -65,7 +65,7 @@ def format_table(result: SynthesisResult) -> str:
     for k, c in enumerate(result.candidates):
         sizes = "/".join(f"{s * 1000:.1f}" for s in c.region_sizes)
         a = c.approach_from
-        lines.append(f"{k:3d} {','.join(map(str, c.faces)):>12} {c.cls:16} {c.method:9} {sizes:>20} "
+        lines.append(f"{k:3d} {','.join(map(str, c.faces)):>12} {c.grasp_class:16} {c.method:9} {sizes:>20} "
                      f"{c.smallest_region * 1000:6.1f} {c.smallest_friction:6.3f} {math.degrees(c.leeway):6.1f}d "
                      f"{c.epsilon:6.3f}  ({a[0]:+.2f}, {a[1]:+.2f}, {a[2]:+.2f})")
     return "\n".join(lines)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..robot import RobotModel
-from ..stability.report import candidate_to_dict
+from ..stability.summary import candidate_to_dict
 from .stage import WristStageResult
 
 

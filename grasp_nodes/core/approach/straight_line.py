@@ -103,16 +103,16 @@ def open_around(solid, tip: np.ndarray, outward: np.ndarray, clearance: float, l
     return hi
 
 
-def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, object_id: str, q_final: np.ndarray,
+def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, object_id: str, final_state: np.ndarray,
                   cand: ContactCandidate, config: ApproachConfig | None = None,
                   direction: tuple[float, float] | None = None) -> Approach | Rejection:
-    """The approach into the final grasp q_final (15,) holding ``cand``, or why there is none.
+    """The approach into the final grasp final_state (15,) holding ``cand``, or why there is none.
 
     ``direction`` (theta, phi) in rad overrides the search for a clear direction.
     """
     cfg = config or ApproachConfig()
     hand = HandGeometry.of(robot)
-    frame = wrist_frame(robot, scene.T_world_base, q_final)
+    frame = wrist_frame(robot, scene.T_world_base, final_state)
     search = DirectionSearch(scene, frame, cfg.distance)
     if direction is None:
         found = search.search(cfg.direction_step_deg)
@@ -124,16 +124,16 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
         theta, phi = direction
         d = frame.direction(theta, phi)
     T_wb = scene.T_world_base
-    T = robot.fk(q_final)
+    T = robot.fk(final_state)
     T_palm_goal = T_wb @ T[robot.link_index["palm"]]
     goal_tips = fingertip_centres(robot, T_wb, T)
     # Outward directions in which each finger may open: its contact edge's normal in the grasp plane.
     a = cand.plane_normal / np.linalg.norm(cand.plane_normal)
-    outward = []
+    outward_rows = []
     for n_in in cand.normals:
         m = -n_in - (-n_in @ a) * a
-        outward.append(m / np.linalg.norm(m) if np.linalg.norm(m) > 1e-9 else -n_in)
-    outward = np.array(outward)
+        outward_rows.append(m / np.linalg.norm(m) if np.linalg.norm(m) > 1e-9 else -n_in)
+    outward = np.array(outward_rows)
     solid = scene.object(object_id).solid
     offset_palm = cfg.distance * d
     T_palm_start = T_palm_goal.copy()
@@ -168,7 +168,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
                     tips[i] = tips[i] + o * outward[i]
             # Wrist point: on the line from the goal wrist point towards the start's, fully extended.
             q_step, lam = _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
-                                      q_prev if q_prev is not None else q_final, (1 - s) * w_len, knuckles2, extension)
+                                      q_prev if q_prev is not None else final_state, (1 - s) * w_len, knuckles2, extension)
             if q_step is None:
                 return _rejected(ResultCode.APPROACH_NO_IK, f"no IK for the hand {(1 - s) * cfg.distance * 1000:.0f} mm before the contact")
             n_push = 0
@@ -190,7 +190,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
             pushes.append(n_push)
             remaining.append((1 - s) * cfg.distance)
             q_prev = q_step
-        qs[-1] = q_final  # the last step is the grasp itself
+        qs[-1] = final_state  # the last step is the grasp itself
         return qs, palms, tips_log, openings, pushes, remaining
 
     # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
