@@ -319,3 +319,32 @@ def test_end_faces_of_a_prism_on_a_table_reachable_above_one_radius(robot):
     for e in ends:
         assert math.isclose(e.exposed_area, e.area * ((h - R) / h) ** 2, rel_tol=5e-3)
     assert result.candidates
+
+
+def test_a_flat_frustum_cannot_be_held_and_the_reason_says_why():
+    """A square frustum on a table, sides at 45 degrees: every free face's normal points up
+    (z > 0), so no two or three of them oppose under mu = 0.5 (pairs need their normals
+    126.9 degrees apart: 180 - 2 atan(0.5); these are at most 90 apart), and the bottom
+    rests on the table.  No candidate, and the reason names the weeding, not a solve."""
+    import scipy.spatial
+
+    b, t, h = 0.03, 0.01, 0.02
+    V = np.array([[x, y, 0.0] for x in (-b, b) for y in (-b, b)] + [[x, y, h] for x in (-t, t) for y in (-t, t)])
+    tris = []
+    for tri in scipy.spatial.ConvexHull(V).simplices:  # the hull's triangles, turned to face outwards
+        n = np.cross(V[tri[1]] - V[tri[0]], V[tri[2]] - V[tri[0]])
+        tris.append(tri if n @ (V[tri].mean(axis=0) - V.mean(axis=0)) > 0 else tri[::-1])
+    poly = Polyhedron.from_triangles(V, np.array(tris))
+    T = np.eye(4)
+    T[:3, 3] = [0.6, 0.0, 0.4]
+    table = box([0.6, 1.0, 0.05])
+    T_table = np.eye(4)
+    T_table[:3, 3] = [0.6, 0.0, 0.375]
+    scene = scene_of({"frustum": poly, "table": table}, poses={"frustum": T, "table": T_table})
+    normals = np.array(poly.normals)
+    free = normals[:, 2] > -0.5
+    pairwise = np.degrees(np.arccos(np.clip(normals[free] @ normals[free].T, -1, 1)))
+    assert pairwise.max() < 180 - 2 * math.degrees(math.atan(0.5))  # the hand computation above
+    result = synthesize(scene, "frustum", 0.01)
+    assert result.candidates == []
+    assert "none was left to solve" in result.reason and "cannot oppose" in result.reason, result.reason

@@ -744,7 +744,13 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
             why = {k: v for k, v in result.weeded.items() if v and k in SOLVE_REFUSALS}
             if result.dropped_by_certificate:
                 why["refused by the equilibrium certificate"] = result.dropped_by_certificate
-            if why:
+            if not why:
+                # Nothing was solved: say what weeded every mapping out before solving.
+                why = {k: v for k, v in result.weeded.items() if v and "never needed" not in k}
+                result.reason += f" (of {result.mappings_considered} mappings, none was left to solve"
+                result.reason += (": " + "; ".join(f"{v} {k}" for k, v in sorted(why.items(), key=lambda kv: -kv[1]))
+                                  if why else "") + ")"
+            else:
                 result.reason += " (" + "; ".join(f"{v} {k}" for k, v in sorted(why.items(), key=lambda kv: -kv[1])) + ")"
     result.seconds = time.perf_counter() - t0
     return result
