@@ -34,9 +34,9 @@ test-slow: setup
 bench: setup
 	$(BIN)/python -m bench
 
-# Plan on 104 pybullet_data meshes (the wheel is downloaded once into build/cache) and
-# check every plan independently, EVAL_JOBS (2) objects at a time; the table goes to
-# build/eval_objects/RESULTS.md.
+# Plan on 104 pybullet_data meshes (the wheel is downloaded once into build/cache) with
+# `grasp batch`'s engine on a local Ray instance of EVAL_JOBS (2) workers, then check every
+# plan independently; the table goes to build/eval_objects/RESULTS.md.
 EVAL_JOBS ?= 2
 eval-objects: setup
 	$(BIN)/python -m bench.eval_objects --jobs $(EVAL_JOBS)

@@ -15,8 +15,11 @@ scene's table in front of the arm (x 0.55-0.68 m, y within 0.12 m, random yaw), 
 - final configuration, approach and arm path (every joint step at most 0.01 rad)
   free of the objects: yourdfpy FK, sampled primitive surfaces, trimesh inside tests.
 
-It prints verified / planned but failing a check / no plan / errors, with median and
-p95 times, and writes ``build/eval_objects/summary.jsonl`` and ``RESULTS.md`` there.
+The plans are made by ``grasp batch``'s engine (:func:`grasp_nodes.batch.run_batch`, on a
+local Ray instance with ``--jobs`` workers, or a cluster with ``--address``), whose JSON
+and bags stay in ``build/eval_objects/batch``; the checks run after, ``--jobs`` at a time.
+It prints verified / planned but failing a check / no plan / errors, with median and p95
+times, and writes ``build/eval_objects/summary.jsonl`` and ``RESULTS.md`` there.
 """
 
 from __future__ import annotations
@@ -27,7 +30,6 @@ import math
 import shutil
 import subprocess
 import sys
-import time
 import zipfile
 from pathlib import Path
 
@@ -183,45 +185,45 @@ _WORKER: dict = {}
 
 
 def _worker_init() -> None:
-    """Load the robot model, the cached map and the URDF once per evaluation process."""
+    """Load the robot model and the URDF (for the independent checks) once per checking process."""
     import yourdfpy
 
-    from grasp_nodes.core.cspace.puma_map import load_or_build
     from grasp_nodes.core.robot import RobotModel
 
     robot = RobotModel.cached()
-    _WORKER.update(robot=robot, cmap=load_or_build(robot, CACHE),
-                   urdf=yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False))
+    _WORKER.update(robot=robot, urdf=yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False,
+                                                        load_meshes=False))
 
 
-def evaluate(job: tuple) -> dict:
-    """Plan on one scene and check the plan: the summary row of object ``k``."""
-    k, mesh_rel, path, budget, seed = job
+def check(job: tuple) -> dict:
+    """The evaluation row of object ``k`` from its batch summary line: the plan in its JSON
+    checked by the independent checks."""
+    k, mesh_rel, path, line, out, seed = job
     from grasp_nodes.core.errors import code_of, message_of
-    from grasp_nodes.core.pipeline import plan_grasp, result_to_json
     from grasp_nodes.core.world import load_scene
 
     if not _WORKER:
         _worker_init()
-    robot, cmap, urdf = _WORKER["robot"], _WORKER["cmap"], _WORKER["urdf"]
-    rng = np.random.default_rng([seed, k, 1])
-    row = {"k": k, "mesh": mesh_rel, "scene": str(path)}
-    t0 = time.perf_counter()
+    robot, urdf = _WORKER["robot"], _WORKER["urdf"]
+    row = {"k": k, "mesh": mesh_rel, "scene": str(path), "seconds": line.get("seconds", 0.0), "code": line["code"],
+           "stage": line.get("stage", ""), "message": line["message"], "timings": line.get("timings", {}),
+           "worker": line.get("worker", "")}
+    if line["outcome"] == "error":
+        row["outcome"] = "error"
+        return row
     try:
+        plan = json.loads((Path(out) / line["json"]).read_text())
         scene = load_scene(path, robot.lower, robot.upper)
-        res = plan_grasp(robot, scene, cmap, "obj", budget=budget)
-        plan = result_to_json(robot, scene.friction, res)
-        row.update(seconds=time.perf_counter() - t0, code=plan["code"], stage=plan["stage"], message=plan["message"],
-                   timings=plan["timings"], faces=len(scene.object("obj").solid.faces))
-        if res.ok:
-            fails = verify(plan, scene, path, urdf, rng)
+        row["faces"] = len(scene.object("obj").solid.faces)
+        if plan["code"] == 1:
+            fails = verify(plan, scene, path, urdf, np.random.default_rng([seed, k, 1]))
             row["outcome"] = "verified" if not fails else "failed check"
             row["checks"] = fails
         else:
             row["outcome"] = "no plan"
             row["rejections"] = plan.get("rejections", [])[:40]
-    except Exception as exc:  # noqa: BLE001 - an evaluation reports a refusal or a crash as a row, it does not stop
-        row.update(seconds=time.perf_counter() - t0, outcome="error", message=message_of(exc), code=code_of(exc))
+    except Exception as exc:  # noqa: BLE001 - an evaluation reports a crash as a row, it does not stop
+        row.update(outcome="error", message=message_of(exc), code=code_of(exc))
     return row
 
 
@@ -230,10 +232,14 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=104, help="objects (default 104)")
     ap.add_argument("--seed", type=int, default=20261215)
     ap.add_argument("--budget", type=float, default=30.0, help="time budget of each plan, s")
-    ap.add_argument("--jobs", type=int, default=1, help="evaluation processes (default 1: plan times are one core's)")
+    ap.add_argument("--jobs", type=int, default=1, help="batch workers and checking processes (default 1: plan times "
+                                                         "are one core's)")
+    ap.add_argument("--address", help="plan on this Ray cluster (auto, host:port, ray://host:port) instead of locally")
+    ap.add_argument("--resume", action="store_true", help="keep the batch's earlier rows (default: plan every object again)")
     ap.add_argument("--out", default=str(REPO / "build" / "eval_objects"))
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
     args = ap.parse_args(argv)
+    from grasp_nodes.batch import BatchRow, run_batch
     from grasp_nodes.core.cspace.puma_map import load_or_build
     from grasp_nodes.core.robot import RobotModel
 
@@ -241,30 +247,38 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     load_or_build(RobotModel.cached(), CACHE)  # build the map once, before any worker needs it
-    jobs = []
+    objects, rows = {}, []
     for k, mesh_rel in enumerate(object_set(args.n, args.seed)):
         path = make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]))
         if not args.only or k in args.only:
-            jobs.append((k, mesh_rel, path, args.budget, args.seed))
-    rows = []
-    with (out / "summary.jsonl").open("w") as summary:
-        if args.jobs > 1:
-            from concurrent.futures import ProcessPoolExecutor
+            objects[f"{k:03d}"] = (k, mesh_rel, path)
+            rows.append(BatchRow(f"{k:03d}", str(path.resolve()), "obj", None, args.budget))
+    batch_out = out / "batch"
+    if batch_out.exists() and not args.resume:
+        shutil.rmtree(batch_out)
+    # The plans: `grasp batch`'s engine, one worker per job (a local Ray instance unless --address).
+    run_batch(rows, batch_out, workers=args.jobs, address=args.address, cache_dir=CACHE)
+    lines = {}
+    for text in (batch_out / "summary.jsonl").read_text().splitlines():
+        line = json.loads(text)
+        lines[line["row"]] = line
+    jobs = [(*objects[key], lines[key], batch_out, args.seed) for key in objects if key in lines]
+    print(f"checking {len(jobs)} rows independently ...", file=sys.stderr, flush=True)
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
 
-            pool = ProcessPoolExecutor(args.jobs, initializer=_worker_init)
-            results = pool.map(evaluate, jobs)
-        else:
-            pool, results = None, map(evaluate, jobs)
-        for row in results:
-            rows.append(row)
+        with ProcessPoolExecutor(args.jobs, initializer=_worker_init) as pool:
+            checked = list(pool.map(check, jobs))
+    else:
+        checked = list(map(check, jobs))
+    checked.sort(key=lambda r: r["k"])
+    with (out / "summary.jsonl").open("w") as summary:
+        for row in checked:
             summary.write(json.dumps(row) + "\n")
-            summary.flush()
-            print(f"[{len(rows):3d}/{len(jobs)}] {row['mesh']:34s} {row['outcome']:12s} {row['seconds']:6.2f} s  "
+            print(f"[{row['k']:3d}] {row['mesh']:34s} {row['outcome']:12s} {row['seconds']:6.2f} s  "
                   f"{row.get('stage', '')} {row.get('message', '')[:90]} {'; '.join(row.get('checks', []))}",
                   file=sys.stderr, flush=True)
-        if pool is not None:
-            pool.shutdown()
-    table = results_table(rows)
+    table = results_table(checked)
     print(table)
     (out / "RESULTS.md").write_text(table + "\n")
     return 0

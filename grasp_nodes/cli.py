@@ -387,6 +387,22 @@ def cmd_call(args) -> int:
     return exit_status(ans.error_code)
 
 
+def cmd_batch(args) -> int:
+    """Plan every row of a manifest (or a folder of scenes) on Ray; JSON, bags and a summary in --out."""
+    from .batch import batch_exit_status, read_manifest, run_batch
+
+    if args.workers is not None and args.workers < 1:
+        raise InvalidRequestError(f"--workers must be at least 1, got {args.workers}")
+    if args.retries < 0:
+        raise InvalidRequestError(f"--retries must not be negative, got {args.retries}")
+    rows = read_manifest(args.manifest, default_budget=args.budget)  # refused whole before anything starts
+    counts = run_batch(rows, args.out, workers=args.workers, retries=args.retries, address=args.address)
+    print(f"{len(rows)} rows: {counts['plan']} planned, {counts['no plan']} no plan, {counts['error']} errors, "
+          f"{counts['skipped']} skipped (already in the summary)" + ("; interrupted" if counts["interrupted"] else ""))
+    print(f"summary  {Path(args.out) / 'summary.jsonl'}")
+    return batch_exit_status(counts)
+
+
 def cmd_bag_info(args) -> int:
     """`ros2 bag info` for our bags, with the plan's result."""
     from .replay import bag_info, format_bag_info
@@ -586,6 +602,17 @@ def build_parser() -> argparse.ArgumentParser:
     call_cmd.add_argument("--json", help="write the plan as JSON (the `grasp plan` contract)")
     call_cmd.add_argument("--service", action="store_true", help="call the /plan_grasp service instead (no progress, no cancel)")
     call_cmd.set_defaults(func=cmd_call)
+
+    batch_cmd = sub.add_parser("batch", help="plan every row of a manifest (or every graspable object of a folder of "
+                                             "scenes) on Ray: JSON, bags and summary.jsonl in --out")
+    batch_cmd.add_argument("manifest", help="rows as JSON lines (*.jsonl) or a YAML list, or a folder of scene YAMLs")
+    batch_cmd.add_argument("--out", required=True, help="folder for rows/<key>.json, rows/<key>.mcap and summary.jsonl")
+    batch_cmd.add_argument("--address", help="a running Ray cluster: auto, host:port or ray://host:port "
+                                             "(default: a local Ray instance, one worker per core)")
+    batch_cmd.add_argument("--workers", type=int, help="workers (default: one per core of this machine)")
+    batch_cmd.add_argument("--retries", type=int, default=2, help="retries of a row whose worker dies or that raises")
+    batch_cmd.add_argument("--budget", type=float, default=30.0, help="time budget of a row that gives none, s")
+    batch_cmd.set_defaults(func=cmd_batch)
 
     bag_cmd = sub.add_parser("bag", help="bag tools: `grasp bag info BAG` (as ros2 bag info, with the plan's result)")
     bag_sub_cmd = bag_cmd.add_subparsers(dest="bag_command", required=True)

@@ -17,11 +17,21 @@ def hand_span(robot: RobotModel) -> float:
     return 2.0 * min(reach)
 
 
-def default_target(robot: RobotModel, scene: Scene) -> str:
-    """The first object in the scene file whose bounding box fits within the hand's span."""
+def graspable_objects(robot: RobotModel, scene: Scene) -> list[str]:
+    """The objects, in the scene file's order, whose bounding box fits within the hand's span."""
     span = hand_span(robot)
+    out = []
     for o in scene.objects:
         extent = np.ptp(o.solid.vertices, axis=0)
         if float(np.sort(extent)[:2].max()) < span and float(np.linalg.norm(extent)) < 1.5 * span:
-            return o.id
+            out.append(o.id)
+    return out
+
+
+def default_target(robot: RobotModel, scene: Scene) -> str:
+    """The first object in the scene file whose bounding box fits within the hand's span."""
+    graspable = graspable_objects(robot, scene)
+    if graspable:
+        return graspable[0]
+    span = hand_span(robot)
     raise InvalidRequestError(f"scene '{scene.name}' has no object small enough for the hand (span {span:.3f} m); name one with --object")
