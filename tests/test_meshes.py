@@ -17,7 +17,7 @@ from independent import equilibrium_by_linprog, normal_cone_error_deg
 
 from grasp_nodes.core.errors import SceneError
 from grasp_nodes.core.mesh_import import MeshError, solid_from_mesh
-from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.stability import SynthesisConfig, synthesize
 from grasp_nodes.core.stability.exposure import group_patches
 from grasp_nodes.core.stability.synthesizer import narrowed_friction
 from grasp_nodes.core.world import load_scene
@@ -305,3 +305,64 @@ def test_fingertip_depth_in_a_concave_corner_is_exact(tmp_path, robot):
     _, d, _ = trimesh.proximity.closest_point(united, tip[None])
     assert math.isclose(hits[0].depth, R - d[0], abs_tol=1e-6)  # the OBJ file keeps 7-8 digits
     assert hits[0].depth > 5e-3  # the sphere reaches 6 mm past each face of the step
+
+
+def test_curved_search_stops_within_its_slack_of_the_exact_search(tmp_path, robot):
+    """On a sphere every set's bound stays above the regions friction lets through, so the
+    exact best-first search solves its whole budget; with the curved slack it solves a
+    fraction of the sets, and its worst kept candidate is within the slack of the exact
+    search's (the second method here is the same search with the slack off)."""
+    import dataclasses
+
+    from grasp_nodes.core.stability import synthesizer as sy
+
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    path = _mesh_scene(tmp_path, mesh, 0.43)
+    solved = []
+    real = sy._mapping_candidates
+
+    def counting(*args, **kwargs):
+        solved.append(args[0])
+        return real(*args, **kwargs)
+
+    cfg = SynthesisConfig()
+    results = {}
+    for slack in (0.0, cfg.curved_region_slack):
+        solved.clear()
+        sy._mapping_candidates = counting
+        try:
+            scene = load_scene(path, robot.lower, robot.upper)  # a scene of its own: no set solved before
+            results[slack] = (synthesize(scene, "m", robot.fingertip_radius, config=dataclasses.replace(
+                cfg, curved_region_slack=slack)), len(solved))
+        finally:
+            sy._mapping_candidates = real
+    (exact, n_exact), (fast, n_fast) = results[0.0], results[cfg.curved_region_slack]
+    assert len(exact.candidates) == len(fast.candidates) == cfg.max_candidates
+    assert n_fast < n_exact / 2, (n_fast, n_exact)
+    worst = lambda res: min(c.smallest_region for c in res.candidates)  # noqa: E731
+    assert worst(fast) * (1 + cfg.curved_region_slack) >= worst(exact)
+    assert all(c.certified for c in fast.candidates)
+
+
+def test_asking_again_for_more_candidates_solves_only_new_sets(tmp_path, robot):
+    """The walk asks for 24 candidates, then 48: the second request reuses the sets the first
+    solved, and its first 24 are the first request's (the same ranking)."""
+    import dataclasses
+
+    from grasp_nodes.core.stability import synthesizer as sy
+
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+    scene = load_scene(_mesh_scene(tmp_path, mesh, 0.43), robot.lower, robot.upper)
+    solved = []
+    real = sy._mapping_candidates
+    sy._mapping_candidates = lambda *a, **k: (solved.append(a[0]), real(*a, **k))[1]
+    try:
+        first = synthesize(scene, "m", robot.fingertip_radius)
+        n_first = len(solved)
+        more = synthesize(scene, "m", robot.fingertip_radius, config=dataclasses.replace(SynthesisConfig(), max_candidates=48))
+    finally:
+        sy._mapping_candidates = real
+    assert len(set(solved)) == len(solved)  # no set solved twice
+    assert n_first > 0 and len(more.candidates) > len(first.candidates)
+    key = lambda c: (c.faces, tuple(np.round(c.points, 9).ravel()))  # noqa: E731
+    assert [key(c) for c in more.candidates[:len(first.candidates)]] == [key(c) for c in first.candidates]

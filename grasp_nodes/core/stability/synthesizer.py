@@ -58,6 +58,12 @@ class SynthesisConfig:
     patch_cone_deg: float = 10.0  # mesh triangles whose normals lie within this of a patch's form one patch
     max_span: float = 0.12  # m: three contacts further apart than this are beyond the hand
     max_solved_sets: int = 400  # finger-to-patch sets solved at most per request (best-first)
+    # On curved patches a set's bound (its patches' diameters) stays well above the regions
+    # the certificate's friction lets through (a 70 mm sphere: bounds 14 mm, regions 11 mm),
+    # so an exact best-first search would solve every set.  There, solving stops once the
+    # sets left could beat the kept candidates by at most this fraction; planar patches
+    # (the report's case) are searched exactly.
+    curved_region_slack: float = 0.5
 
 
 @dataclass
@@ -690,7 +696,13 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         return cand.certified
 
     kept: list[ContactCandidate] = []
-    solved: dict = {}
+    # The walk asks again for more candidates (24, 48, ...): each set of patches is solved
+    # once per scene, object, fingertip and the tunables the solution depends on.
+    solved: dict = scene.__dict__.setdefault("_solved_sets", {}).setdefault(
+        (object_id, round(fingertip_radius, 12), cfg.patch_cone_deg, cfg.per_family, cfg.nearly_parallel_deg,
+         cfg.nominal_depth, scene.friction), {})
+    if len(solved) > 20_000:  # a long-running node keeps a bounded cache
+        solved.clear()
     budget = cfg.max_solved_sets
     for want_preferred, priority in ((True, 0), (False, 1)):
         need = cfg.max_candidates - len(kept)
@@ -708,8 +720,10 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                     result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
                     budget = 0
                     break
-                if len(pool) >= need and top[0] < pool[need - 1].smallest_region - 1e-12:
-                    break
+                if len(pool) >= need:
+                    slack = cfg.curved_region_slack if ctx.spreads[list(top[1])].max() > 0 else 0.0
+                    if top[0] < pool[need - 1].smallest_region * (1.0 + slack) - 1e-12:
+                        break
                 canonical = queue.pop(want_preferred)
                 budget -= 1
                 fresh: list[ContactCandidate] = []
@@ -727,7 +741,10 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                     ok.append(pool[k])
                 k += 1
             pool = [c for c in pool if c.certified or np.isnan(c.residual)]
-            if len(ok) >= need or budget <= 0 or len(pool) == before or queue.peek(want_preferred) is None:
+            # Nothing refused: the bound that stopped the solving stands.  Something refused:
+            # the need-th place may now be worse, and a set left unsolved may beat it, so the
+            # solving loop checks its bound again (even with need candidates in hand).
+            if budget <= 0 or len(pool) == before or queue.peek(want_preferred) is None:
                 break
         kept.extend(ok[:need])
     queue.account()
