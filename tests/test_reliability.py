@@ -198,6 +198,12 @@ def test_stage_killed_in_the_middle_of_a_call_then_restarted(ros_env, tmp_path):
 
         restarted = serve.wait_for(r"approach_planner exited with -9; restarted it \(pid (\d+)\)", 30)
         assert int(restarted.group(1)) != victim
+        # The restarted stage is up (its second "ready"), and discovered: a request sent while
+        # DDS still matches the new server to the planner's client is lost, costing a stage timeout.
+        end = time.monotonic() + 60
+        while sum("approach_planner ready" in x for x in serve.lines) < 2 and time.monotonic() < end:
+            time.sleep(0.1)
+        time.sleep(3.0)
         again = client.call(cli, plan_request(object_id="block_a", time_budget=90.0), timeout=100.0)
         assert again.error_code == 1, again.message + "".join(serve.lines)
         assert again.final_state.position.tolist() == first.final_state.position.tolist()
