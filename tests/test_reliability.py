@@ -260,6 +260,9 @@ def test_planner_killed_while_recording_leaves_every_bag_whole(graph, tmp_path):
     # Started again, the planner sweeps the dead recorder's partial bag and plans on.
     procs["grasp_planner"] = graph.start("grasp_planner", "--params", str(params))
     cli = g.client(ifc.PLAN_GRASP, procs["grasp_planner"], timeout=90.0)
+    # A restarted server is seen before DDS has matched both ways on a loaded machine: an
+    # answer sent before the planner matches our reply reader is lost (CI hit that once).
+    time.sleep(3.0)
     ans = g.call(cli, plan_request(object_id="block_a", time_budget=60.0), timeout=70.0)
     assert ans.error_code == 1, ans.message
     assert not list(bags.glob(".*.partial"))
