@@ -9,6 +9,7 @@ frees the map, the planner and the publisher.
 
 from __future__ import annotations
 
+import traceback
 from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -18,7 +19,7 @@ from .. import interfaces as ifc
 from ..convert import q_from_joint_state, trajectory_msg
 from ..core.cspace.planner import ArmPlanner, PathConfig
 from ..core.cspace.puma_map import load_or_build
-from ..core.errors import PathError, ResultCode, message_of
+from ..core.errors import GraspError, PathError, ResultCode, message_of
 from ..core.files import REPO_ROOT
 from .common import GraphNode, config_from, declare_string, publish_soon, run
 
@@ -44,7 +45,9 @@ class CSpacePlannerNode(GraphNode, LifecycleNode):
                                       build=self.get_parameter("build_map").value)
             self.planner = ArmPlanner(self.robot, self.scene, self.cmap, self.checker, config_from(self, PathConfig))
         except Exception as exc:  # noqa: BLE001 - configure fails and says why; the node stays up
-            self.get_logger().error(f"configure failed: {message_of(exc)}")
+            # A GraspError (a bad scene, a missing map) is said in one line; a bug with its traceback.
+            detail = "" if isinstance(exc, GraspError) else "\n" + traceback.format_exc()
+            self.get_logger().error(f"configure failed: {message_of(exc)}{detail}")
             self.cmap = self.planner = None
             return TransitionCallbackReturn.FAILURE
         self._path_pub = ifc.publisher(self, ifc.CSPACE_PATH)

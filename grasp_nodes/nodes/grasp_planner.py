@@ -37,7 +37,7 @@ from .. import interfaces as ifc
 from ..bag import plan_bag_path, record_plan, sweep_partial_bags
 from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q, plan_messages, rejection_msg
 from ..core.collision import CollisionChecker
-from ..core.errors import InvalidRequestError, ResultCode, StageTimeout, code_of, message_of
+from ..core.errors import GraspError, InvalidRequestError, ResultCode, StageTimeout, code_of, message_of
 from ..core.feasibility import WristGrasp
 from ..core.files import BAGS_DIR, bag_file_in
 from ..core.pipeline import check_request, check_start
@@ -156,7 +156,7 @@ class GraspPlannerNode(GraphNode, Node):
             target = check_request(self.robot, self.scene, request.object_id or None, faces)
             check_start(self.robot, self.scene, self.checker)
             bag = bag_file_in(self._bag_dir(), request.bag_name) if request.bag_name else None
-        except Exception as exc:  # noqa: BLE001 - a bad request (or a bug) is answered with its code
+        except GraspError as exc:  # a bad request is answered with its code; a bug is not hidden here
             response.error_code, response.message = code_of(exc), message_of(exc)
             return response
         result = walk(GraphStages(self), self.robot, self.scene, self.checker, target, faces,
