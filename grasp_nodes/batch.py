@@ -28,7 +28,7 @@ import socket
 import sys
 import time
 from collections import OrderedDict, deque
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 from .core.errors import EXIT_CANCELED, EXIT_NO_PLAN, EXIT_OK, InvalidRequestError, ResultCode, StageTimeout
@@ -400,6 +400,3 @@ def batch_exit_status(counts: dict) -> int:
         return EXIT_CANCELED
     return EXIT_OK if counts["no plan"] == 0 and counts["error"] == 0 else EXIT_NO_PLAN
 
-
-def rows_as_dicts(rows: list[BatchRow]) -> list[dict]:
-    return [asdict(r) for r in rows]
