@@ -135,7 +135,7 @@ def candidate_from_msg(m, object_id: str):
         _xyz(m.approach_from) / np.linalg.norm(_xyz(m.approach_from)),
         None if m.focus_at_infinity else _xyz(m.focus), _xyz(m.force_direction) if m.focus_at_infinity else None,
         points, centres, normals, np.stack([starts, ends], axis=1), np.array(m.region_sizes, float),
-        np.array(m.effective_friction, float), float(m.leeway), _xyz(m.leeway_axis), epsilon=float(m.epsilon))
+        np.array(m.effective_friction, float), float(m.leeway), _xyz(m.leeway_axis), known_epsilon=float(m.epsilon))
 
 
 def trajectory_msg(Q: np.ndarray, joint_names: list[str], stamp=None, max_velocity: float = 0.5):

@@ -34,6 +34,14 @@ def hull_planes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return eq[:, :3].copy(), -eq[:, 3].copy()
 
 
+def solid_hull_planes(solid) -> tuple[np.ndarray, np.ndarray]:
+    """The hull planes (normals (F, 3), offsets (F,)) of a Solid: a convex one's own faces,
+    else the hull of its vertices (scipy, imported only then)."""
+    if solid.is_convex():
+        return solid.normals, solid.offsets
+    return hull_planes(solid.vertices)
+
+
 def support_terms(kind: str, dims) -> tuple[np.ndarray, float, float]:
     """(e (3,), disc radius, ball radius) m of a 'box' (full sizes), 'cylinder' (radius,
     length, axis z) or 'sphere' (radius): the support along unit n in the primitive's
@@ -55,7 +63,7 @@ class FreeCertificate:
     """
 
     def __init__(self, primitives: list[tuple[str, tuple[float, ...]]], objects: list[np.ndarray],
-                 self_pairs: np.ndarray):
+                 self_pairs: np.ndarray, hulls: list | None = None):
         terms = [support_terms(k, d) for k, d in primitives]
         self.half = np.array([t[0] for t in terms]).reshape(-1, 3)  # (P, 3)
         self.disc = np.array([t[1] for t in terms])  # (P,)
@@ -65,7 +73,10 @@ class FreeCertificate:
         # cylinder's axis, plus the ball radius.
         self.own_reach = self.half + self.disc[:, None] * np.array([1.0, 1.0, 0.0]) + self.ball[:, None]  # (P, 3)
         self.vertices = [np.asarray(v, dtype=float) for v in objects]
-        self.planes = [hull_planes(v) for v in self.vertices]
+        # An object's hull planes (normals, offsets), when the caller has them (a convex solid's
+        # own faces), else from its vertices.
+        hulls = hulls or [None] * len(self.vertices)
+        self.planes = [h if h is not None else hull_planes(v) for v, h in zip(self.vertices, hulls)]
         self.lo = np.array([v.min(axis=0) for v in self.vertices]).reshape(-1, 3)
         self.hi = np.array([v.max(axis=0) for v in self.vertices]).reshape(-1, 3)
         self.self_pairs = np.asarray(self_pairs, dtype=int).reshape(-1, 2)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
-from .certify import FreeCertificate
+from .certify import FreeCertificate, solid_hull_planes
 from .robot import FINGERS, HAND_ROOT_LINK, RobotModel
 from .world import Scene, SceneObject
 
@@ -112,7 +112,7 @@ class CollisionChecker:
         self.self_pair_joints = robot.joints_between([self.prim_links[i] for i in self._self_pairs[:, 0]],
                                                      [self.prim_links[j] for j in self._self_pairs[:, 1]])
         self.certificate = FreeCertificate([(p.kind, p.dims) for p in prims], [o.solid.vertices for o in scene.objects],
-                                           self._self_pairs)
+                                           self._self_pairs, [solid_hull_planes(o.solid) for o in scene.objects])
 
     def _self_collision_pairs(self) -> np.ndarray:
         """Primitive index pairs (K, 2) checked for self-collision.

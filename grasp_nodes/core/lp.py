@@ -53,3 +53,40 @@ def maximize_3d_batch(c: np.ndarray, A: np.ndarray, b: np.ndarray, tol: float = 
     k = np.argmax(vals, axis=1)
     rows = np.arange(L)
     return vals[rows, k], Z[rows, k]
+
+
+def nnls(A: np.ndarray, b: np.ndarray, max_iter: int | None = None) -> tuple[np.ndarray, float]:
+    """Non-negative least squares, min |A x - b| over x >= 0: A (m, n), b (m,).
+
+    Returns (x (n,), residual norm).  Lawson and Hanson's active-set method (Solving Least
+    Squares Problems, 1974, ch. 23), which terminates in finitely many steps; written
+    here because the equilibrium certificate solves one of these of size 9 x 27 per
+    candidate, and importing scipy.optimize for it costs 0.15 s of every cold command.
+    """
+    A, b = np.asarray(A, dtype=float), np.asarray(b, dtype=float)
+    m, n = A.shape
+    x = np.zeros(n)
+    passive = np.zeros(n, dtype=bool)
+    tol = 10 * np.finfo(float).eps * max(m, n) * max(1.0, float(np.abs(A).sum(axis=0).max()))
+    w = A.T @ b
+    for _ in range(max_iter or 3 * n):
+        free = ~passive
+        if not free.any() or w[free].max() <= tol:
+            break
+        passive[int(np.argmax(np.where(free, w, -np.inf)))] = True
+        while True:
+            s = np.zeros(n)
+            s[passive] = np.linalg.lstsq(A[:, passive], b, rcond=None)[0]
+            if s[passive].min() > tol:
+                x = s
+                break
+            # Step from x toward s as far as x stays non-negative, and drop what reaches 0.
+            shrink = passive & (s <= tol)
+            alpha = float(np.min(x[shrink] / np.maximum(x[shrink] - s[shrink], 1e-300)))
+            x = x + alpha * (s - x)
+            passive &= x > tol
+            x[~passive] = 0.0
+            if not passive.any():
+                break
+        w = A.T @ (b - A @ x)
+    return x, float(np.linalg.norm(A @ x - b))

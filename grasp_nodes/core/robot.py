@@ -27,6 +27,7 @@ FINGERS = ("left", "right", "thumb")
 FINGER_JOINTS = tuple(f"{f}_joint_{k}" for f in FINGERS for k in (1, 2, 3))
 JOINT_NAMES = ARM_JOINTS + FINGER_JOINTS
 HAND_ROOT_LINK = "palm"
+PAYLOAD_LINKS_FROM = "link_4"  # this link and everything after it is the arm's payload (chapter 5)
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,7 @@ class RobotModel:
         self.urdf_path = Path(urdf_path)
         self._load_urdf(self.urdf_path)
         self._load_config(Path(config_path))
+        self.payload_radius()  # computed here so that the cached model carries it
 
     @classmethod
     def cached(cls, cache_dir: Path | None = None, urdf_path: str | Path = DEFAULT_URDF,
@@ -136,6 +138,27 @@ class RobotModel:
         except OSError:
             pass  # a read-only checkout still plans, only slower to start
         return model
+
+    def payload_radius(self, first_link: str = PAYLOAD_LINKS_FROM, samples: int = 4000, seed: int = 0) -> float:
+        """Radius (m) of the sphere about the wrist centre (link_5's origin) enclosing
+        ``first_link`` and every link after it in every configuration of joints 4-15:
+        sampled, plus each primitive's bounding radius, +2 %.  Computed once per
+        arguments (0.1 s) and kept with the model, so the pickled model carries it."""
+        memo = self.__dict__.setdefault("_payload_radius", {})
+        key = (first_link, samples, seed)
+        if key not in memo:
+            rng = np.random.default_rng(seed)
+            Q = rng.uniform(self.lower, self.upper, (samples, 15))
+            Q[:, :3] = 0.0
+            T = self.fk_batch(Q)
+            wrist = T[:, self.link_index["link_5"], :3, 3]  # (S, 3)
+            best = 0.0
+            for link in self.link_names[self.link_names.index(first_link):]:
+                for p in self.collision[link]:
+                    centre = (T[:, self.link_index[link]] @ p.T_link_shape)[:, :3, 3]
+                    best = max(best, float(np.linalg.norm(centre - wrist, axis=1).max()) + p.bounding_radius())
+            memo[key] = best * 1.02
+        return memo[key]
 
     # ---------------------------------------------------------------- loading
     def _load_urdf(self, path: Path) -> None:

@@ -81,12 +81,19 @@ class ContactCandidate:
     leeway_axis: np.ndarray
     approx_smallest: float | None = None
     exact_smallest: float | None = None
-    epsilon: float = 0.0
     residual: float = float("nan")
     certified: bool = False
     priority: int = 1  # 0: a preferred configuration with its focus at infinity (6.2.1)
     leeway_curve: Leeway | None = field(default=None, repr=False)
     on_surface: bool = True  # False until a candidate on a nearly planar patch is settled (see settled())
+    certificate: Any = field(default=None, repr=False, compare=False)  # stability.certificate.Certificate
+    known_epsilon: float = 0.0  # the quality as received, for a candidate rebuilt from a message
+
+    @property
+    def epsilon(self) -> float:
+        """Ferrari-Canny quality of the grasp: from its certificate (worked out on first use),
+        else as received."""
+        return self.certificate.epsilon if self.certificate is not None else self.known_epsilon
 
     @property
     def smallest_region(self) -> float:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from ..certify import solid_hull_planes
 from ..collision import fcl_geometry_of_object, fcl_transform
 from ..geometry import transform
 from ..robot import FINGERS, RobotModel
@@ -64,16 +65,7 @@ def wrist_frame(robot: RobotModel, T_world_base: np.ndarray, q: np.ndarray) -> W
 
 def _convex_parts(scene: Scene):
     """(object id, normals (F, 3), offsets (F,)) of each object's convex hull in the world frame."""
-    from scipy.spatial import ConvexHull
-
-    parts = []
-    for o in scene.objects:
-        if o.solid.is_convex():
-            parts.append((o.id, o.solid.normals, o.solid.offsets))
-        else:
-            h = ConvexHull(o.solid.vertices)
-            parts.append((o.id, h.equations[:, :3], -h.equations[:, 3]))
-    return parts
+    return [(o.id, *solid_hull_planes(o.solid)) for o in scene.objects]
 
 
 class DirectionSearch:

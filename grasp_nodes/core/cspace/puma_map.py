@@ -1,5 +1,5 @@
 """Cartesian free space and the precomputed configuration-space map of the Puma (report 5.1, 5.2)
-(layer: core; numpy and scipy only).
+(layer: core; numpy only).
 
 Configuration space is joints 1-3 over their limits (default 64 x 32 x 32 cells).
 Links 1-3 are enclosed in capsules (segment plus radius), and the wrist with the
@@ -25,15 +25,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
 from ..errors import GraspError, ResultCode
 from ..geometry import invert_transform
-from ..robot import RobotModel
+from ..robot import PAYLOAD_LINKS_FROM, RobotModel
 from ..world import Scene
 
 ARM_LINKS = ("link_1", "link_2", "link_3")
-PAYLOAD_LINKS_FROM = "link_4"  # this link and everything after it is the payload
 MAP_VERSION = 2
 
 
@@ -72,21 +70,10 @@ def capsules_of(robot: RobotModel) -> list[Capsule]:
     return out
 
 
-def payload_radius(robot: RobotModel, samples: int = 4000, seed: int = 0) -> float:
+def payload_radius(robot: RobotModel) -> float:
     """Radius (m) of the sphere about the wrist centre enclosing links 4 onwards in every
-    configuration of joints 4-15 (sampled, plus each primitive's bounding radius, +2 %)."""
-    rng = np.random.default_rng(seed)
-    Q = rng.uniform(robot.lower, robot.upper, (samples, 15))
-    Q[:, :3] = 0.0
-    T = robot.fk_batch(Q)
-    wrist = T[:, robot.link_index["link_5"], :3, 3]  # (S, 3)
-    first = robot.link_names.index(PAYLOAD_LINKS_FROM)
-    best = 0.0
-    for link in robot.link_names[first:]:
-        for p in robot.collision[link]:
-            centre = (T[:, robot.link_index[link]] @ p.T_link_shape)[:, :3, 3]
-            best = max(best, float(np.linalg.norm(centre - wrist, axis=1).max()) + p.bounding_radius())
-    return best * 1.02
+    configuration of joints 4-15 (the robot model computes it once and keeps it in its cache)."""
+    return robot.payload_radius(PAYLOAD_LINKS_FROM)
 
 
 @dataclass
@@ -95,6 +82,31 @@ class MapSpec:
     voxels: int = 64  # per axis
     sub: int = 2  # sampled configurations per joint inside a cell
     point_spacing: float = 0.5  # along a capsule axis, in voxels
+
+
+def squared_distance_within(occupied: np.ndarray, reach: int) -> np.ndarray:
+    """Squared distance (voxels^2) from each voxel of ``occupied`` (n, n, n) to the nearest
+    occupied one: exact wherever it is at most ``reach`` voxels, never below the truth.
+
+    The squared distance is separable (the minimum over one axis of the minima over the
+    others plus that axis' offset squared), and each 1-D pass looks ``reach`` voxels
+    either way.  Where the true distance is at most ``reach``, every axis offset of the
+    nearest occupied voxel is too, so the passes find it; elsewhere they find some
+    occupied voxel or none.  Thresholds up to ``reach`` therefore give the exact free
+    space, at 3 x 2 reach array passes (scipy.ndimage's transform costs 0.15 s to import).
+    """
+    far = np.float32(3 * (occupied.shape[0] + reach) ** 2 + 1)
+    f = np.where(occupied, np.float32(0.0), far)
+    for axis in range(3):
+        g = f.copy()
+        for d in range(1, reach + 1):
+            lo, hi = [slice(None)] * 3, [slice(None)] * 3
+            lo[axis], hi[axis] = slice(None, -d), slice(d, None)
+            step = np.float32(d * d)
+            np.minimum(g[tuple(hi)], f[tuple(lo)] + step, out=g[tuple(hi)])
+            np.minimum(g[tuple(lo)], f[tuple(hi)] + step, out=g[tuple(lo)])
+        f = g
+    return f
 
 
 class CSpaceMap:
@@ -156,36 +168,29 @@ class CSpaceMap:
             block |= inside.reshape(block.shape)
         return occ
 
-    def clearance(self, occupied: np.ndarray) -> np.ndarray:
-        """Distance (m, flat) from each voxel centre to the nearest occupied voxel centre."""
+    def clearance(self, occupied: np.ndarray, up_to: float = math.inf) -> np.ndarray:
+        """Distance (m, flat) from each voxel centre to the nearest occupied voxel centre,
+        exact wherever it is at most ``up_to`` m (elsewhere it is larger than ``up_to``)."""
         if not occupied.any():
             return np.full(occupied.size, np.inf)
-        return ndimage.distance_transform_edt(~occupied).ravel() * self.voxel
+        reach = self.spec.voxels if not math.isfinite(up_to) else int(up_to / self.voxel)
+        return np.sqrt(squared_distance_within(occupied, reach)).ravel() * self.voxel
 
     def free_method_1(self, occupied: np.ndarray) -> np.ndarray:
         """Each configuration cell asks the voxels on its lists (method 1)."""
-        dist = self.clearance(occupied)
+        dist = self.clearance(occupied, float(np.max(self.threshold)))
         blocked = np.zeros(len(self.indptr[0]) - 1, dtype=bool)
-        for k, M in enumerate(self.matrices()):
-            # Which voxels are too close for this capsule (one pass over the voxels); each cell
-            # then counts them on its list: a sparse matrix-vector product over the 6 M entries.
-            near = (dist <= self.threshold[k]).astype(np.float32)
-            blocked |= (M @ near) > 0
+        for k, (indptr, indices) in enumerate(zip(self.indptr, self.indices)):
+            # Which voxels are too close for this capsule (one pass over the voxels); then the
+            # entries of the cells' lists that hold one, and the cells those entries are in.
+            near = dist <= self.threshold[k]
+            hits = np.flatnonzero(near[indices])
+            blocked[np.searchsorted(indptr, hits, side="right") - 1] = True
         return ~blocked.reshape(self.shape)
-
-    def matrices(self):
-        """The map as one sparse cells x voxels matrix per capsule (CSR), built once."""
-        if not hasattr(self, "_matrices"):
-            from scipy.sparse import csr_matrix
-
-            nv = self.spec.voxels ** 3
-            self._matrices = [csr_matrix((np.ones(len(ix), np.float32), ix, ip), shape=(len(ip) - 1, nv))
-                              for ip, ix in zip(self.indptr, self.indices)]
-        return self._matrices
 
     def free_method_2(self, occupied: np.ndarray) -> np.ndarray:
         """Each voxel too close to an obstacle marks the configurations on its list (method 2)."""
-        dist = self.clearance(occupied)
+        dist = self.clearance(occupied, float(np.max(self.threshold)))
         blocked = np.zeros(len(self.indptr[0]) - 1, dtype=bool)
         for k in range(len(self.capsules)):
             t_indptr, t_indices = self.transposed(k)

@@ -15,18 +15,35 @@ contact points, their inward normals and the friction coefficient, in 3-D.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import sys
+from dataclasses import dataclass, field
+from functools import cached_property
+from itertools import combinations
 
 import numpy as np
-from scipy.optimize import nnls
-from scipy.spatial import ConvexHull, QhullError
+
+from ..lp import nnls
 
 
 @dataclass
 class Certificate:
+    """The certificate of one set of contacts: ``equilibrium``, the ``residual`` of its
+    least-squares problem (dimensionless) and the Ferrari-Canny ``epsilon`` (<= 0 when
+    the grasp is not force-closed), worked out on first use from the contacts kept here."""
+
     equilibrium: bool
-    residual: float  # of the equilibrium least-squares problem (dimensionless)
-    epsilon: float  # Ferrari-Canny quality; <= 0 when the grasp is not force-closed
+    residual: float
+    points: np.ndarray = field(repr=False)  # (3, 3) m
+    normals_in: np.ndarray = field(repr=False)  # (3, 3)
+    mu: float = 0.0
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(3), repr=False)
+    radius: float = 1.0
+
+    @cached_property
+    def epsilon(self) -> float:
+        if self.mu <= 0:
+            return 0.0
+        return epsilon_quality(self.points, self.normals_in, self.mu, self.centre, self.radius, 6)
 
 
 def cone_generators(normal_in: np.ndarray, mu: float, sides: int = 8) -> np.ndarray:
@@ -57,7 +74,7 @@ def certify(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.nd
     """
     points, normals_in = np.asarray(points, float), np.asarray(normals_in, float)
     if mu <= 0:
-        return Certificate(False, float("inf"), 0.0)
+        return Certificate(False, float("inf"), points, normals_in)
     W = _wrenches(points, normals_in, margin * mu, centre, radius, sides)
     k = len(W)
     # Unknowns: weights (k * sides) >= 0 and slacks (k) >= 0.  Rows: the 6 wrench sums
@@ -70,19 +87,53 @@ def certify(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.nd
         A[6 + i, k * sides + i] = -1.0
         b[6 + i] = 1.0
     _, residual = nnls(A, b)
-    equilibrium = residual < tol
-    # The quality uses six-sided pyramids: its 6-D hull costs half the eight-sided one's.
-    return Certificate(bool(equilibrium), float(residual), epsilon_quality(points, normals_in, mu, centre, radius, 6))
+    # The quality (on first use) takes six-sided pyramids: its 6-D hull costs half the eight-sided one's.
+    return Certificate(bool(residual < tol), float(residual), points, normals_in, mu, np.asarray(centre, float), radius)
 
 
 def epsilon_quality(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.ndarray, radius: float,
                     sides: int = 8) -> float:
-    """Ferrari-Canny epsilon (L1 grasp: unit normal force per finger) with polyhedral cones."""
+    """Ferrari-Canny epsilon (L1 grasp: unit normal force per finger) with polyhedral cones:
+    the distance from the origin to the nearest facet of the hull of the contact wrenches
+    (0 when the origin is not strictly inside it)."""
     W = np.vstack(_wrenches(np.asarray(points, float), np.asarray(normals_in, float), mu, centre, radius, sides))
     W = W / np.linalg.norm(W[:, :3], axis=1, keepdims=True) * 1.0  # unit force magnitude along each generator
+    if "scipy.spatial" not in sys.modules and len(W) <= 18:
+        # A cold command: enumerating the facets (20 ms) is cheaper than importing qhull (0.25 s).
+        return hull_inradius(W)
+    from scipy.spatial import ConvexHull, QhullError
+
     try:
         hull = ConvexHull(W)
     except QhullError:
         return 0.0  # the wrenches do not span the wrench space
     # Facet equations: normal . x + offset <= 0 inside; distance of origin = -offset.
     return float(max(0.0, np.min(-hull.equations[:, -1])))
+
+
+_SUBSETS: dict[tuple[int, int], np.ndarray] = {}
+
+
+def hull_inradius(W: np.ndarray, tol: float = 1e-9) -> float:
+    """Distance from the origin to the boundary of the convex hull of the points W (K, d),
+    0 when the origin is not strictly inside, by enumerating every d-subset of the points.
+
+    A facet not through the origin is a plane n . x = 1 through d of the points with every
+    point on one side: all n . w <= 1 (the origin inside that half-space; its distance is
+    1 / |n|), or all n . w >= 1 (the origin outside the hull).  C(18, 6) = 18564 subsets
+    for three contacts of six generators: one batched solve.
+    """
+    K, d = W.shape
+    if (K, d) not in _SUBSETS:
+        _SUBSETS[(K, d)] = np.array(list(combinations(range(K), d)), dtype=np.intp)
+    M = W[_SUBSETS[(K, d)]]  # (S, d, d): the rows of each subset
+    scale = max(1.0, float(np.abs(W).max()))
+    ok = np.abs(np.linalg.det(M)) > 1e-12 * scale ** d
+    if not ok.any():
+        return 0.0  # the points do not span the space
+    n = np.linalg.solve(M[ok], np.ones((int(ok.sum()), d, 1)))[..., 0]  # (S', d)
+    side = n @ W.T  # (S', K)
+    inner = np.all(side <= 1 + tol, axis=1)
+    if np.any(np.all(side >= 1 - tol, axis=1)) or not inner.any():
+        return 0.0
+    return float(1.0 / np.linalg.norm(n[inner], axis=1).max())

@@ -443,7 +443,7 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
         if settled(cand, ctx):
             continue
         cert = certify(cand.points, cand.normals, scene.friction, ctx.centroid, ctx.radius, cfg.certificate_margin)
-        cand.epsilon, cand.residual, cand.certified = cert.epsilon, cert.residual, cert.equilibrium
+        cand.certificate, cand.residual, cand.certified = cert, cert.residual, cert.equilibrium
         if cert.equilibrium:
             return cand
     return None
@@ -690,7 +690,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
             if key not in certificates:
                 certificates[key] = certify(cand.points, cand.normals, mu, ctx.centroid, ctx.radius, cfg.certificate_margin)
             cert = certificates[key]
-            cand.epsilon, cand.residual, cand.certified = cert.epsilon, cert.residual, cert.equilibrium
+            cand.certificate, cand.residual, cand.certified = cert, cert.residual, cert.equilibrium
             if not cand.certified:
                 result.dropped_by_certificate += 1
         return cand.certified

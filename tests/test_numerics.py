@@ -1,0 +1,89 @@
+"""The small numerical kernels the core writes itself instead of importing scipy for
+them (a cold command would pay 0.4 s of imports), against scipy as the peer."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import ndimage
+from scipy.optimize import nnls as scipy_nnls
+from scipy.spatial import ConvexHull, QhullError
+
+from grasp_nodes.core.cspace.puma_map import squared_distance_within
+from grasp_nodes.core.lp import nnls
+from grasp_nodes.core.stability.certificate import certify, epsilon_quality, hull_inradius
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_nnls_matches_scipy(seed):
+    rng = np.random.default_rng(seed)
+    for k in range(60):
+        A = rng.normal(size=(9, 27))
+        # Half the right-hand sides are reachable (residual 0), half are not.
+        b = A @ (np.abs(rng.normal(size=27)) * (rng.random(27) < 0.3)) if k % 2 else rng.normal(size=9)
+        x, residual = nnls(A, b)
+        x_ref, residual_ref = scipy_nnls(A, b)
+        assert np.all(x >= 0)
+        assert residual == pytest.approx(residual_ref, abs=1e-9)
+        assert np.linalg.norm(A @ x - b) == pytest.approx(residual, abs=1e-12)
+
+
+def _qhull_inradius(W):
+    try:
+        return max(0.0, float(np.min(-ConvexHull(W).equations[:, -1])))
+    except QhullError:
+        return 0.0
+
+
+def test_hull_inradius_matches_qhull():
+    rng = np.random.default_rng(3)
+    inside = 0
+    for _ in range(40):
+        W = rng.normal(size=(18, 6)) + rng.uniform(0.0, 1.2)  # the origin inside some, outside others
+        ours = hull_inradius(W)
+        assert ours == pytest.approx(_qhull_inradius(W), abs=1e-9)
+        inside += ours > 0
+    assert 5 < inside < 40
+    assert hull_inradius(np.hstack([rng.normal(size=(18, 5)), np.zeros((18, 1))])) == 0.0  # flat: no interior
+
+
+def test_grasp_quality_the_same_either_way():
+    """Three contacts on a 4 cm cube (two opposite faces and the top): the epsilon of the
+    facet enumeration equals qhull's, and the certificate works it out on first use."""
+    points = np.array([[0.02, 0.0, 0.005], [-0.02, 0.0, 0.005], [0.0, 0.0, 0.02]])
+    inward = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    cert = certify(points, inward, 0.5, np.zeros(3), 0.035)
+    assert cert.equilibrium
+    from grasp_nodes.core.stability import certificate
+
+    W = np.vstack(certificate._wrenches(points, inward, 0.5, np.zeros(3), 0.035, 6))
+    W = W / np.linalg.norm(W[:, :3], axis=1, keepdims=True)
+    assert cert.epsilon == pytest.approx(_qhull_inradius(W), abs=1e-12)
+    assert epsilon_quality(points, inward, 0.5, np.zeros(3), 0.035, 6) == pytest.approx(cert.epsilon, abs=1e-12)
+
+
+@pytest.mark.parametrize("density", [0.0005, 0.01])
+def test_windowed_distance_transform_matches_scipy(density):
+    rng = np.random.default_rng(7)
+    occupied = rng.random((40, 40, 40)) < density
+    reach = 6
+    ours = squared_distance_within(occupied, reach)
+    exact = ndimage.distance_transform_edt(~occupied) ** 2
+    within = exact <= reach ** 2
+    assert within.any() and (~within).any()
+    np.testing.assert_allclose(ours[within], exact[within], atol=1e-4)
+    assert np.all(ours[~within] > reach ** 2)  # beyond the reach: above it, so no threshold up to it is met
+
+
+def test_a_default_plan_imports_no_scipy(tmp_path):
+    """`grasp plan` on the default scene (boxes) runs without importing scipy at all: its
+    start-up is part of what a user waits for."""
+    code = ("import sys; from grasp_nodes.cli import main; "
+            f"rc = main(['plan', '--bag', {str(tmp_path / 'p.mcap')!r}]); "
+            "print('SCIPY', any(m == 'scipy' or m.startswith('scipy.') for m in sys.modules)); sys.exit(rc)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "SCIPY False" in out.stdout
