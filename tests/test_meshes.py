@@ -366,3 +366,41 @@ def test_asking_again_for_more_candidates_solves_only_new_sets(tmp_path, robot):
     assert n_first > 0 and len(more.candidates) > len(first.candidates)
     key = lambda c: (c.faces, tuple(np.round(c.points, 9).ravel()))  # noqa: E731
     assert [key(c) for c in more.candidates[:len(first.candidates)]] == [key(c) for c in first.candidates]
+
+
+@pytest.mark.parametrize("shape", ["stepped", "bumpy"])
+def test_bounds_from_reachable_parts_keep_the_ranking(tmp_path, robot, monkeypatch, shape):
+    """Once a set's patches are known reachable, its bound comes from their reachable parts
+    (every contact region lies in one).  The candidates are those the whole-patch bounds give
+    (the same sets, points and order), for no more solved sets: on a stepped mesh of planar
+    faces, where the search is exact, and on a bumpy sphere of curved patches."""
+    from grasp_nodes.core.stability import synthesizer
+
+    if shape == "stepped":
+        V, F = _boxes(((0.06, 0.04, 0.03), (0, 0, 0.015)), ((0.03, 0.04, 0.02), (-0.015, 0, 0.04)),
+                      ((0.02, 0.02, 0.015), (0.02, 0.0, 0.0375)))
+        mesh = trimesh.Trimesh(V, F, process=False)
+        path = _mesh_scene(tmp_path, mesh, 0.4005, name="steps.obj")
+    else:
+        rng = np.random.default_rng(4)
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+        mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
+        path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
+    solved = []
+    real = synthesizer._mapping_candidates
+
+    def counting(mapping, *args, **kw):
+        solved.append(mapping)
+        return real(mapping, *args, **kw)
+
+    monkeypatch.setattr(synthesizer, "_mapping_candidates", counting)
+    tight = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    n_tight = len(solved)
+    solved.clear()
+    monkeypatch.setattr(synthesizer._SetQueue, "_exposed_bound", lambda self, patches: math.inf)
+    loose = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    assert tight.candidates and len(tight.candidates) == len(loose.candidates)
+    for a, b in zip(tight.candidates, loose.candidates):
+        assert a.faces == b.faces
+        np.testing.assert_allclose(a.points, b.points, atol=1e-12)
+    assert n_tight <= len(solved)

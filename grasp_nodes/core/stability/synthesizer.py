@@ -11,6 +11,7 @@ equilibrium certificate.
 from __future__ import annotations
 
 import dataclasses
+import heapq
 import math
 import time
 from bisect import insort
@@ -285,18 +286,19 @@ def sphere_clearance(solid, others: list, centres: np.ndarray, r: float) -> np.n
     return gap
 
 
-def _outline_points(face: FaceExposure) -> np.ndarray:
-    """Boundary points (K, 2) of the whole patch (reachable or not)."""
-    polys = [g for g in getattr(face.polygon, "geoms", [face.polygon]) if g.geom_type == "Polygon" and not g.is_empty]
+def _outline_points(face: FaceExposure, exposed: bool = False) -> np.ndarray:
+    """Boundary points (K, 2) of the whole patch (reachable or not), or of its reachable part."""
+    geom = face.exposed if exposed else face.polygon
+    polys = [g for g in getattr(geom, "geoms", [geom]) if g.geom_type == "Polygon" and not g.is_empty]
     if not polys:
         return np.zeros((0, 2))
     return np.vstack([np.asarray(g.exterior.coords) for g in polys])
 
 
-def _diameter(face: FaceExposure) -> float:
-    """Largest distance between two points of the patch, m (0 if empty): an upper bound
-    on the size of any contact region on it."""
-    P = _outline_points(face)
+def _diameter(face: FaceExposure, exposed: bool = False) -> float:
+    """Largest distance between two points of the patch (or, with ``exposed``, of its
+    reachable part), m (0 if empty): an upper bound on the size of any contact region on it."""
+    P = _outline_points(face, exposed)
     if len(P) < 2:
         return 0.0
     return float(np.sqrt(((P[:, None, :] - P[None, :, :]) ** 2).sum(-1)).max())
@@ -521,7 +523,12 @@ class _SetQueue:
         self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
         self.deadline, self.timed_out = deadline, False
         self.diameters = diameters
-        self.lists: dict[bool, list] = {True: [], False: []}
+        self.exposed_diameters: dict[int, float] = {}
+        self.bounds: dict[bool, np.ndarray] = {True: np.zeros(0), False: np.zeros(0)}
+        self.sets: dict[bool, np.ndarray] = {True: np.zeros((0, 3), dtype=int), False: np.zeros((0, 3), dtype=int)}
+        self.rekeyed: dict[bool, list] = {True: [], False: []}  # heaps of (-bound, seq, set, whole-patch bound)
+        self._seq = 0
+        self._top = (True, True)
         self.pos = {True: 0, False: 0}
         self.given = faces is not None
         self.n_mult = 0  # ordered mappings of the sets enumerated
@@ -548,47 +555,87 @@ class _SetQueue:
         ctx = self.ctx
         N = ctx.normals[sets]
         friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
-        opposed = opposition_margins(N) < friction_sine
-        preferred = _preferred_sets(N, self.cfg)
+        # The mean normal's direction is one w of the cap problem: where every normal lies
+        # past the friction angle from it the set cannot oppose, and most sets of a mesh's
+        # patches (neighbours facing one way) are decided so without the exact margin.
+        mean = N.sum(axis=1)
+        mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-12)
+        opposed = np.einsum("sik,sk->si", N, mean).min(axis=1) < friction_sine
+        if opposed.any():
+            opposed[opposed] = opposition_margins(N[opposed]) < friction_sine[opposed]
         self.n_mult += int(mult.sum())
         n_refused = int(mult[~opposed].sum())
         if n_refused:
             key = "faces cannot oppose (normals within one half-space past the friction angle)"
             self.result.weeded[key] = self.result.weeded.get(key, 0) + n_refused
+        sets, N = sets[opposed], N[opposed]
+        preferred = _preferred_sets(N, self.cfg)
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
         order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
-        order = order[opposed[order]]
         for want in (True, False):
             idx = order[preferred[order] == want]
-            self.lists[want] = [(float(bound[k]), tuple(int(x) for x in sets[k])) for k in idx.tolist()]
+            self.bounds[want], self.sets[want] = bound[idx], sets[idx]
+
+    def _exposed_bound(self, patches: tuple[int, int, int]) -> float:
+        """The bound of a set from its patches' reachable parts (known once reachability is)."""
+        bound = math.inf
+        for f in set(patches):
+            if f not in self.exposed_diameters:
+                self.exposed_diameters[f] = _diameter(self.ctx.exposures[f], exposed=True)
+            bound = min(bound, self.exposed_diameters[f] / patches.count(f))
+        return bound
 
     def peek(self, preferred: bool):
-        """(bound, set) of the best set of the group not yet taken whose patches a fingertip
-        can reach, or None when none is left."""
-        items, k = self.lists[preferred], self.pos[preferred]
-        while k < len(items):
+        """(bound, set, bound by whole patches) of the best set of the group not yet taken
+        whose patches a fingertip can reach, or None when none is left.
+
+        A set comes up by the bound of its whole patches; once they are known reachable its
+        bound is taken again from their reachable parts (every region lies in one), and a
+        set whose bound drops waits in ``rekeyed`` for its turn, so the order stays exact."""
+        bounds, sets, heap = self.bounds[preferred], self.sets[preferred], self.rekeyed[preferred]
+        while True:
             if self.deadline is not None and time.perf_counter() > self.deadline:
                 self.timed_out = True  # reachability can cost seconds on a big mesh: stop here
-                self.pos[preferred] = k
                 return None
-            patches = set(items[k][1])
-            if not patches & self.refused_patches:
-                bad = [f for f in sorted(patches) if not self.reachable(f)]
-                if not bad:
-                    break
-                self.refused_patches.update(bad)
-            k += 1
-        self.pos[preferred] = k
-        return items[k] if k < len(items) else None
+            k = self.pos[preferred]
+            from_list = k < len(bounds) and (not heap or bounds[k] >= -heap[0][0])
+            if from_list:
+                bound, patches, checked = float(bounds[k]), tuple(int(x) for x in sets[k]), False
+                loose = bound
+            elif heap:
+                bound, patches, checked, loose = -heap[0][0], heap[0][2], True, heap[0][3]
+            else:
+                return None
+            if not checked:
+                if set(patches) & self.refused_patches:
+                    self.pos[preferred] += 1
+                    continue
+                bad = [f for f in sorted(set(patches)) if not self.reachable(f)]
+                if bad:
+                    self.refused_patches.update(bad)
+                    self.pos[preferred] += 1
+                    continue
+                tight = self._exposed_bound(patches)
+                if tight < bound - 1e-12:
+                    self.pos[preferred] += 1
+                    self._seq += 1
+                    heapq.heappush(heap, (-tight, self._seq, patches, bound))
+                    continue
+            self._top = (preferred, from_list)
+            return bound, patches, loose
 
     def pop(self, preferred: bool) -> tuple[int, int, int]:
         top = self.peek(preferred)
-        self.pos[preferred] += 1
+        assert top is not None and self._top[0] == preferred
+        if self._top[1]:
+            self.pos[preferred] += 1
+        else:
+            heapq.heappop(self.rekeyed[preferred])
         return top[1]
 
     def waiting(self) -> int:
-        return sum(len(self.lists[g]) - self.pos[g] for g in (True, False))
+        return sum(len(self.bounds[g]) - self.pos[g] + len(self.rekeyed[g]) for g in (True, False))
 
     def account(self) -> None:
         """Put the counts of what was weeded, and what was never examined, into the result."""
@@ -721,8 +768,11 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                     budget = 0
                     break
                 if len(pool) >= need:
+                    # Exact: no region of the set can beat the need-th kept.  On curved patches,
+                    # also when by its whole patches it could beat it by at most the slack.
+                    worst_kept = pool[need - 1].smallest_region
                     slack = cfg.curved_region_slack if ctx.spreads[list(top[1])].max() > 0 else 0.0
-                    if top[0] < pool[need - 1].smallest_region * (1.0 + slack) - 1e-12:
+                    if top[0] < worst_kept - 1e-12 or (slack and top[2] < worst_kept * (1.0 + slack) - 1e-12):
                         break
                 canonical = queue.pop(want_preferred)
                 budget -= 1
