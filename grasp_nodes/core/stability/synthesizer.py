@@ -577,7 +577,7 @@ class _SetQueue:
             idx = order[preferred[order] == want]
             self.bounds[want], self.sets[want] = bound[idx], sets[idx]
 
-    def _exposed_bound(self, patches: tuple[int, int, int]) -> float:
+    def _exposed_bound(self, patches: tuple[int, ...]) -> float:
         """The bound of a set from its patches' reachable parts (known once reachability is)."""
         bound = math.inf
         for f in set(patches):
