@@ -404,3 +404,83 @@ def test_bounds_from_reachable_parts_keep_the_ranking(tmp_path, robot, monkeypat
         assert a.faces == b.faces
         np.testing.assert_allclose(a.points, b.points, atol=1e-12)
     assert n_tight <= len(solved)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.13, 0.4, 0.77])
+def test_a_table_blocks_a_sloping_face_exactly(tmp_path, robot, yaw):
+    """A prism on the table whose two long faces slope at 70 degrees: a fingertip sphere
+    touching one at height z has its centre at z + r sin(20 deg), so it clears the table
+    where z >= r (1 - sin 20 deg), and the reachable part of each face is its length times
+    its slant above that height (a hand computation), whatever the yaw.  The table's two
+    1 m triangles once blocked centimetres more (their sections' circumscribed polygons
+    stand off a long piece by a fraction of its length)."""
+    from grasp_nodes.core.stability.synthesizer import _context
+
+    h, length = 0.04, 0.06
+    half = h / math.tan(math.radians(70))
+    V = np.array([[-half, -length / 2, 0], [half, -length / 2, 0], [0, -length / 2, h],
+                  [-half, length / 2, 0], [half, length / 2, 0], [0, length / 2, h]])
+    trimesh.convex.convex_hull(V).export(str(tmp_path / "prism.stl"))
+    path = write_scene(tmp_path, HEAD + f"""  - id: m
+    shape: mesh
+    file: prism.stl
+    pose: {{xyz: [0.6, 0.0, 0.4], rpy: [0, 0, {yaw}]}}
+""")
+    ctx = _context(load_scene(path, robot.lower, robot.upper), "m", R, SynthesisConfig())
+    slopes = [e for e in ctx.exposures if 0.1 < e.normal[2] < 0.9]
+    assert len(slopes) == 2
+    z_min = R * (1 - math.sin(math.radians(20)))
+    expected = length * (h - z_min) / math.sin(math.radians(70))
+    for e in slopes:
+        assert e.exposed_area == pytest.approx(expected, rel=5e-3)
+
+
+def test_a_phone_on_a_table_is_held_at_its_rims(tmp_path, robot):
+    """A 70 x 146 x 8 mm slab lying flat: its sides are lower than a fingertip's radius, so
+    no face patch can be touched but the top; the grasp presses on the top edges (rim
+    patches) with normals turned up from the sides.  Independent checks: every contact on
+    the surface with its normal inside the normal cone there (trimesh), equilibrium at
+    0.9 mu (HiGHS), every fingertip sphere clear of the table and the phone."""
+    phone = trimesh.creation.box((0.07, 0.146, 0.008))
+    path = _mesh_scene(tmp_path, phone, 0.404, name="phone.stl")
+    scene = load_scene(path, robot.lower, robot.upper)
+    from grasp_nodes.core.stability.synthesizer import patch_grouping
+
+    grouping = patch_grouping(scene, "m")
+    faces_only = synthesize(scene, "m", R, config=SynthesisConfig())
+    assert faces_only.candidates, faces_only.reason
+    best = faces_only.candidates[0]
+    assert any(f >= grouping.n_faces for f in best.faces)  # a rim patch
+    truth = trimesh.Trimesh(*[np.asarray(x) for x in (scene.object("m").solid.vertices,
+                                                       np.vstack(scene.object("m").solid.face_triangles()))])
+    for c in faces_only.candidates[:6]:
+        d = np.abs(trimesh.proximity.signed_distance(truth, c.points))
+        assert d.max() < 1e-6
+        for p, n in zip(c.points, c.normals):
+            assert normal_cone_error_deg(truth, p, -n) < 0.5
+        assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
+        centres = c.points - R * c.normals
+        assert np.all(centres[:, 2] - 0.4 >= R - 1e-6)  # clear of the table top
+        gap = np.abs(trimesh.proximity.signed_distance(truth, centres))
+        assert gap.min() >= R - 1e-6
+        tilt = np.degrees(np.arcsin(-c.normals[:, 2]))
+        assert np.all((tilt > 0) & (tilt < 45))  # inward normals point down into the phone, off level
+
+
+def test_rim_patches_come_after_the_faces_and_are_used_only_when_faces_fail(default_scene):
+    """The report's polyhedra are searched as before: block_a's candidates lie on its faces,
+    numbered as its faces; the rim patches follow them."""
+    from grasp_nodes.core.stability.synthesizer import patch_grouping
+
+    grouping = patch_grouping(default_scene, "block_a")
+    solid = default_scene.object("block_a").solid
+    assert grouping.n_faces == len(solid.faces) and len(grouping.rims) > 0
+    for k, rim in enumerate(grouping.rims):
+        a, b = rim.between
+        na, nb = solid.normals[a], solid.normals[b]
+        n = grouping.normals[grouping.n_faces + k]
+        # in the edge's normal cone: between the two face normals, turned by the tilt from A's
+        assert math.degrees(math.acos(np.clip(n @ na, -1, 1))) == pytest.approx(math.degrees(rim.tilt), abs=1e-6)
+        assert np.linalg.norm(np.cross(np.cross(na, nb), n)) == pytest.approx(1.0, abs=1e-6) or abs(n @ np.cross(na, nb)) < 1e-9
+    result = synthesize(default_scene, "block_a", R)
+    assert result.candidates and all(f < grouping.n_faces for c in result.candidates for f in c.faces)

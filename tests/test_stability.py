@@ -267,7 +267,7 @@ def test_bad_requests(default_scene):
     with pytest.raises(InvalidRequestError, match="no object 'nope'"):
         synthesize(default_scene, "nope", R)
     with pytest.raises(InvalidRequestError, match="out of range"):
-        synthesize(default_scene, "block_a", R, faces=(0, 1, 17))
+        synthesize(default_scene, "block_a", R, faces=(0, 1, 999))  # past the faces and the rims
     solid = default_scene.object("block_a").solid
     same_side = tuple(int(np.argmax(solid.normals @ v)) for v in ([1, 0.3, 0], [0, 0, 1], [-0.3, 1, 0]))
     result = synthesize(default_scene, "block_a", R, faces=same_side)

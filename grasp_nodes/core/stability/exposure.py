@@ -68,6 +68,7 @@ class FaceExposure:
     faces: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     spread: float = 0.0
     _blockers: tuple | None = field(default=None, repr=False)  # (target, others, r) to compute it from
+    rim: bool = False  # a rim patch: a strip along a convex edge between two patches (see rim_patches)
 
     @property
     def exposed(self):
@@ -135,6 +136,26 @@ class PatchGrouping:
     members: list[np.ndarray]
     normals: np.ndarray
     spreads: np.ndarray
+    rims: list = field(default_factory=list)  # RimPatch per patch after the face patches
+
+    @property
+    def n_faces(self) -> int:
+        """The face patches come first (what a request's faces index, numbered as today);
+        the rim patches follow."""
+        return len(self.members) - len(self.rims)
+
+
+@dataclass
+class RimPatch:
+    """A strip along the convex edges where face patches ``between`` (A, B) meet: a fingertip
+    touching there presses on the edge with a normal ``normal`` (3,) of the edge's normal
+    cone, turned ``tilt`` rad from A's normal toward B's.  ``edges`` (E, 2) are the solid's
+    vertex index pairs of the edge."""
+
+    between: tuple[int, int]
+    normal: np.ndarray
+    tilt: float
+    edges: np.ndarray
 
 
 def face_adjacency(solid: Polyhedron) -> list[list[int]]:
@@ -196,6 +217,86 @@ def group_patches(solid: Polyhedron, cone: float) -> PatchGrouping:
     # apart than the cone), patch k is face k, as the request contract has it.
     order = np.argsort([int(m.min()) for m in members], kind="stable")
     return PatchGrouping([members[i] for i in order], np.array(normals)[order], np.array(spreads)[order])
+
+
+RIM_TILTS_DEG = (10.0, 20.0)  # edge-contact normals, turned this far from either face's normal
+RIM_WIDTH = 1e-3  # m: the strip along a rim that stands for its edge
+
+
+def rim_patches(solid: Polyhedron, grouping: PatchGrouping) -> PatchGrouping:
+    """``grouping`` with a rim patch appended for each convex edge between two of its face
+    patches and each tilt of RIM_TILTS_DEG that lies within half the angle between them,
+    from either side.
+
+    A thin object on a table (a phone, a plate) has side faces lower than a fingertip's
+    radius: a sphere touching them would sink into the table.  Pressing on the top edge
+    instead, with a normal turned up from the side face's, lifts the fingertip's centre by
+    r sin(tilt), and the friction cone about that normal still holds a level squeeze.
+    """
+    patch_of = np.full(len(solid.faces), -1)
+    for k, m in enumerate(grouping.members):
+        patch_of[m] = k
+    owner: dict[tuple[int, int], int] = {}
+    for fi, f in enumerate(solid.faces):
+        for a, b in zip(f.tolist(), np.roll(f, -1).tolist()):
+            owner[(a, b)] = fi
+    centroids = np.array([solid.vertices[f].mean(axis=0) for f in solid.faces])
+    between: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for (a, b), fa in owner.items():
+        fb = owner.get((b, a))
+        if fb is None:
+            continue
+        pa, pb = int(patch_of[fa]), int(patch_of[fb])
+        if pa >= pb:  # each edge once, from the patch with the lower index
+            continue
+        # Convex: B's face lies behind A's face plane.
+        if solid.normals[fa] @ (centroids[fb] - solid.vertices[a]) < -1e-12:
+            between.setdefault((pa, pb), []).append((a, b))
+    members, normals, rims = list(grouping.members), [grouping.normals], []
+    for (pa, pb), edges in sorted(between.items()):
+        na, nb = grouping.normals[pa], grouping.normals[pb]
+        angle = math.acos(float(np.clip(na @ nb, -1.0, 1.0)))
+        faces_along = np.unique([owner[e] for e in edges] + [owner[(e[1], e[0])] for e in edges])
+        for first, second in ((pa, pb), (pb, pa)):
+            n1, n2 = grouping.normals[first], grouping.normals[second]
+            t = n2 - (n2 @ n1) * n1
+            if np.linalg.norm(t) < 1e-9:
+                continue
+            t /= np.linalg.norm(t)
+            for tilt in np.radians(RIM_TILTS_DEG):
+                if tilt > angle / 2 + 1e-9:
+                    continue
+                n = math.cos(tilt) * n1 + math.sin(tilt) * t
+                rims.append(RimPatch((first, second), n, float(tilt), np.array(edges)))
+                members.append(faces_along)
+                normals.append(n[None])
+    return PatchGrouping(members, np.vstack(normals), np.concatenate([grouping.spreads, np.zeros(len(rims))]), rims)
+
+
+def rim_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radius: float,
+                  grouping: PatchGrouping) -> list[FaceExposure]:
+    """The rim patches of ``grouping`` as patches on their own planes: each the strip of
+    RIM_WIDTH about its edges on the plane through their outermost point with the rim's
+    normal (a supporting plane along the edge), with the part a fingertip sphere can touch
+    clear of everything worked out on first use.  A contact found on the strip is settled
+    onto the real surface (synthesizer.settled), where it takes the real normal."""
+    out = []
+    for k, rim in enumerate(grouping.rims):
+        index = grouping.n_faces + k
+        n = rim.normal
+        u, v = _plane_basis(n)
+        ends = target.vertices[rim.edges]  # (E, 2, 3)
+        offset = float((ends.reshape(-1, 3) @ n).max())
+        origin = ends[0, 0] + (offset - float(ends[0, 0] @ n)) * n
+        face = FaceExposure(index, n, offset, origin, u, v, Polygon(), None, grouping.members[index], 0.0, rim=True)
+        lines = shapely.multilinestrings(list(face.to_2d(ends.reshape(-1, 3)).reshape(-1, 2, 2)))
+        try:
+            face.polygon = _valid(shapely.buffer(lines, RIM_WIDTH / 2, cap_style="flat"))
+        except shapely.errors.GEOSException:
+            face.polygon = Polygon()
+        face._blockers = (target, others, fingertip_radius)
+        out.append(face)
+    return out
 
 
 _DIRS = np.stack([np.cos(np.linspace(0, 2 * math.pi, DISK_SIDES, endpoint=False)),
@@ -276,6 +377,34 @@ def _slice_loops(tris: np.ndarray, H: np.ndarray, level: float, face: FaceExposu
     return out
 
 
+def _split_near(tris: np.ndarray, face: FaceExposure, r: float, lo: float, window) -> np.ndarray:
+    """The triangles (T, 3, 3) that may block the patch, cut into pieces no longer than r.
+
+    A grown section is bounded by support lines in DISK_SIDES directions, which stand off
+    a long piece by up to tan(pi / DISK_SIDES) / 2 of its length: a table top's two 1 m
+    triangles would block centimetres of every side face near it.  Triangles are halved
+    at their edges' midpoints (exact: the four halves are the triangle) until every edge
+    is at most r, keeping only the pieces near the window and in the slab at each step,
+    so the stand-off is at most 5 % of r.
+    """
+    minx, miny, maxx, maxy = window
+    out = []
+    while len(tris):
+        UV = np.stack([(tris - face.origin) @ face.u, (tris - face.origin) @ face.v], axis=-1)
+        H = tris @ face.normal - face.offset
+        near = (UV[..., 0].max(1) >= minx - r) & (UV[..., 0].min(1) <= maxx + r) \
+            & (UV[..., 1].max(1) >= miny - r) & (UV[..., 1].min(1) <= maxy + r) \
+            & (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
+        tris = tris[near]
+        longest = np.linalg.norm(tris - np.roll(tris, -1, axis=1), axis=2).max(axis=1)
+        out.append(tris[longest <= r])
+        big = tris[longest > r]
+        a, b, c = big[:, 0], big[:, 1], big[:, 2]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        tris = np.concatenate([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    return np.concatenate(out) if out else np.zeros((0, 3, 3))
+
+
 def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window) -> list:
     """Convex pieces (shapely) of the plane r above ``face`` where a fingertip centre lies
     within r of ``solid`` or inside it."""
@@ -285,10 +414,8 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
     minx, miny, maxx, maxy = window
     pieces = []
     if keep.any():
-        UV = np.stack([(tris[keep] - face.origin) @ face.u, (tris[keep] - face.origin) @ face.v], axis=-1)
-        near = (UV[..., 0].max(1) >= minx - r) & (UV[..., 0].min(1) <= maxx + r) \
-            & (UV[..., 1].max(1) >= miny - r) & (UV[..., 1].min(1) <= maxy + r)
-        tri_k, H_k = tris[keep][near], H[keep][near]
+        tri_k = _split_near(tris[keep], face, r, lo, window)
+        H_k = tri_k @ face.normal - face.offset
         if len(tri_k):
             uv = np.stack([(tri_k - face.origin) @ face.u, (tri_k - face.origin) @ face.v], axis=-1)
             G = _grown_sections(uv, H_k, r)  # (M, D, 2)
@@ -314,7 +441,42 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
         centre = face.to_3d(np.array([[(minx + maxx) / 2, (miny + maxy) / 2]]))[0] + r * face.normal
         if solid.contains(centre[None])[0]:
             pieces.append(shapely.box(minx - r, miny - r, maxx + r, maxy + r))
+    if pieces and solid.is_convex():
+        # A convex solid grown by the ball is convex, and lies inside its face planes moved
+        # out by r: the hull of the pieces cut by those planes is one polygon, exact along
+        # the faces (a table top's edge of the blocked set is a straight line, not the
+        # scalloped union of its pieces' circumscribed polygons).
+        hull = shapely.convex_hull(shapely.geometrycollections(pieces))
+        grown = _grown_planes_section(solid, face, r, (minx - 2 * r, miny - 2 * r, maxx + 2 * r, maxy + 2 * r))
+        pieces = [shapely.intersection(hull, Polygon(grown), grid_size=GRID)] if len(grown) >= 3 else []
     return pieces
+
+
+def _grown_planes_section(solid: Polyhedron, face: FaceExposure, r: float, box) -> np.ndarray:
+    """The polygon (K, 2), in ``face`` coordinates of the plane r above it, of the points
+    of ``box`` (minx, miny, maxx, maxy) inside every face plane of the convex ``solid``
+    moved out by r (Sutherland-Hodgman clipping; K < 3 when nothing is left)."""
+    minx, miny, maxx, maxy = box
+    poly = np.array([[minx, miny], [maxx, miny], [maxx, maxy], [minx, maxy]], dtype=float)
+    base = face.origin + r * face.normal
+    for n, off in zip(solid.normals, solid.offsets):
+        a = np.array([n @ face.u, n @ face.v])
+        c = off + r - n @ base  # a . (u, v) <= c
+        val = poly @ a - c
+        if np.all(val <= 0):
+            continue
+        if np.all(val > 0):
+            return np.zeros((0, 2))
+        out = []
+        for i in range(len(poly)):
+            j = (i + 1) % len(poly)
+            if val[i] <= 0:
+                out.append(poly[i])
+            if (val[i] <= 0) != (val[j] <= 0):
+                t = val[i] / (val[i] - val[j])
+                out.append(poly[i] + t * (poly[j] - poly[i]))
+        poly = np.array(out)
+    return poly
 
 
 def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron], r: float):
@@ -349,13 +511,15 @@ def _valid(g):
 
 def patch_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radius: float,
                     grouping: PatchGrouping | None = None) -> list[FaceExposure]:
-    """Every contact patch of ``target`` (world frame) with the part a fingertip sphere of
-    that radius can touch while clear of ``others`` and of the target itself."""
+    """Every face patch of ``target`` (world frame) with the part a fingertip sphere of that
+    radius can touch while clear of ``others`` and of the target itself (worked out on
+    first use); the rim patches are :func:`rim_exposures`."""
     r = fingertip_radius
     grouping = grouping or group_patches(target, 0.0)
     tri_of_face = target.face_triangles()
     out = []
-    for pi, (members, n) in enumerate(zip(grouping.members, grouping.normals)):
+    n_faces = grouping.n_faces
+    for pi, (members, n) in enumerate(zip(grouping.members[:n_faces], grouping.normals[:n_faces])):
         u, v = _plane_basis(n)
         member_verts = np.unique(np.concatenate([target.faces[f] for f in members]))
         offset = float((target.vertices[member_verts] @ n).max())

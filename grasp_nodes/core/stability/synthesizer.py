@@ -27,7 +27,7 @@ from ..polyhedron import _plane_basis
 from ..types import ContactCandidate
 from ..world import Scene
 from .certificate import certify
-from .exposure import FaceExposure, PatchGrouping, group_patches, patch_exposures
+from .exposure import FaceExposure, PatchGrouping, group_patches, patch_exposures, rim_exposures, rim_patches
 from .grasp_plane import candidate_orientations, effective_friction
 from .planar import (
     Edge,
@@ -203,6 +203,8 @@ class _Context:
         self.normals = np.array([e.normal for e in self.exposures]).reshape(-1, 3)
         self.spreads = np.array([e.spread for e in self.exposures])
         self.mus = narrowed_friction(self.mu, self.spreads)
+        self.rims = np.array([e.rim for e in self.exposures], dtype=bool)  # (P,) the rim patches
+        self.n_faces = int(np.count_nonzero(~self.rims))
 
 
 def narrowed_friction(mu: float, spread) -> np.ndarray:
@@ -221,24 +223,33 @@ def _cone(scene: Scene, object_id: str, cfg: SynthesisConfig) -> float:
 
 
 def patch_grouping(scene: Scene, object_id: str, config: SynthesisConfig | None = None) -> PatchGrouping:
-    """The contact patches of an object (what ``faces`` in a request index), once per scene."""
+    """The contact patches of an object (what ``faces`` in a request index), once per scene:
+    its face patches, then its rim patches."""
     cone = _cone(scene, object_id, config or SynthesisConfig())
     cache = scene.__dict__.setdefault("_grouping_cache", {})
     if (object_id, cone) not in cache:
-        cache[(object_id, cone)] = group_patches(scene.object(object_id).solid, cone)
+        solid = scene.object(object_id).solid
+        cache[(object_id, cone)] = rim_patches(solid, group_patches(solid, cone))
     return cache[(object_id, cone)]
 
 
-def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig) -> _Context:
-    """The shared context of a target; its patches' exposures are made once per scene,
-    object, radius and cone (the wrist stage asks again for every adjusted plane)."""
+def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig, rims: bool = False) -> _Context:
+    """The shared context of a target, over its face patches or, with ``rims``, its face and
+    rim patches; the exposures are made once per scene, object, radius and cone (the wrist
+    stage asks again for every adjusted plane), and the two share the face patches'."""
     target = scene.object(object_id)
     others = [o.solid for o in scene.objects if o.id != object_id]
     cache = scene.__dict__.setdefault("_patch_cache", {})
     key = (object_id, round(fingertip_radius, 12), round(_cone(scene, object_id, cfg), 12))
+    grouping = patch_grouping(scene, object_id, cfg)
     if key not in cache:
-        cache[key] = patch_exposures(target.solid, others, fingertip_radius, patch_grouping(scene, object_id, cfg))
-    return _Context(target.solid, cache[key], fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others)
+        cache[key] = patch_exposures(target.solid, others, fingertip_radius, grouping)
+    exposures = cache[key]
+    if rims:
+        if key + ("rims",) not in cache:
+            cache[key + ("rims",)] = rim_exposures(target.solid, others, fingertip_radius, grouping)
+        exposures = exposures + cache[key + ("rims",)]
+    return _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others)
 
 
 def _near(solid, centres: np.ndarray, reach: float):
@@ -312,7 +323,8 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
     exposures, r, cfg = ctx.exposures, ctx.r, ctx.cfg
     N = ctx.normals[list(mapping)]
     mu = ctx.mus[list(mapping)]  # (3,) friction narrowed by each patch's normal spread
-    curved = bool(ctx.spreads[list(mapping)].max() > 0)
+    # Candidates on curved or rim patches are settled onto the real surface before certifying.
+    curved = bool(ctx.spreads[list(mapping)].max() > 0 or ctx.rims[list(mapping)].any())
     rank, orientations, lw = candidate_orientations(float(mu.min()), N, cfg.per_family)
     if planes is not None:
         orientations = planes
@@ -436,7 +448,8 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     """The certified candidate of one mapping in one given plane orientation, approached from
     the side of ``approach_from``, or None (report 3.4: contacts in an adjusted grasp plane)."""
     cfg = config or SynthesisConfig()
-    ctx = _context(scene, object_id, fingertip_radius, cfg)
+    ctx = _context(scene, object_id, fingertip_radius, cfg,
+                   rims=max(faces) >= patch_grouping(scene, object_id, cfg).n_faces)
     a = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
     side = 1.0 if a @ approach_from >= 0 else -1.0
     found: list[ContactCandidate] = []
@@ -519,7 +532,7 @@ class _SetQueue:
     MAX_TRIPLE_SETS = 150_000
 
     def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, result: SynthesisResult,
-                 reachable, faces=None, deadline: float | None = None):
+                 reachable, faces=None, deadline: float | None = None, rims_only: bool = False):
         self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
         self.deadline, self.timed_out = deadline, False
         self.diameters = diameters
@@ -547,6 +560,8 @@ class _SetQueue:
         self.beyond_caps = U - k_pairs
         self.k_pairs, self.k_triples = k_pairs, k_triples
         sets = _patch_sets(ctx, np.sort(by_size[:k_pairs]), cfg.max_span, triples_of=by_size[:k_triples])
+        if rims_only:  # the sets of face patches alone were searched already
+            sets = sets[ctx.rims[sets].any(axis=1)] if len(sets) else sets
         if len(sets):
             mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6))
             self._push(sets, mult)
@@ -660,56 +675,20 @@ class _SetQueue:
             w["patches whose reachability was never needed (no set on them came up)"] = left
 
 
-def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
-               config: SynthesisConfig | None = None, deadline: float | None = None) -> SynthesisResult:
-    """Ranked stable contact candidates for ``object_id``.
-
-    ``faces``: three patch indices (left, right, thumb) or None to enumerate; for a
-    polyhedron with planar faces the patches are its faces.  Raises InvalidRequestError
-    for an unknown object or patch index; a request that cannot succeed (no friction,
-    patches that cannot oppose) gives an empty result with the reason.
-
-    Cost: with P patches of which U are reachable, the sets of patches are O(U^3) but
-    are enumerated only among pairs within the hand's span, pruned in one vectorised
-    pass (opposition of the normals against the narrowed friction cones), and solved
-    best-first by an upper bound on their smallest region, at most
-    ``max_solved_sets`` of them; each solve is a constant number of 3-variable LPs.
-    ``deadline`` (time.perf_counter() seconds) stops solving early, keeping what was found.
-    """
-    t0 = time.perf_counter()
-    cfg = config or SynthesisConfig()
-    if object_id not in scene.object_ids:
-        raise InvalidRequestError(f"no object '{object_id}' in scene '{scene.name}' (objects: {', '.join(scene.object_ids)})")
-    ctx = _context(scene, object_id, fingertip_radius, cfg)
-    exposures = ctx.exposures
-    nf = len(exposures)
-    if faces is not None:
-        faces = tuple(int(f) for f in faces)
-        if len(faces) != 3:
-            raise InvalidRequestError(f"give three face indices (left, right, thumb), got {len(faces)}")
-        bad = [f for f in faces if not 0 <= f < nf]
-        if bad:
-            raise InvalidRequestError(f"face index {bad[0]} out of range: object '{object_id}' has faces 0..{nf - 1}")
-    result = SynthesisResult(object_id, [], exposures)
-    mu = scene.friction
-    if mu <= 0:
-        result.reason = "friction is zero: hard fingertip contacts need friction for a non-marginal equilibrium"
-        result.seconds = time.perf_counter() - t0
-        return result
+def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
+            solved: dict, certificates: dict, rims_only: bool):
+    """The best-first search of one synthesis over the patches of ``ctx`` (with
+    ``rims_only``, over the sets that hold a rim patch): (the certified candidates kept,
+    the queue).  ``solved`` keeps each set's solution across requests, ``certificates``
+    each set of contacts' certificate within this one."""
+    exposures, mu = ctx.exposures, ctx.mu
     min_area = cfg.min_reachable_area
 
     def reachable(f: int) -> bool:
         return exposures[f].exposed_area >= min_area
 
-    if faces is not None:
-        for f in set(faces):
-            if not reachable(f):
-                result.reason = (f"face {f} of '{object_id}' has {exposures[f].exposed_area * 1e4:.2f} cm^2 where a fingertip "
-                                 f"sphere touches it clear of everything (needs {min_area * 1e4:.2f} cm^2)")
-                result.seconds = time.perf_counter() - t0
-                return result
     diameters = np.array([_diameter(e) for e in exposures])
-    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline)
+    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only)
 
     def mappings_of(canonical) -> list[tuple[int, int, int]]:
         if faces is not None:
@@ -721,7 +700,6 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     # of its patch, shared between the fingers on it), and solving stops once that
     # bound falls below the worst of the candidates already kept: the ranking is the
     # same as if every set had been solved.
-    certificates: dict = {}
 
     def certified(cand: ContactCandidate) -> bool:
         # Candidates that differ only in which finger takes which contact share one
@@ -743,13 +721,6 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         return cand.certified
 
     kept: list[ContactCandidate] = []
-    # The walk asks again for more candidates (24, 48, ...): each set of patches is solved
-    # once per scene, object, fingertip and the tunables the solution depends on.
-    solved: dict = scene.__dict__.setdefault("_solved_sets", {}).setdefault(
-        (object_id, round(fingertip_radius, 12), cfg.patch_cone_deg, cfg.per_family, cfg.nearly_parallel_deg,
-         cfg.nominal_depth, scene.friction), {})
-    if len(solved) > 20_000:  # a long-running node keeps a bounded cache
-        solved.clear()
     budget = cfg.max_solved_sets
     for want_preferred, priority in ((True, 0), (False, 1)):
         need = cfg.max_candidates - len(kept)
@@ -797,11 +768,74 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
             if budget <= 0 or len(pool) == before or queue.peek(want_preferred) is None:
                 break
         kept.extend(ok[:need])
+    if budget <= 0 and "sets left unsolved when the time budget ran out" not in result.weeded:
+        result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
+    return kept, queue
+
+
+def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
+               config: SynthesisConfig | None = None, deadline: float | None = None) -> SynthesisResult:
+    """Ranked stable contact candidates for ``object_id``.
+
+    ``faces``: three patch indices (left, right, thumb) or None to enumerate; for a
+    polyhedron with planar faces the patches are its faces.  Raises InvalidRequestError
+    for an unknown object or patch index; a request that cannot succeed (no friction,
+    patches that cannot oppose) gives an empty result with the reason.
+
+    Cost: with P patches of which U are reachable, the sets of patches are O(U^3) but
+    are enumerated only among pairs within the hand's span, pruned in one vectorised
+    pass (opposition of the normals against the narrowed friction cones), and solved
+    best-first by an upper bound on their smallest region, at most
+    ``max_solved_sets`` of them; each solve is a constant number of 3-variable LPs.
+    ``deadline`` (time.perf_counter() seconds) stops solving early, keeping what was found.
+    """
+    t0 = time.perf_counter()
+    cfg = config or SynthesisConfig()
+    if object_id not in scene.object_ids:
+        raise InvalidRequestError(f"no object '{object_id}' in scene '{scene.name}' (objects: {', '.join(scene.object_ids)})")
+    grouping = patch_grouping(scene, object_id, cfg)
+    nf = len(grouping.members)
+    if faces is not None:
+        faces = tuple(int(f) for f in faces)
+        if len(faces) != 3:
+            raise InvalidRequestError(f"give three face indices (left, right, thumb), got {len(faces)}")
+        bad = [f for f in faces if not 0 <= f < nf]
+        if bad:
+            raise InvalidRequestError(f"face index {bad[0]} out of range: object '{object_id}' has faces 0..{nf - 1}")
+    ctx = _context(scene, object_id, fingertip_radius, cfg, rims=faces is not None and max(faces) >= grouping.n_faces)
+    result = SynthesisResult(object_id, [], ctx.exposures)
+    mu = scene.friction
+    if mu <= 0:
+        result.reason = "friction is zero: hard fingertip contacts need friction for a non-marginal equilibrium"
+        result.seconds = time.perf_counter() - t0
+        return result
+    min_area = cfg.min_reachable_area
+
+    if faces is not None:
+        for f in set(faces):
+            if ctx.exposures[f].exposed_area < min_area:
+                result.reason = (f"face {f} of '{object_id}' has {ctx.exposures[f].exposed_area * 1e4:.2f} cm^2 where a "
+                                 f"fingertip sphere touches it clear of everything (needs {min_area * 1e4:.2f} cm^2)")
+                result.seconds = time.perf_counter() - t0
+                return result
+    # The walk asks again for more candidates (24, 48, ...): each set of patches is solved
+    # once per scene, object, fingertip and the tunables the solution depends on.
+    solved: dict = scene.__dict__.setdefault("_solved_sets", {}).setdefault(
+        (object_id, round(fingertip_radius, 12), cfg.patch_cone_deg, cfg.per_family, cfg.nearly_parallel_deg,
+         cfg.nominal_depth, scene.friction), {})
+    if len(solved) > 20_000:  # a long-running node keeps a bounded cache
+        solved.clear()
+    certificates: dict = {}
+    kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False)
+    if not kept and faces is None and grouping.rims:
+        # No grasp on the faces: press on convex edges too (a thin object's rims).
+        ctx = _context(scene, object_id, fingertip_radius, cfg, rims=True)
+        result.exposures = ctx.exposures
+        queue.account()
+        kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=True)
     queue.account()
     if queue.timed_out and "sets left unsolved when the time budget ran out" not in result.weeded:
         result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
-    if budget <= 0 and "sets left unsolved when the time budget ran out" not in result.weeded:
-        result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
     result.candidates = sorted(kept, key=ContactCandidate.rank_key)
     if not result.candidates and not result.reason:
         if faces is not None and result.weeded:
