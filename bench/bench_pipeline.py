@@ -24,8 +24,15 @@ GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace
 CLIENT = ROOT / "tests" / "graph_load_client.py"
 
 
-def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, bool]:
-    """(calls/s, p50 latency s, p95 latency s, every answer the lone request's plan)."""
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time (s) a live process has used, from /proc/<pid>/stat."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, bool, float]:
+    """(calls/s, p50 latency s, p95 latency s, every answer the lone request's plan, CPU
+    seconds per call of the graph's five processes and the five client processes)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     params = yaml.safe_load((ROOT / "config" / "nodes" / "grasp_planner.yaml").read_text())
     params["grasp_planner"]["ros__parameters"].update(max_in_flight=in_flight, bag_dir=str(tmp / "bags"))
@@ -42,6 +49,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, 
                        cwd=ROOT, check=True, timeout=300, capture_output=True)
         reference = json.loads(ref_out.read_text())[0]["digest"]
         outs, clients = [], []
+        graph_cpu0 = sum(_cpu_seconds(p.pid) for p in procs)
         t0 = time.monotonic()
         for k in range(5):  # 5 processes x 10 calls, all at once
             out = tmp / f"load{in_flight}_{k}.json"
@@ -49,13 +57,18 @@ def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, 
                                              str(out), "--timeout", "600"], env=env, cwd=ROOT,
                                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
             outs.append(out)
+        client_cpu = 0.0
         for c in clients:
-            c.wait(timeout=700)
+            _, status, usage = os.wait4(c.pid, 0)  # the client's own CPU time, as it ends
+            c.returncode = os.waitstatus_to_exitcode(status)
+            client_cpu += usage.ru_utime + usage.ru_stime
         wall = time.monotonic() - t0
+        graph_cpu = sum(_cpu_seconds(p.pid) for p in procs) - graph_cpu0
         records = [r for out in outs for r in json.loads(out.read_text())]
         lat = np.array([r["latency"] for r in records])
         same = len(records) == 50 and all(r["error_code"] == 1 and r["digest"] == reference for r in records)
-        return len(records) / wall, float(np.percentile(lat, 50)), float(np.percentile(lat, 95)), same
+        return (len(records) / wall, float(np.percentile(lat, 50)), float(np.percentile(lat, 95)), same,
+                (graph_cpu + client_cpu) / max(1, len(records)))
     finally:
         stop_all(procs, 15)
 
@@ -69,9 +82,17 @@ def run() -> list[Row]:
         three = _load(3, tmp, 94)
         print(f"  3 in flight: {three[0]:.2f} calls/s, p50 {three[1]:.1f} s, p95 {three[2]:.1f} s, same plans "
               f"{three[3]}", file=sys.stderr)
+    # On this machine's cores no pipeline can serve more calls per second than the cores
+    # give CPU seconds per second over the CPU seconds one call costs (graph and clients).
+    cores = os.cpu_count() or 1
+    ceiling = cores / three[4]
     return [
         Row("13", f"50 concurrent calls through the graph, 3 requests in flight (answers unchanged: {three[3]})",
             three[0], "calls/s", "1 in flight (before)", one[0], ">= 1.8x", higher_is_better=True),
+        Row("13", f"  CPU per call, graph and clients, 3 in flight ({one[4]:.3f} s with 1)", three[4], "s", "", None, ""),
+        Row("13", f"  ceiling on {cores} cores ({cores} / CPU per call): "
+            f"{ceiling / one[0]:.2f}x the calls/s of 1 in flight at most", ceiling, "calls/s", "1 in flight", one[0], "",
+            higher_is_better=True),
         Row("13", "  latency p50 with 3 in flight", three[1], "s", "1 in flight p50", one[1], ""),
         Row("13", "  latency p95 with 3 in flight", three[2], "s", "1 in flight p95", one[2], ""),
     ]

@@ -484,3 +484,24 @@ def test_rim_patches_come_after_the_faces_and_are_used_only_when_faces_fail(defa
         assert np.linalg.norm(np.cross(np.cross(na, nb), n)) == pytest.approx(1.0, abs=1e-6) or abs(n @ np.cross(na, nb)) < 1e-9
     result = synthesize(default_scene, "block_a", R)
     assert result.candidates and all(f < grouping.n_faces for c in result.candidates for f in c.faces)
+
+
+def test_sets_whose_fingertips_must_overlap_are_not_solved(tmp_path, robot, monkeypatch):
+    """On a bumpy sphere of small patches many sets put two fingers on patches closer than
+    two radii everywhere: they are pruned before solving (and counted), and the candidates
+    are those solving them and refusing every one would give."""
+    from grasp_nodes.core.stability import synthesizer
+
+    rng = np.random.default_rng(8)
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    mesh.vertices += rng.normal(scale=0.0007, size=mesh.vertices.shape)
+    path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
+    pruned = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    assert pruned.weeded.get(synthesizer.TIPS_OVERLAP_EVERYWHERE, 0) > 0
+    monkeypatch.setattr(synthesizer._SetQueue, "_tips_must_overlap", lambda self, patches: False)
+    cfg = SynthesisConfig(max_solved_sets=10**6)  # solving the pruned sets must not crowd out the rest
+    solved = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=cfg)
+    assert solved.weeded.get(synthesizer.TIPS_OVERLAP, 0) > 0
+    assert pruned.candidates and [c.faces for c in pruned.candidates] == [c.faces for c in solved.candidates]
+    for a, b in zip(pruned.candidates, solved.candidates):
+        np.testing.assert_allclose(a.points, b.points, atol=1e-12)

@@ -52,6 +52,8 @@ def _patch_colours(poly: Polyhedron, exposures, used: set[int]) -> list:
     cmap = plt.get_cmap("tab20")
     colours = ["#d8d2c4"] * len(poly.faces)
     for e in exposures:
+        if e.rim:
+            continue  # a rim patch is a strip along its faces' edge: the faces keep their own colour
         base = np.array(cmap(e.index % 20))
         rgba = base if e.index in used else 0.45 * base + 0.55 * np.array([0.85, 0.82, 0.77, 1.0])
         for f in e.faces:

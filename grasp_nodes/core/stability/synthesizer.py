@@ -375,6 +375,7 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
 
 # Why solved candidates were refused; the result's reason lists them when none is left.
 TIPS_OVERLAP = "two fingertip spheres would overlap (centres closer than two radii)"
+TIPS_OVERLAP_EVERYWHERE = "sets whose fingertips would overlap wherever on the patches they touch (not solved)"
 NO_PLANE_CUTS = "no grasp plane cuts all three faces with contact segments"
 PATCH_BULGES = "the patch bulges too far from its plane at a contact"
 SETTLED_SINKS = "a settled fingertip sphere sinks into the target or touches another object"
@@ -537,6 +538,8 @@ class _SetQueue:
         self.deadline, self.timed_out = deadline, False
         self.diameters = diameters
         self.exposed_diameters: dict[int, float] = {}
+        self._lifted: dict[int, np.ndarray] = {}
+        self._farthest: dict[tuple[int, int], float] = {}
         self.bounds: dict[bool, np.ndarray] = {True: np.zeros(0), False: np.zeros(0)}
         self.sets: dict[bool, np.ndarray] = {True: np.zeros((0, 3), dtype=int), False: np.zeros((0, 3), dtype=int)}
         self.rekeyed: dict[bool, list] = {True: [], False: []}  # heaps of (-bound, seq, set, whole-patch bound)
@@ -592,6 +595,29 @@ class _SetQueue:
             idx = order[preferred[order] == want]
             self.bounds[want], self.sets[want] = bound[idx], sets[idx]
 
+    def _lifted_outline(self, f: int) -> np.ndarray:
+        """Where a fingertip centre on patch f can be at the farthest: the reachable part's
+        outline (K, 3) moved out by the radius along the patch normal."""
+        if f not in self._lifted:
+            e = self.ctx.exposures[f]
+            self._lifted[f] = e.to_3d(_outline_points(e, exposed=True)) + self.ctx.r * e.normal
+        return self._lifted[f]
+
+    def _tips_must_overlap(self, patches: tuple[int, ...]) -> bool:
+        """Whether two fingers of the set would have their centres closer than two radii
+        wherever on their patches they touch (the farthest two centres can be apart is the
+        largest distance between their patches' lifted outlines), so that every candidate
+        of the set would be refused for overlapping fingertips: pruned before solving."""
+        two_r = 2 * self.ctx.r - 1e-9
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            key = (min(patches[i], patches[j]), max(patches[i], patches[j]))
+            if key not in self._farthest:
+                A, B = self._lifted_outline(key[0]), self._lifted_outline(key[1])
+                self._farthest[key] = float(np.sqrt(((A[:, None] - B[None]) ** 2).sum(-1)).max()) if len(A) and len(B) else 0.0
+            if self._farthest[key] < two_r:
+                return True
+        return False
+
     def _exposed_bound(self, patches: tuple[int, ...]) -> float:
         """The bound of a set from its patches' reachable parts (known once reachability is)."""
         bound = math.inf
@@ -629,6 +655,10 @@ class _SetQueue:
                 bad = [f for f in sorted(set(patches)) if not self.reachable(f)]
                 if bad:
                     self.refused_patches.update(bad)
+                    self.pos[preferred] += 1
+                    continue
+                if self._tips_must_overlap(patches):
+                    self.result.weed(TIPS_OVERLAP_EVERYWHERE)
                     self.pos[preferred] += 1
                     continue
                 tight = self._exposed_bound(patches)
