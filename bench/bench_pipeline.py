@@ -63,12 +63,18 @@ def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, 
             c.returncode = os.waitstatus_to_exitcode(status)
             client_cpu += usage.ru_utime + usage.ru_stime
         wall = time.monotonic() - t0
-        graph_cpu = sum(_cpu_seconds(p.pid) for p in procs) - graph_cpu0
+        per_process = [_cpu_seconds(p.pid) for p in procs]
+        graph_cpu = sum(per_process) - graph_cpu0
+        print(f"  {in_flight} in flight: CPU s by process ({', '.join(GRAPH)}, grasp_planner): "
+              + ", ".join(f"{c:.1f}" for c in per_process), file=sys.stderr)
         records = [r for out in outs for r in json.loads(out.read_text())]
         lat = np.array([r["latency"] for r in records])
         same = len(records) == 50 and all(r["error_code"] == 1 and r["digest"] == reference for r in records)
+        n = max(1, len(records))
+        print(f"  {in_flight} in flight: CPU per call {graph_cpu / n:.3f} s in the graph, {client_cpu / n:.3f} s in the "
+              "clients", file=sys.stderr)
         return (len(records) / wall, float(np.percentile(lat, 50)), float(np.percentile(lat, 95)), same,
-                (graph_cpu + client_cpu) / max(1, len(records)))
+                (graph_cpu + client_cpu) / n)
     finally:
         stop_all(procs, 15)
 

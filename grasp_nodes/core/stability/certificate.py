@@ -98,8 +98,11 @@ def epsilon_quality(points: np.ndarray, normals_in: np.ndarray, mu: float, centr
     (0 when the origin is not strictly inside it)."""
     W = np.vstack(_wrenches(np.asarray(points, float), np.asarray(normals_in, float), mu, centre, radius, sides))
     W = W / np.linalg.norm(W[:, :3], axis=1, keepdims=True) * 1.0  # unit force magnitude along each generator
-    if "scipy.spatial" not in sys.modules and len(W) <= 18:
-        # A cold command: enumerating the facets (20 ms) is cheaper than importing qhull (0.25 s).
+    global _ENUMERATED
+    if "scipy.spatial" not in sys.modules and len(W) <= 18 and _ENUMERATED < ENUMERATE_AT_MOST:
+        # A cold command asks for one or two: enumerating the facets (20 ms each) is cheaper
+        # than importing qhull (0.25 s once).  A process that asks for more imports qhull.
+        _ENUMERATED += 1
         return hull_inradius(W)
     from scipy.spatial import ConvexHull, QhullError
 
@@ -112,6 +115,8 @@ def epsilon_quality(points: np.ndarray, normals_in: np.ndarray, mu: float, centr
 
 
 _SUBSETS: dict[tuple[int, int], np.ndarray] = {}
+ENUMERATE_AT_MOST = 8  # qualities worked out by facet enumeration before a process takes qhull
+_ENUMERATED = 0
 
 
 def hull_inradius(W: np.ndarray, tol: float = 1e-9) -> float:
