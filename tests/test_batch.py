@@ -111,8 +111,11 @@ def test_batch_gives_grasp_plans_answers_and_resumes(tmp_path):
         grasp_cmd(*args, timeout=300)
         mine = json.loads((out / line["json"]).read_text())
         theirs = json.loads((tmp_path / f"{key}.json").read_text())
-        if line["code"] == -6:  # a spent budget: how far the walk got depends on the machine's load
-            assert mine["code"] == theirs["code"] == -6 and mine["stage"] == theirs["stage"]
+        if line["code"] == -6:
+            # A spent budget: how far the walk got, and so the stage it stopped in, depends on
+            # the machine's load (CI once saw the batch stop in the approach, the command in the wrist).
+            assert mine["code"] == theirs["code"] == -6
+            assert {mine["stage"], theirs["stage"]} <= {"contacts", "wrist", "approach", "path"}
         else:
             assert _without_timings(mine) == _without_timings(theirs), key
         assert "/grasp/result" in _read_bag(out / line["bag"])

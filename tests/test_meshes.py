@@ -346,23 +346,27 @@ def test_curved_search_stops_within_its_slack_of_the_exact_search(tmp_path, robo
 
 def test_asking_again_for_more_candidates_solves_only_new_sets(tmp_path, robot):
     """The walk asks for 24 candidates, then 48: the second request reuses the sets the first
-    solved, and its first 24 are the first request's (the same ranking)."""
+    solved and the sets it enumerated, and its first 24 are the first request's (the same
+    ranking, the same counts of what was weeded before solving)."""
     import dataclasses
 
     from grasp_nodes.core.stability import synthesizer as sy
 
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
     scene = load_scene(_mesh_scene(tmp_path, mesh, 0.43), robot.lower, robot.upper)
-    solved = []
-    real = sy._mapping_candidates
+    solved, enumerated = [], []
+    real, real_enumerate = sy._mapping_candidates, sy._SetQueue._enumerate
     sy._mapping_candidates = lambda *a, **k: (solved.append(a[0]), real(*a, **k))[1]
+    sy._SetQueue._enumerate = lambda self, *a: (enumerated.append(1), real_enumerate(self, *a))[1]
     try:
         first = synthesize(scene, "m", robot.fingertip_radius)
         n_first = len(solved)
         more = synthesize(scene, "m", robot.fingertip_radius, config=dataclasses.replace(SynthesisConfig(), max_candidates=48))
     finally:
-        sy._mapping_candidates = real
+        sy._mapping_candidates, sy._SetQueue._enumerate = real, real_enumerate
     assert len(set(solved)) == len(solved)  # no set solved twice
+    assert len(enumerated) == 1
+    assert more.weeded[sy.OPPOSE_KEY] == first.weeded[sy.OPPOSE_KEY] > 0
     assert n_first > 0 and len(more.candidates) > len(first.candidates)
     key = lambda c: (c.faces, tuple(np.round(c.points, 9).ravel()))  # noqa: E731
     assert [key(c) for c in more.candidates[:len(first.candidates)]] == [key(c) for c in first.candidates]

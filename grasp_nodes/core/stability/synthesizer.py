@@ -374,6 +374,7 @@ def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes
 
 
 # Why solved candidates were refused; the result's reason lists them when none is left.
+OPPOSE_KEY = "faces cannot oppose (normals within one half-space past the friction angle)"
 TIPS_OVERLAP = "two fingertip spheres would overlap (centres closer than two radii)"
 TIPS_OVERLAP_EVERYWHERE = "sets whose fingertips would overlap wherever on the patches they touch (not solved)"
 NO_PLANE_CUTS = "no grasp plane cuts all three faces with contact segments"
@@ -533,7 +534,8 @@ class _SetQueue:
     MAX_TRIPLE_SETS = 150_000
 
     def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, result: SynthesisResult,
-                 reachable, faces=None, deadline: float | None = None, rims_only: bool = False):
+                 reachable, faces=None, deadline: float | None = None, rims_only: bool = False,
+                 enumerations: dict | None = None):
         self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
         self.deadline, self.timed_out = deadline, False
         self.diameters = diameters
@@ -549,10 +551,30 @@ class _SetQueue:
         self.given = faces is not None
         self.n_mult = 0  # ordered mappings of the sets enumerated
         self.refused_patches: set[int] = set()
+        self._refused = 0
         if faces is not None:
             self.candidates = np.array(sorted(set(faces)))
             self._push(np.array([sorted(faces)]), mult=np.array([1]))
             return
+        # The enumeration depends on the patches and the tunables only: the walk's later
+        # requests for more candidates (and the wrist stage's) take it from ``enumerations``.
+        key = (ctx.object_id, round(ctx.r, 12), ctx.mu, len(ctx.exposures), rims_only, cfg.max_span,
+               cfg.min_reachable_area, cfg.nearly_parallel_deg, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS)
+        if enumerations is not None and key in enumerations:
+            saved = enumerations[key]
+            self.__dict__.update({k: v for k, v in saved.items() if k != "refused"})
+            if saved["refused"]:
+                w = self.result.weeded
+                w[OPPOSE_KEY] = w.get(OPPOSE_KEY, 0) + saved["refused"]
+            return
+        self._enumerate(ctx, diameters, cfg, rims_only)
+        if enumerations is not None:
+            if len(enumerations) > 64:  # a long-running node keeps a bounded cache
+                enumerations.clear()
+            enumerations[key] = {k: getattr(self, k) for k in ("candidates", "small", "beyond_caps", "k_pairs", "k_triples",
+                                                               "n_mult", "bounds", "sets")} | {"refused": self._refused}
+
+    def _enumerate(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, rims_only: bool) -> None:
         areas = np.array([e.area for e in ctx.exposures])
         self.candidates = np.flatnonzero(areas >= cfg.min_reachable_area)
         self.small = len(ctx.exposures) - len(self.candidates)
@@ -583,9 +605,9 @@ class _SetQueue:
             opposed[opposed] = opposition_margins(N[opposed]) < friction_sine[opposed]
         self.n_mult += int(mult.sum())
         n_refused = int(mult[~opposed].sum())
+        self._refused = n_refused
         if n_refused:
-            key = "faces cannot oppose (normals within one half-space past the friction angle)"
-            self.result.weeded[key] = self.result.weeded.get(key, 0) + n_refused
+            self.result.weeded[OPPOSE_KEY] = self.result.weeded.get(OPPOSE_KEY, 0) + n_refused
         sets, N = sets[opposed], N[opposed]
         preferred = _preferred_sets(N, self.cfg)
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
@@ -706,7 +728,7 @@ class _SetQueue:
 
 
 def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
-            solved: dict, certificates: dict, rims_only: bool):
+            solved: dict, certificates: dict, rims_only: bool, enumerations: dict | None = None):
     """The best-first search of one synthesis over the patches of ``ctx`` (with
     ``rims_only``, over the sets that hold a rim patch): (the certified candidates kept,
     the queue).  ``solved`` keeps each set's solution across requests, ``certificates``
@@ -718,7 +740,8 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
         return exposures[f].exposed_area >= min_area
 
     diameters = np.array([_diameter(e) for e in exposures])
-    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only)
+    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only,
+                      enumerations=enumerations)
 
     def mappings_of(canonical) -> list[tuple[int, int, int]]:
         if faces is not None:
@@ -856,13 +879,16 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     if len(solved) > 20_000:  # a long-running node keeps a bounded cache
         solved.clear()
     certificates: dict = {}
-    kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False)
+    enumerations: dict = scene.__dict__.setdefault("_set_enumerations", {})
+    kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False,
+                          enumerations=enumerations)
     if not kept and faces is None and grouping.rims:
         # No grasp on the faces: press on convex edges too (a thin object's rims).
         ctx = _context(scene, object_id, fingertip_radius, cfg, rims=True)
         result.exposures = ctx.exposures
         queue.account()
-        kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=True)
+        kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=True,
+                              enumerations=enumerations)
     queue.account()
     if queue.timed_out and "sets left unsolved when the time budget ran out" not in result.weeded:
         result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
