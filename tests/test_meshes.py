@@ -509,3 +509,27 @@ def test_sets_whose_fingertips_must_overlap_are_not_solved(tmp_path, robot, monk
     assert pruned.candidates and [c.faces for c in pruned.candidates] == [c.faces for c in solved.candidates]
     for a, b in zip(pruned.candidates, solved.candidates):
         np.testing.assert_allclose(a.points, b.points, atol=1e-12)
+
+
+def test_sections_inside_others_leave_the_blocked_set_as_it_is():
+    """The grown sections of many small triangles in front of a patch (a finely tessellated
+    concave neighbour) overlap; those inside another are dropped before the union, and the
+    union is the same (shapely, to a square micrometre)."""
+    import shapely
+
+    from grasp_nodes.core.stability.exposure import _grown_sections, _undominated
+
+    rng = np.random.default_rng(2)
+    centres = rng.uniform(-0.01, 0.01, (150, 2))
+    uv = centres[:, None, :] + rng.normal(scale=0.002, size=(150, 3, 2))
+    h = rng.uniform(0.0, 2 * R, (150, 3))
+    G, support = _grown_sections(uv, h, R)
+    ok = np.isfinite(G).all(axis=(1, 2))
+    G, support = G[ok], support[ok]
+    keep = _undominated(support)
+    assert 0 < keep.sum() < len(G)
+    full = shapely.union_all(shapely.polygons(G))
+    pruned = shapely.union_all(shapely.polygons(G[keep]))
+    assert shapely.symmetric_difference(full, pruned).area < 1e-12
+    twins = _undominated(np.vstack([support[:1], support[:1]]))
+    assert twins.tolist() == [True, False]

@@ -315,7 +315,8 @@ def _grown_sections(uv: np.ndarray, h: np.ndarray, r: float) -> np.ndarray:
     radius).  Its support in direction d is the largest c . d + rho over boundary points
     c, sampled at 9 heights along each edge's part in the slab plus the height r, and the
     polygon is bounded by the support lines of D directions (each touches the set, so it
-    circumscribes it: 0.5 % of r out at most).
+    circumscribes it: 0.5 % of r out at most).  Returns the polygons and their support
+    values (T, D) in those directions.
     """
     P, Q = uv, np.roll(uv, -1, axis=1)  # (T, 3, 2) edges
     hp, hq = h, np.roll(h, -1, axis=1)  # (T, 3)
@@ -344,7 +345,23 @@ def _grown_sections(uv: np.ndarray, h: np.ndarray, r: float) -> np.ndarray:
     with np.errstate(invalid="ignore"):  # a triangle with no part in the slab: -inf, dropped by the caller
         x = (a * _DIRS[_NEXT, 1] - b * _DIRS[:, 1]) / _DET
         y = (_DIRS[:, 0] * b - _DIRS[_NEXT, 0] * a) / _DET
-    return np.stack([x, y], axis=2)
+    return np.stack([x, y], axis=2), support
+
+
+def _undominated(support: np.ndarray) -> np.ndarray:
+    """Which of the sections with support values ``support`` (M, D) in the common directions
+    are not inside another (M,) bool: a section whose every support value is at most
+    another's lies inside that one (both are the intersections of the same directions'
+    half-planes), so the union is the same without it.  Of identical ones the first stays."""
+    M = len(support)
+    if M < 2:
+        return np.ones(M, dtype=bool)
+    tol = 1e-12
+    inside = np.all(support[:, None, :] <= support[None, :, :] + tol, axis=2)  # inside[i, j]: i within j
+    same = inside & inside.T
+    later_twin = np.triu(same, 1).any(axis=0)  # i has an identical twin before it
+    strictly = inside & ~same
+    return ~(strictly.any(axis=1) | later_twin)
 
 
 def _slice_loops(tris: np.ndarray, H: np.ndarray, level: float, face: FaceExposure):
@@ -418,8 +435,12 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
         H_k = tri_k @ face.normal - face.offset
         if len(tri_k):
             uv = np.stack([(tri_k - face.origin) @ face.u, (tri_k - face.origin) @ face.v], axis=-1)
-            G = _grown_sections(uv, H_k, r)  # (M, D, 2)
-            G = G[np.isfinite(G).all(axis=(1, 2))]
+            G, support = _grown_sections(uv, H_k, r)  # (M, D, 2), (M, D)
+            finite = np.isfinite(G).all(axis=(1, 2))
+            G, support = G[finite], support[finite]
+            if len(G) > 1:  # sections inside others change nothing but the union's cost
+                keep_g = _undominated(support)
+                G = G[keep_g]
             hit = (G[..., 0].max(1) >= minx) & (G[..., 0].min(1) <= maxx) & (G[..., 1].max(1) >= miny) \
                 & (G[..., 1].min(1) <= maxy)
             if hit.any():
