@@ -305,7 +305,7 @@ _NEXT = np.roll(np.arange(DISK_SIDES), -1)
 _DET = _DIRS[:, 0] * _DIRS[_NEXT, 1] - _DIRS[:, 1] * _DIRS[_NEXT, 0]
 
 
-def _grown_sections(uv: np.ndarray, h: np.ndarray, r: float) -> np.ndarray:
+def _grown_sections(uv: np.ndarray, h: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
     """The outer DISK_SIDES-gons (T, D, 2) of the sections, at height r, of triangles with
     corners uv (T, 3, 2) at heights h (T, 3), clipped to heights [0, 2r] and grown by a
     ball of radius r.
