@@ -87,3 +87,21 @@ def test_a_default_plan_imports_no_scipy(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "SCIPY False" in out.stdout
+
+
+def test_opposition_margin_matches_a_search_over_the_sphere():
+    """max over unit w of min_i n_i . w for normal triples, against a dense sampling of the
+    sphere (independent of the closed form's candidate directions)."""
+    from grasp_nodes.core.stability.synthesizer import opposition_margins
+
+    rng = np.random.default_rng(12)
+    N = rng.normal(size=(40, 3, 3))
+    N[:20] += np.array([0.0, 0.0, 2.0])  # half of them bunched, half spread out
+    N /= np.linalg.norm(N, axis=2, keepdims=True)
+    W = rng.normal(size=(200_000, 3))
+    W /= np.linalg.norm(W, axis=1, keepdims=True)
+    sampled = np.array([(W @ n.T).min(axis=1).max() for n in N])
+    ours = opposition_margins(N)
+    assert np.all(ours >= sampled - 1e-9)  # no sample beats the optimum
+    assert np.all(ours <= sampled + 0.01)  # and the samples come within their spacing of it
+    assert ours.min() < 0.35 and ours.max() > 0.8  # (three vectors always share an open half-space)

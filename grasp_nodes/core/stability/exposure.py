@@ -513,12 +513,15 @@ def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron],
         # The target's own surface blocks only where it rises in front of the patch
         # (a concave neighbour); faces meeting it at convex edges fall behind its plane.
         pieces.extend(_blocked(target, face, r, 10 * SLAB_EPS, window))
-        pieces = [p for p in pieces if shapely.intersects(p, face.polygon)]
         if not pieces:
+            return face.polygon
+        pieces_arr = np.array(pieces, dtype=object)
+        pieces_arr = pieces_arr[shapely.intersects(pieces_arr, face.polygon)]
+        if not len(pieces_arr):
             return face.polygon
         # Snapped to the grid: an unsnapped union was three times faster on stepped meshes
         # but, with no error raised, blocked the whole end face of a prism on a table.
-        blocked = shapely.union_all(shapely.make_valid(np.array(pieces, dtype=object)), grid_size=GRID)
+        blocked = shapely.union_all(shapely.make_valid(pieces_arr), grid_size=GRID)
         return shapely.difference(face.polygon, blocked, grid_size=GRID)
     except shapely.errors.GEOSException:
         # Snapping and repair make this unreachable in practice; if GEOS still fails,

@@ -104,7 +104,7 @@ def opposition_margins(N: np.ndarray) -> np.ndarray:
     w /= np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-12)
     cands += [np.where(ok[:, None], w, N[:, 0]), np.where(ok[:, None], -w, N[:, 0])]
     W = np.stack(cands, axis=1)  # (M, C, 3)
-    values = np.einsum("mik,mck->mci", N, W).min(axis=2)  # (M, C)
+    values = (W @ N.transpose(0, 2, 1)).min(axis=2)  # (M, C): n_i . w_c (matmul: einsum is slower here)
     return values.max(axis=1)
 
 
