@@ -18,7 +18,8 @@ from pathlib import Path
 from bench.common import Row, format_table
 
 MODULES = ["bench.bench_platform", "bench.bench_stability", "bench.bench_feasibility", "bench.bench_approach",
-           "bench.bench_cspace", "bench.bench_graph", "bench.bench_walk", "bench.bench_pipeline", "bench.bench_batch"]
+           "bench.bench_cspace", "bench.bench_graph", "bench.bench_walk", "bench.bench_pipeline", "bench.bench_batch",
+           "bench.bench_meshes"]
 
 
 def main() -> int:

@@ -1,0 +1,83 @@
+"""Real objects (issue 12): the contact search and a whole plan on meshes of about 1000
+triangles, made here with trimesh (no download): a bumpy 60 mm sphere (1280 triangles) and a
+70 x 30 mm capsule lying on the table (about 1000).  Each figure is the median over 3 fresh
+loads of the scene (no cache carried from one to the next), against the issue's targets."""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import Row
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SCENE = """name: {name}
+friction: 0.5
+robot:
+  base: {{xyz: [0, 0, 0], rpy: [0, 0, 0]}}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: table
+    shape: box
+    size: [0.6, 1.0, 0.05]
+    pose: {{xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}}
+  - id: obj
+    shape: mesh
+    file: {name}.stl
+    pose: {{xyz: [0.6, 0.05, {z}], rpy: [0, 0, 0.3]}}
+"""
+
+
+def _meshes(tmp: Path) -> list[tuple[str, Path, int]]:
+    import trimesh
+
+    rng = np.random.default_rng(12)
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    sphere.vertices += rng.normal(scale=0.0005, size=sphere.vertices.shape)
+    capsule = trimesh.creation.capsule(height=0.04, radius=0.015, count=[24, 24])
+    capsule.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))  # lying down
+    out = []
+    for name, mesh in (("bumpy_sphere", sphere), ("capsule", capsule)):
+        mesh.export(str(tmp / f"{name}.stl"))
+        path = tmp / f"{name}.yaml"
+        path.write_text(SCENE.format(name=name, z=0.4 - float(mesh.bounds[0][2]) + 0.0005))
+        out.append((name, path, len(mesh.faces)))
+    return out
+
+
+def run() -> list[Row]:
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.pipeline import plan_grasp
+    from grasp_nodes.core.robot import RobotModel
+    from grasp_nodes.core.stability import synthesize
+    from grasp_nodes.core.world import load_scene
+
+    robot = RobotModel.cached()
+    cmap = load_or_build(robot, ROOT / "build" / "cache")
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for name, path, n_tri in _meshes(Path(d)):
+            contacts, plans, ok = [], [], 0
+            for _ in range(3):
+                scene = load_scene(path, robot.lower, robot.upper)
+                t0 = time.perf_counter()
+                found = synthesize(scene, "obj", robot.fingertip_radius)
+                contacts.append(time.perf_counter() - t0)
+                scene = load_scene(path, robot.lower, robot.upper)
+                t0 = time.perf_counter()
+                result = plan_grasp(robot, scene, cmap, "obj")
+                plans.append(time.perf_counter() - t0)
+                ok += result.ok
+                print(f"  {name}: contacts {contacts[-1]:.2f} s ({len(found.candidates)} candidates), plan "
+                      f"{plans[-1]:.2f} s ({'plan' if result.ok else result.message[:60]})", file=sys.stderr, flush=True)
+            rows.append(Row("12", f"{name} ({n_tri} triangles): contacts, median of 3 fresh loads", statistics.median(contacts),
+                            "s", "target", 0.3, "< 0.3 s"))
+            rows.append(Row("12", f"{name} ({n_tri} triangles): whole `grasp plan`, median of 3 ({ok} of 3 planned)",
+                            statistics.median(plans), "s", "target", 2.0, "< 2 s"))
+    return rows
