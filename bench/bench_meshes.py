@@ -1,6 +1,7 @@
 """Real objects (issue 12): the contact search and a whole plan on meshes of about 1000
 triangles, made here with trimesh (no download): a bumpy 60 mm sphere (1280 triangles) and a
-70 x 30 mm capsule lying on the table (about 1000).  Each figure is the median over 3 fresh
+70 x 30 mm capsule lying on the table (1152), each placed as the object evaluation places
+its meshes (on the default table, a 5 x 5 x 10 cm box beside it).  Each figure is the median over 3 fresh
 loads of the scene (no cache carried from one to the next), against the issue's targets."""
 
 from __future__ import annotations
@@ -14,25 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import Row
+from bench.eval_objects import SCENE
 
 ROOT = Path(__file__).resolve().parents[1]
-
-SCENE = """name: {name}
-friction: 0.5
-robot:
-  base: {{xyz: [0, 0, 0], rpy: [0, 0, 0]}}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-  - id: table
-    shape: box
-    size: [0.6, 1.0, 0.05]
-    pose: {{xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}}
-  - id: obj
-    shape: mesh
-    file: {name}.stl
-    pose: {{xyz: [0.6, 0.05, {z}], rpy: [0, 0, 0.3]}}
-"""
-
 
 def _meshes(tmp: Path) -> list[tuple[str, Path, int]]:
     import trimesh
@@ -46,7 +31,9 @@ def _meshes(tmp: Path) -> list[tuple[str, Path, int]]:
     for name, mesh in (("bumpy_sphere", sphere), ("capsule", capsule)):
         mesh.export(str(tmp / f"{name}.stl"))
         path = tmp / f"{name}.yaml"
-        path.write_text(SCENE.format(name=name, z=0.4 - float(mesh.bounds[0][2]) + 0.0005))
+        # Placed as the object evaluation places its meshes: on the table, a box beside it.
+        path.write_text(SCENE.format(k=len(out), mesh=name, file=f"{name}.stl", scale=1.0, x=0.6, y=0.05,
+                                     z=0.4 - float(mesh.bounds[0][2]) + 0.0005, yaw=0.3, bx=0.72, by=0.0, byaw=0.17))
         out.append((name, path, len(mesh.faces)))
     return out
 
