@@ -57,13 +57,14 @@ class FreeCertificate:
     """The batch test for one robot's primitives in one scene.
 
     primitives: (kind, dims) per robot primitive; objects: each object's world vertices
-    (V, 3) m; self_pairs (K, 2) primitive indices checked for self-collision.  Pairs
+    (V, 3) m; self_pairs (K, 2) primitive indices checked for self-collision; hulls each
+    object's convex hull planes (normals (F, 3), offsets (F,)), from solid_hull_planes.  Pairs
     whose bounding spheres (and an object's bounding box) do not meet are apart at
     once; only the others are tested on axes.
     """
 
     def __init__(self, primitives: list[tuple[str, tuple[float, ...]]], objects: list[np.ndarray],
-                 self_pairs: np.ndarray, hulls: list | None = None):
+                 self_pairs: np.ndarray, hulls: list[tuple[np.ndarray, np.ndarray]]):
         terms = [support_terms(k, d) for k, d in primitives]
         self.half = np.array([t[0] for t in terms]).reshape(-1, 3)  # (P, 3)
         self.disc = np.array([t[1] for t in terms])  # (P,)
@@ -73,10 +74,7 @@ class FreeCertificate:
         # cylinder's axis, plus the ball radius.
         self.own_reach = self.half + self.disc[:, None] * np.array([1.0, 1.0, 0.0]) + self.ball[:, None]  # (P, 3)
         self.vertices = [np.asarray(v, dtype=float) for v in objects]
-        # An object's hull planes (normals, offsets), when the caller has them (a convex solid's
-        # own faces), else from its vertices.
-        hulls = hulls or [None] * len(self.vertices)
-        self.planes = [h if h is not None else hull_planes(v) for v, h in zip(self.vertices, hulls)]
+        self.planes = list(hulls)  # each object's hull planes (normals, offsets): solid_hull_planes
         self.lo = np.array([v.min(axis=0) for v in self.vertices]).reshape(-1, 3)
         self.hi = np.array([v.max(axis=0) for v in self.vertices]).reshape(-1, 3)
         self.self_pairs = np.asarray(self_pairs, dtype=int).reshape(-1, 2)

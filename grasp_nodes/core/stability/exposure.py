@@ -158,12 +158,18 @@ class RimPatch:
     edges: np.ndarray
 
 
-def face_adjacency(solid: Polyhedron) -> list[list[int]]:
-    """For each face, the faces sharing an edge with it."""
+def _edge_owners(solid: Polyhedron) -> dict[tuple[int, int], int]:
+    """The face of each directed edge (a, b) (vertex indices, counter-clockwise from outside)."""
     owner: dict[tuple[int, int], int] = {}
     for fi, f in enumerate(solid.faces):
         for a, b in zip(f.tolist(), np.roll(f, -1).tolist()):
             owner[(a, b)] = fi
+    return owner
+
+
+def face_adjacency(solid: Polyhedron) -> list[list[int]]:
+    """For each face, the faces sharing an edge with it."""
+    owner = _edge_owners(solid)
     adj: list[set[int]] = [set() for _ in solid.faces]
     for (a, b), fi in owner.items():
         other = owner.get((b, a))
@@ -236,10 +242,7 @@ def rim_patches(solid: Polyhedron, grouping: PatchGrouping) -> PatchGrouping:
     patch_of = np.full(len(solid.faces), -1)
     for k, m in enumerate(grouping.members):
         patch_of[m] = k
-    owner: dict[tuple[int, int], int] = {}
-    for fi, f in enumerate(solid.faces):
-        for a, b in zip(f.tolist(), np.roll(f, -1).tolist()):
-            owner[(a, b)] = fi
+    owner = _edge_owners(solid)
     centroids = np.array([solid.vertices[f].mean(axis=0) for f in solid.faces])
     between: dict[tuple[int, int], list[tuple[int, int]]] = {}
     for (a, b), fa in owner.items():

@@ -204,7 +204,6 @@ class _Context:
         self.spreads = np.array([e.spread for e in self.exposures])
         self.mus = narrowed_friction(self.mu, self.spreads)
         self.rims = np.array([e.rim for e in self.exposures], dtype=bool)  # (P,) the rim patches
-        self.n_faces = int(np.count_nonzero(~self.rims))
 
 
 def narrowed_friction(mu: float, spread) -> np.ndarray:
@@ -231,6 +230,11 @@ def patch_grouping(scene: Scene, object_id: str, config: SynthesisConfig | None 
         solid = scene.object(object_id).solid
         cache[(object_id, cone)] = rim_patches(solid, group_patches(solid, cone))
     return cache[(object_id, cone)]
+
+
+def _names_rims(scene: Scene, object_id: str, cfg: SynthesisConfig, faces) -> bool:
+    """Whether the patches a request names (None: it names none) include a rim patch."""
+    return faces is not None and max(faces) >= patch_grouping(scene, object_id, cfg).n_faces
 
 
 def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig, rims: bool = False) -> _Context:
@@ -310,9 +314,14 @@ def _diameter(face: FaceExposure, exposed: bool = False) -> float:
     """Largest distance between two points of the patch (or, with ``exposed``, of its
     reachable part), m (0 if empty): an upper bound on the size of any contact region on it."""
     P = _outline_points(face, exposed)
-    if len(P) < 2:
+    return _farthest_apart(P, P) if len(P) >= 2 else 0.0
+
+
+def _farthest_apart(A: np.ndarray, B: np.ndarray) -> float:
+    """The largest distance between a point of A (K, d) and one of B (L, d); 0 when either is empty."""
+    if not len(A) or not len(B):
         return 0.0
-    return float(np.sqrt(((P[:, None, :] - P[None, :, :]) ** 2).sum(-1)).max())
+    return float(np.sqrt(((A[:, None, :] - B[None, :, :]) ** 2).sum(-1)).max())
 
 
 def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes=None, sides=(1.0, -1.0)) -> bool:
@@ -450,8 +459,7 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     """The certified candidate of one mapping in one given plane orientation, approached from
     the side of ``approach_from``, or None (report 3.4: contacts in an adjusted grasp plane)."""
     cfg = config or SynthesisConfig()
-    ctx = _context(scene, object_id, fingertip_radius, cfg,
-                   rims=max(faces) >= patch_grouping(scene, object_id, cfg).n_faces)
+    ctx = _context(scene, object_id, fingertip_radius, cfg, rims=_names_rims(scene, object_id, cfg, faces))
     a = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
     side = 1.0 if a @ approach_from >= 0 else -1.0
     found: list[ContactCandidate] = []
@@ -634,8 +642,7 @@ class _SetQueue:
         for i, j in ((0, 1), (0, 2), (1, 2)):
             key = (min(patches[i], patches[j]), max(patches[i], patches[j]))
             if key not in self._farthest:
-                A, B = self._lifted_outline(key[0]), self._lifted_outline(key[1])
-                self._farthest[key] = float(np.sqrt(((A[:, None] - B[None]) ** 2).sum(-1)).max()) if len(A) and len(B) else 0.0
+                self._farthest[key] = _farthest_apart(self._lifted_outline(key[0]), self._lifted_outline(key[1]))
             if self._farthest[key] < two_r:
                 return True
         return False
@@ -855,7 +862,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         bad = [f for f in faces if not 0 <= f < nf]
         if bad:
             raise InvalidRequestError(f"face index {bad[0]} out of range: object '{object_id}' has faces 0..{nf - 1}")
-    ctx = _context(scene, object_id, fingertip_radius, cfg, rims=faces is not None and max(faces) >= grouping.n_faces)
+    ctx = _context(scene, object_id, fingertip_radius, cfg, rims=_names_rims(scene, object_id, cfg, faces))
     result = SynthesisResult(object_id, [], ctx.exposures)
     mu = scene.friction
     if mu <= 0:
