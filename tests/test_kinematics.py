@@ -54,6 +54,27 @@ def test_jacobian_matches_finite_differences(robot, rng, link, point):
             assert np.allclose(J[3:, j], w, atol=1e-5), (link, j)
 
 
+def test_point_jacobians_match_finite_differences(robot, rng):
+    # Several points on several links at once (the push-out's batch) against central
+    # differences of the points' positions under FK.
+    h = 1e-6
+    names = ["right_fingertip", "left_link_2", "thumb_fingertip", "link_3", "palm", "base_link"]
+    links = np.array([robot.link_index[n] for n in names])
+    local = rng.normal(scale=0.05, size=(len(names), 3))
+    for _ in range(5):
+        q = _random_q(robot, rng)
+        T = robot.fk(q)
+        points = np.einsum("nij,nj->ni", T[links, :3, :3], local) + T[links, :3, 3]
+        J = robot.point_jacobians(T, links, points)
+        for j in range(15):
+            dq = np.zeros(15)
+            dq[j] = h
+            Tp, Tm = robot.fk(q + dq), robot.fk(q - dq)
+            pp = np.einsum("nij,nj->ni", Tp[links, :3, :3], local) + Tp[links, :3, 3]
+            pm = np.einsum("nij,nj->ni", Tm[links, :3, :3], local) + Tm[links, :3, 3]
+            assert np.allclose(J[:, :, j], (pp - pm) / (2 * h), atol=1e-6), j
+
+
 def test_arm_ik_round_trips(robot, rng):
     counts = []
     for _ in range(300):

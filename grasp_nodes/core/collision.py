@@ -160,13 +160,15 @@ class CollisionChecker:
         return hit, res
 
     # ------------------------------------------------------------ queries
-    def contacts(self, q: np.ndarray, target: str | None = None, include_self: bool = True) -> list[Contact]:
-        """Every contact of the robot at q with the scene (and itself).
+    def contacts(self, q: np.ndarray, target: str | None = None, include_self: bool = True,
+                 T_links: np.ndarray | None = None) -> list[Contact]:
+        """Every contact of the robot at q with the scene (and itself); ``T_links`` may pass
+        an FK result already computed for q.
 
         With ``target``, fingertip contacts with that object are left out: a grasp
         touches its target by design; ask :meth:`fingertip_contacts` for them.
         """
-        T_prims = self.primitive_poses(q)
+        T_prims = self.primitive_poses(q, T_links)
         out: list[Contact] = []
         for i, k in self._candidates(T_prims):
             if target is not None and self._is_tip[i] and self.object_ids[k] == target:

@@ -10,6 +10,7 @@ left, right, thumb, joints 1..3 each), in radians.  Poses are in the frame of
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +21,7 @@ import yaml
 
 from .errors import NoIKSolutionError, URDFError
 from .files import DEFAULT_ROBOT_CONFIG, DEFAULT_URDF, REPO_ROOT
-from .geometry import rot_x, rot_z, transform
+from .geometry import rot_x, transform
 
 ARM_JOINTS = tuple(f"joint_{k}" for k in range(1, 7))
 FINGERS = ("left", "right", "thumb")
@@ -76,12 +77,27 @@ def _within(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float = 1e
 
 def _fit_into_limits(angle: float, lo: float, hi: float, ref: float) -> float | None:
     """The representative angle + 2 pi k within [lo, hi] nearest ``ref``, or None."""
-    k_lo = math.ceil((lo - 1e-9 - angle) / (2 * math.pi))
-    k_hi = math.floor((hi + 1e-9 - angle) / (2 * math.pi))
+    k_lo = math.ceil((lo - 1e-9 - angle) / TWO_PI)
+    k_hi = math.floor((hi + 1e-9 - angle) / TWO_PI)
     if k_lo > k_hi:
         return None
-    cands = [angle + 2 * math.pi * k for k in range(k_lo, k_hi + 1)]
+    if k_lo == k_hi:  # the usual case: limits narrower than a turn
+        return angle + TWO_PI * k_lo
+    cands = [angle + TWO_PI * k for k in range(k_lo, k_hi + 1)]
     return min(cands, key=lambda a: abs(a - ref))
+
+
+def _new_solution(qs: np.ndarray, sols: list[np.ndarray]) -> bool:
+    """Whether ``qs`` differs from every solution in ``sols`` (np.allclose(atol=1e-9)'s test)."""
+    return all(np.any(np.abs(qs - s) > 1e-9 + 1e-5 * np.abs(s)) for s in sols)
+
+
+def _rot_z_rows(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
+
+
+TWO_PI = 2 * math.pi
 
 
 class RobotModel:
@@ -484,16 +500,40 @@ class RobotModel:
         J[3:, j] = z.T
         return J
 
+    def point_jacobians(self, T_all: np.ndarray, links: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Linear rows of the geometric Jacobians (n, 3, 15) of n points, each fixed on a link,
+        all at once: ``links`` (n,) link indices, ``points`` (n, 3) in base_link, m, for the FK
+        result ``T_all`` (L, 4, 4).  Row k of point i is d p_i / d q (m/rad), as in
+        :meth:`jacobian` (the push-out asks for several every iteration)."""
+        lj = self._moving_links
+        j = self._joint_of_link[lj]
+        z = np.einsum("nij,nj->ni", T_all[lj, :3, :3], self._axis[lj])  # (m, 3) joint axes
+        r = points[:, None, :] - T_all[lj, :3, 3][None]  # (n, m, 3)
+        c = np.cross(z[None], r) * self._ancestors[np.asarray(links)][:, j][..., None]
+        J = np.zeros((len(points), 3, 15))
+        J[:, :, j] = c.transpose(0, 2, 1)
+        return J
+
     # -------------------------------------------------------------------- IK
+    @functools.cached_property
+    def _dh_links(self) -> tuple[np.ndarray, np.ndarray]:
+        """The DH chain's constant parts: Rx(alpha_k) (6, 3, 3) and Tx(a_k) Tz(d_k) Rx(alpha_k) (6, 4, 4)."""
+        Rx = np.array([rot_x(al) for al in self.dh_alpha])
+        C = np.array([transform(rot_x(self.dh_alpha[k]), [self.dh_a[k], 0, self.dh_d[k]]) for k in range(6)])
+        return Rx, C
+
     def _R03(self, q1: float, q2: float, q3: float) -> np.ndarray:
-        al = self.dh_alpha
-        return rot_z(q1) @ rot_x(al[0]) @ rot_z(q2) @ rot_x(al[1]) @ rot_z(q3) @ rot_x(al[2])
+        Rx = self._dh_links[0]
+        return _rot_z_rows(q1) @ Rx[0] @ _rot_z_rows(q2) @ Rx[1] @ _rot_z_rows(q3) @ Rx[2]
 
     def arm_fk(self, q_arm) -> np.ndarray:
         """T_base_flange (4, 4) from the six arm joints by the DH chain (used to verify IK)."""
+        C = self._dh_links[1]
         T = np.eye(4)
         for k in range(6):
-            T = T @ transform(rot_z(q_arm[k])) @ transform(rot_x(self.dh_alpha[k]), [self.dh_a[k], 0, self.dh_d[k]])
+            c, s = math.cos(q_arm[k]), math.sin(q_arm[k])
+            Rz = np.array(((c, -s, 0.0, 0.0), (s, c, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
+            T = T @ (Rz @ C[k])
         return T
 
     def arm_ik(self, T_base_flange: np.ndarray, q_ref=None, tol: float = 1e-6) -> list[np.ndarray]:
@@ -517,6 +557,7 @@ class RobotModel:
         L = math.hypot(a[2], d[3])
         beta = math.atan2(d[3], a[2])
         sols: list[np.ndarray] = []
+        lower, upper = self.lower.tolist(), self.upper.tolist()  # floats: faster in the scalar arithmetic
         base = math.asin(max(-1.0, min(1.0, off / r))) if r > 0 else 0.0
         phi0 = math.atan2(py, px)
         for q1 in (phi0 + base, phi0 + math.pi - base):
@@ -527,10 +568,17 @@ class RobotModel:
             if abs(D) > 1.0 + 1e-12:
                 continue
             D = max(-1.0, min(1.0, D))
+            f1 = _fit_into_limits(q1, lower[0], upper[0], ref[0])
+            if f1 is None:
+                continue
             for sgn in (1.0, -1.0):
                 phi = sgn * math.acos(D)
                 q3 = phi - beta
                 q2 = math.atan2(Y, X) - math.atan2(L * math.sin(phi), a[1] + L * math.cos(phi))
+                f2 = _fit_into_limits(q2, lower[1], upper[1], ref[1])
+                f3 = _fit_into_limits(q3, lower[2], upper[2], ref[2])
+                if f2 is None or f3 is None:  # the wrist's branches cannot help
+                    continue
                 M = self._R03(q1, q2, q3).T @ R06  # = Rz(q4) Ry(-q5) Rz(q6)
                 s5 = math.hypot(M[0, 2], M[1, 2])
                 if s5 < 1e-10:  # wrist singular: only q4 + q6 matters; keep q4 at its reference
@@ -545,15 +593,16 @@ class RobotModel:
                     wrists = [(q4 + math.pi, q5, math.atan2(-M[2, 1], M[2, 0])),
                               (q4, -q5, q6 + math.pi)]
                 for q4, q5, q6 in wrists:
-                    raw = (q1, q2, q3, q4, q5, q6)
-                    fitted = [_fit_into_limits(v, self.lower[k], self.upper[k], ref[k]) for k, v in enumerate(raw)]
-                    if any(v is None for v in fitted):
+                    f4 = _fit_into_limits(q4, lower[3], upper[3], ref[3])
+                    f5 = _fit_into_limits(q5, lower[4], upper[4], ref[4])
+                    f6 = _fit_into_limits(q6, lower[5], upper[5], ref[5])
+                    if f4 is None or f5 is None or f6 is None:
                         continue
-                    qs = np.array(fitted, dtype=float)
+                    qs = np.array((f1, f2, f3, f4, f5, f6))
                     Tq = self.arm_fk(qs)
                     if np.abs(Tq[:3, 3] - T[:3, 3]).max() > tol or np.abs(Tq[:3, :3] - R06).max() > tol:
                         continue
-                    if not any(np.allclose(qs, s, atol=1e-9) for s in sols):
+                    if _new_solution(qs, sols):
                         sols.append(qs)
         sols.sort(key=lambda s: float(np.linalg.norm(s - ref)))
         return sols
@@ -609,13 +658,15 @@ class RobotModel:
             for sgn in (1.0, -1.0):
                 q3 = sgn * math.acos(D)
                 q2 = math.atan2(rho, h) - math.atan2(fk.l3 * math.sin(q3), fk.l2 + fk.l3 * math.cos(q3))
-                fitted = [_fit_into_limits(v, fk.lower[k], fk.upper[k], ref[k]) for k, v in enumerate((q1, q2, q3))]
-                if any(v is None for v in fitted):
+                f1 = _fit_into_limits(q1, fk.lower[0], fk.upper[0], ref[0])
+                f2 = _fit_into_limits(q2, fk.lower[1], fk.upper[1], ref[1])
+                f3 = _fit_into_limits(q3, fk.lower[2], fk.upper[2], ref[2])
+                if f1 is None or f2 is None or f3 is None:
                     continue
-                qs = np.array(fitted)
+                qs = np.array((f1, f2, f3))
                 if np.linalg.norm(self.finger_tip_in_palm(finger, qs) - p_palm) > max(tol, 1e-9):
                     continue
-                if not any(np.allclose(qs, s, atol=1e-9) for s in sols):
+                if _new_solution(qs, sols):
                     sols.append(qs)
         sols.sort(key=lambda s: float(np.linalg.norm(s - ref)))
         return sols

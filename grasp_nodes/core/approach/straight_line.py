@@ -248,7 +248,7 @@ def _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, tota
     if best is None:
         return None, 0.0
     hi = w_len
-    for _ in range(25):
+    while hi - lo > PLACE_TOLERANCE:
         mid = (lo + hi) / 2
         q = solve(mid)
         if q is not None:
@@ -299,6 +299,10 @@ def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str
     return np.array(out)
 
 
+# m along the palm's line: how close the bisection for the farthest palm the fingers reach
+# gets (25 halvings of a 14 cm line went to 4 nm; a hundredth of a millimetre is far below
+# the 5 mm between approach points and the 1 mm a fingertip may graze).
+PLACE_TOLERANCE = 1e-5
 GRAZE = 1e-3  # m: how far a fingertip sliding along its target may press into it
 GRAZE_STEP = 5e-4  # m of fingertip motion between the points checked where a fingertip grazes
 

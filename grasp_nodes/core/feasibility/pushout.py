@@ -83,7 +83,7 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
     T_world_base = checker.T_world_base
     R_base_world = invert_transform(T_world_base)
     T = robot.fk(q)
-    contacts = checker.contacts(q, target=target)
+    contacts = checker.contacts(q, target=target, T_links=T)
     tips = fingertip_centres(robot, T_world_base, T)
     dx = (target_centres - tips).ravel()
     T_palm = T_world_base @ T[robot.link_index["palm"]]
@@ -99,16 +99,17 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
     if not contacts:
         return q, record, True
     # External torques: contact forces through the link Jacobians (eq. 3.2) ...
-    tau = np.zeros(15)
     Rb = R_base_world[:3, :3]
+    links, points, forces = [], [], []
     for c in contacts:
+        p_base = Rb @ c.point + R_base_world[:3, 3]
         pairs = [(c.link, c.normal)] + ([(c.other, -c.normal)] if c.self_collision else [])
         for link, direction in pairs:
-            T_link = T[robot.link_index[link]]
-            p_base = Rb @ c.point + R_base_world[:3, 3]
-            p_link = T_link[:3, :3].T @ (p_base - T_link[:3, 3])
-            J = robot.jacobian(q, link, p_link, T_all=T)[:3]
-            tau += J.T @ (Rb @ (cfg.force * direction))
+            links.append(robot.link_index[link])
+            points.append(p_base)
+            forces.append(Rb @ (cfg.force * direction))
+    J_contacts = robot.point_jacobians(T, np.array(links), np.array(points))  # (n, 3, 15)
+    tau = np.einsum("nkj,nk->j", J_contacts, np.array(forces))
     # ... and the joint-limit torques of eq. 3.3, inside the cutoff d_o.
     d_lo, d_hi = q - robot.lower, robot.upper - q
     near_lo = d_lo < cfg.limit_cutoff
@@ -116,10 +117,13 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
     tau[near_lo] += cfg.limit_weight * (cfg.limit_cutoff / np.maximum(d_lo[near_lo], 1e-3)) ** 2
     tau[near_hi] -= cfg.limit_weight * (cfg.limit_cutoff / np.maximum(d_hi[near_hi], 1e-3)) ** 2
     Kinv = np.full(15, 1.0 / (cfg.stiffness * cfg.base_stiffness))
-    Jt = np.vstack([robot.jacobian(q, t, T_all=T)[:3] for t in TIP_LINKS])  # (9, 15), base frame
-    Jt = np.kron(np.eye(3), Rb.T) @ Jt  # fingertip velocities in the world frame
+    tip_idx = [robot.link_index[t] for t in TIP_LINKS]
+    Jt = robot.point_jacobians(T, np.array(tip_idx), T[tip_idx, :3, 3])  # (3, 3, 15), base frame
+    Jt = (Rb.T @ Jt).reshape(9, 15)  # fingertip velocities in the world frame
     JKJ = (Jt * Kinv) @ Jt.T
-    if np.linalg.cond(JKJ) > 1e8:
+    # JKJ is symmetric positive semi-definite: its condition number is that of its eigenvalues.
+    eig = np.linalg.eigvalsh(JKJ)
+    if not eig[0] > eig[-1] * 1e-8:
         # Damping biases the fingertip motion, so it is used only where the exact
         # solve would blow up; elsewhere the drift falls as 1/K^2 as in fig. 3.7.
         JKJ = JKJ + cfg.damping * np.eye(9)
