@@ -509,9 +509,12 @@ class RobotModel:
         j = self._joint_of_link[lj]
         z = np.einsum("nij,nj->ni", T_all[lj, :3, :3], self._axis[lj])  # (m, 3) joint axes
         r = points[:, None, :] - T_all[lj, :3, 3][None]  # (n, m, 3)
-        c = np.cross(z[None], r) * self._ancestors[np.asarray(links)][:, j][..., None]
+        moves = self._ancestors[np.asarray(links)][:, j]  # (n, m): joint of link m moves point n
         J = np.zeros((len(points), 3, 15))
-        J[:, :, j] = c.transpose(0, 2, 1)
+        # z x r written out (np.cross costs more than the arithmetic at these sizes)
+        J[:, 0, j] = (z[:, 1] * r[..., 2] - z[:, 2] * r[..., 1]) * moves
+        J[:, 1, j] = (z[:, 2] * r[..., 0] - z[:, 0] * r[..., 2]) * moves
+        J[:, 2, j] = (z[:, 0] * r[..., 1] - z[:, 1] * r[..., 0]) * moves
         return J
 
     # -------------------------------------------------------------------- IK
