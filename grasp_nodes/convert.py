@@ -85,8 +85,10 @@ def contacts_pose_array(candidate, stamp=None) -> PoseArray:
     return msg
 
 
-def candidate_msg(c):
-    """grasp_msgs/ContactCandidate from a core ContactCandidate."""
+def candidate_msg(c, quality: bool = True):
+    """grasp_msgs/ContactCandidate from a core ContactCandidate.  ``quality`` False leaves
+    its epsilon NaN (not worked out): a stage given the candidate does not read it, and
+    working it out costs a 6-D hull."""
     from grasp_msgs.msg import ContactCandidate
 
     m = ContactCandidate()
@@ -106,7 +108,8 @@ def candidate_msg(c):
         m.focus = point_msg(c.focus)
     if c.force_direction is not None:
         m.force_direction = vector_msg(c.force_direction)
-    m.leeway, m.leeway_axis, m.epsilon = float(c.leeway), vector_msg(c.leeway_axis), float(c.epsilon)
+    m.leeway, m.leeway_axis = float(c.leeway), vector_msg(c.leeway_axis)
+    m.epsilon = float(c.epsilon) if quality else math.nan
     return m
 
 

@@ -24,6 +24,7 @@ records no bag.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -70,15 +71,18 @@ class GraphStages:
 
     def wrist(self, target, realisation, deadline):
         h = realisation.hold
-        ans = self.node.call("wrist", self.types["wrist"].Request(object_id=target, candidate=candidate_msg(realisation.candidate),
+        sent = candidate_msg(realisation.candidate, quality=False)  # the wrist stage does not read it
+        ans = self.node.call("wrist", self.types["wrist"].Request(object_id=target, candidate=sent,
                                                      palm_turn=h.palm_turn, height_fraction=h.height_fraction,
                                                      arm_branch=h.arm_branch), deadline)
         if ans.error_code != ResultCode.SUCCESS:
             return self._answer("wrist", ans)
         q = np.array(ans.state.position)
         T_world_palm = self.node.scene.T_world_base @ self.robot.fk(q)[self.robot.link_index["palm"]]
-        return WristGrasp(q, candidate_from_msg(ans.candidate, target), realisation.q0, T_world_palm, [],
-                          float(ans.fingertip_error))
+        held = candidate_from_msg(ans.candidate, target)
+        if math.isnan(held.known_epsilon):  # the contacts as sent (not turned by 3.4): their quality, worked out once
+            held.known_epsilon = realisation.candidate.epsilon
+        return WristGrasp(q, held, realisation.q0, T_world_palm, [], float(ans.fingertip_error))
 
     def approach(self, target, grasp, deadline):
         ans = self.node.call("approach", self.types["approach"].Request(object_id=target, candidate=candidate_msg(grasp.candidate),

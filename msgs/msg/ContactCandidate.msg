@@ -18,4 +18,4 @@ geometry_msgs/Point focus
 geometry_msgs/Vector3 force_direction # when the focus is at infinity
 float64 leeway                        # rad, largest over in-plane axes
 geometry_msgs/Vector3 leeway_axis
-float64 epsilon                       # Ferrari-Canny quality
+float64 epsilon                       # Ferrari-Canny quality; NaN: not worked out (a stage's input)

@@ -142,7 +142,13 @@ def starting_palm_pose(cand: ContactCandidate, hand: HandGeometry, height: float
     a = cand.approach_from / np.linalg.norm(cand.approach_from)
     # Steps 1-3: palm axis along the grasp plane normal through the contact circle's centre,
     # turned so the signed angles between the rays to contacts and to knuckles sum to zero.
-    e1, e2, z, centre, theta, _ = _turn(cand.centres, a, hand)
+    # The walk places one candidate's palm at several heights and turns: steps 1-3 once.
+    key = (cand.centres.tobytes(), a.tobytes(), hand.knuckles.tobytes())
+    cached = cand.__dict__.get("_palm_turn")
+    if cached is None or cached[0] != key:
+        cached = (key, _turn(cand.centres, a, hand))
+        cand.__dict__["_palm_turn"] = cached
+    e1, e2, z, centre, theta, _ = cached[1]
     theta += turn
     d = cand.centres - centre
     x = math.cos(theta) * e1 + math.sin(theta) * e2
