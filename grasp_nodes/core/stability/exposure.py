@@ -522,9 +522,16 @@ def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron],
         pieces_arr = pieces_arr[shapely.intersects(pieces_arr, face.polygon)]
         if not len(pieces_arr):
             return face.polygon
+        # Only the pieces' parts over the patch matter: clipped to its box (a little larger,
+        # so no new edge runs along the patch's own), a 32-gon reaching across the patch
+        # keeps a few corners, and the union has far fewer crossings to work out.
+        m = 4 * GRID
+        # (GEOS's clipping is fast but may leave a non-convex piece invalid: repaired after.)
+        clipped = shapely.make_valid(shapely.clip_by_rect(shapely.make_valid(pieces_arr), window[0] - m, window[1] - m,
+                                                          window[2] + m, window[3] + m))
         # Snapped to the grid: an unsnapped union was three times faster on stepped meshes
         # but, with no error raised, blocked the whole end face of a prism on a table.
-        blocked = shapely.union_all(shapely.make_valid(pieces_arr), grid_size=GRID)
+        blocked = shapely.union_all(clipped, grid_size=GRID)
         return shapely.difference(face.polygon, blocked, grid_size=GRID)
     except shapely.errors.GEOSException:
         # Snapping and repair make this unreachable in practice; if GEOS still fails,
