@@ -138,6 +138,33 @@ def test_realisations_cover_the_ways_to_hold(robot, default_scene):
     assert all(np.isfinite(scores)) and min(scores) >= 0
 
 
+def test_swapped_fingers_swap_in_a_turned_plane_too(robot, default_scene):
+    # Two fingers on one face may swap in every plane, not only the candidate's own: in the
+    # palm-on-the-other-side and the turned planes the swapped way holds the same contacts
+    # with those two fingers exchanged (it was once the unswapped way a second time).
+    checker = CollisionChecker(robot, default_scene)
+    hand = HandGeometry.of(robot)
+    cands = synthesize(default_scene, "block_a", robot.fingertip_radius).candidates
+    cand = next(c for c in cands if len(finger_orders(c, hand)) > 1)
+    holder = Holder(robot, default_scene, checker, "block_a")
+    specs = holder.specs(cand)
+    checked = 0
+    for s in specs:
+        if s.order == (0, 1, 2) or (s.side > 0 and s.tilt == 0.0):
+            continue
+        same_plane = next(t for t in specs if t.order == (0, 1, 2) and t.side == s.side and t.tilt == s.tilt)
+        swapped, plain = holder.held(cand, s), holder.held(cand, same_plane)
+        if plain is None:
+            assert swapped is None
+            continue
+        o = list(s.order)
+        assert swapped.faces == plain.faces  # the order swaps fingers over a shared face only
+        assert np.array_equal(swapped.points, plain.points[o]) and np.array_equal(swapped.normals, plain.normals[o])
+        assert not np.array_equal(swapped.points, plain.points)  # a real swap: two different contacts
+        checked += 1
+    assert checked
+
+
 def test_same_request_same_plan_with_given_candidates(robot, cmap, default_scene):
     # The walk is deterministic: the same request twice gives the same plan.
     a = plan_grasp(robot, default_scene, cmap)

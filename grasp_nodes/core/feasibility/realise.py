@@ -146,6 +146,7 @@ class Holder:
         self.q_start = robot.full_q(scene.start_arm) if q_start is None else np.asarray(q_start, float)
         self.T_base_world = invert_transform(scene.T_world_base)
         self._held: dict = {}
+        self._in_plane: dict = {}  # (candidate, side, tilt) -> the turned plane's contacts, in the faces' order
         self._dead: set = set()
         shoulder, self.arm_reach, self.hand_reach = reach_bounds(robot)
         self.shoulder = scene.T_world_base[:3, :3] @ shoulder + scene.T_world_base[:3, 3]
@@ -195,23 +196,30 @@ class Holder:
 
     def held(self, cand: ContactCandidate, spec: HoldSpec) -> ContactCandidate | None:
         """The contacts of ``cand`` held as ``spec`` says (cached per candidate, order, side
-        and tilt, shared by the palm turns); None when the turned plane has no certified contacts."""
+        and tilt, shared by the palm turns); None when the turned plane has no certified contacts.
+
+        A finger order only swaps fingers over shared faces, so every order asks for the same
+        faces in the same turned plane: the plane's contacts are found once and each order
+        takes them in its own order, as in the unturned plane."""
         key = (id(cand), spec.order, spec.side, round(spec.tilt, 9))
         if key not in self._held:
-            base = reordered(cand, spec.order)
             if spec.side > 0 and spec.tilt == 0.0:
-                self._held[key] = base
+                self._held[key] = reordered(cand, spec.order)
             else:
-                a = base.plane_normal * np.sign(base.plane_normal @ base.approach_from)  # towards the palm
-                if spec.tilt:
-                    k = base.leeway_axis / np.linalg.norm(base.leeway_axis)
-                    a = a * math.cos(spec.tilt) + np.cross(k, a) * math.sin(spec.tilt) + k * (k @ a) * (1 - math.cos(spec.tilt))
-                approach = a * spec.side
-                nxt = contacts_in_plane(self.scene, self.target, self.robot.fingertip_radius, base.faces, a, approach)
-                if nxt is not None:
-                    nxt.leeway = max(0.0, base.leeway - abs(spec.tilt))
-                    nxt.priority = base.priority
-                self._held[key] = nxt
+                plane_key = (id(cand), spec.side, round(spec.tilt, 9))
+                if plane_key not in self._in_plane:
+                    a = cand.plane_normal * np.sign(cand.plane_normal @ cand.approach_from)  # towards the palm
+                    if spec.tilt:
+                        k = cand.leeway_axis / np.linalg.norm(cand.leeway_axis)
+                        a = a * math.cos(spec.tilt) + np.cross(k, a) * math.sin(spec.tilt) + k * (k @ a) * (1 - math.cos(spec.tilt))
+                    nxt = contacts_in_plane(self.scene, self.target, self.robot.fingertip_radius, cand.faces, a,
+                                            a * spec.side)
+                    if nxt is not None:
+                        nxt.leeway = max(0.0, cand.leeway - abs(spec.tilt))
+                        nxt.priority = cand.priority
+                    self._in_plane[plane_key] = nxt
+                found = self._in_plane[plane_key]
+                self._held[key] = None if found is None else reordered(found, spec.order)
         return self._held[key]
 
     # ------------------------------------------------------------- tests
