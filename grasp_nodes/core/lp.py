@@ -13,6 +13,8 @@ from itertools import combinations
 
 import numpy as np
 
+from .geometry import cross_rows
+
 _TRIPLES: dict[int, np.ndarray] = {}
 
 
@@ -20,15 +22,6 @@ def _triples(m: int) -> np.ndarray:
     if m not in _TRIPLES:
         _TRIPLES[m] = np.array(list(combinations(range(m), 3)), dtype=int).reshape(-1, 3)
     return _TRIPLES[m]
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross products of (..., 3) arrays (np.cross has a large fixed cost)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
 
 
 def maximize_3d_batch(c: np.ndarray, A: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
@@ -41,7 +34,7 @@ def maximize_3d_batch(c: np.ndarray, A: np.ndarray, b: np.ndarray, tol: float = 
     r1, r2, r3 = A[:, T[:, 0]], A[:, T[:, 1]], A[:, T[:, 2]]  # (L, K, 3) rows of each 3x3 system
     b1, b2, b3 = b[:, T[:, 0]], b[:, T[:, 1]], b[:, T[:, 2]]
     # Cramer's rule through cross products: far cheaper than LAPACK per tiny system.
-    c23, c31, c12 = _cross(r2, r3), _cross(r3, r1), _cross(r1, r2)
+    c23, c31, c12 = cross_rows(r2, r3), cross_rows(r3, r1), cross_rows(r1, r2)
     det = np.einsum("lkj,lkj->lk", r1, c23)
     ok = np.abs(det) > 1e-12
     safe = np.where(ok, det, 1.0)

@@ -21,7 +21,7 @@ import yaml
 
 from .errors import NoIKSolutionError, URDFError
 from .files import DEFAULT_ROBOT_CONFIG, DEFAULT_URDF, REPO_ROOT
-from .geometry import rot_x, transform
+from .geometry import rot_x, rot_z, transform
 
 ARM_JOINTS = tuple(f"joint_{k}" for k in range(1, 7))
 FINGERS = ("left", "right", "thumb")
@@ -90,11 +90,6 @@ def _fit_into_limits(angle: float, lo: float, hi: float, ref: float) -> float | 
 def _new_solution(qs: np.ndarray, sols: list[np.ndarray]) -> bool:
     """Whether ``qs`` differs from every solution in ``sols`` (np.allclose(atol=1e-9)'s test)."""
     return all(np.any(np.abs(qs - s) > 1e-9 + 1e-5 * np.abs(s)) for s in sols)
-
-
-def _rot_z_rows(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array(((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0)))
 
 
 TWO_PI = 2 * math.pi
@@ -527,7 +522,7 @@ class RobotModel:
 
     def _R03(self, q1: float, q2: float, q3: float) -> np.ndarray:
         Rx = self._dh_links[0]
-        return _rot_z_rows(q1) @ Rx[0] @ _rot_z_rows(q2) @ Rx[1] @ _rot_z_rows(q3) @ Rx[2]
+        return rot_z(q1) @ Rx[0] @ rot_z(q2) @ Rx[1] @ rot_z(q3) @ Rx[2]
 
     def arm_fk(self, q_arm) -> np.ndarray:
         """T_base_flange (4, 4) from the six arm joints by the DH chain (used to verify IK)."""

@@ -22,6 +22,7 @@ from itertools import combinations
 
 import numpy as np
 
+from ..geometry import cross_rows
 from ..lp import nnls
 
 
@@ -46,28 +47,22 @@ class Certificate:
         return epsilon_quality(self.points, self.normals_in, self.mu, self.centre, self.radius, 6)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis, written out (np.cross costs more than this at these sizes)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
 def cone_generators(normal_in: np.ndarray, mu: float, sides: int = 8) -> np.ndarray:
     """Edges (sides, 3) of the pyramid inscribed in the cone of half-angle atan(mu) about
     normal_in (3,); for normals (k, 3), the edges of each cone (k, sides, 3)."""
     n = np.asarray(normal_in, dtype=float)
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
     a = np.where((np.abs(n[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    u = _cross(n, a)
+    u = cross_rows(n, a)
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
-    v = _cross(n, u)
+    v = cross_rows(n, u)
     ang = 2 * np.pi * np.arange(sides) / sides
     return n[..., None, :] + mu * (np.cos(ang)[:, None] * u[..., None, :] + np.sin(ang)[:, None] * v[..., None, :])
 
 
 def _wrenches(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.ndarray, radius: float, sides: int):
     G = cone_generators(normals_in, mu, sides)  # (k, sides, 3)
-    torques = _cross((points - centre)[:, None, :], G) / radius
+    torques = cross_rows((points - centre)[:, None, :], G) / radius
     return list(np.concatenate([G, torques], axis=2))  # per contact (sides, 6)
 
 

@@ -441,9 +441,7 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
             G, support = _grown_sections(uv, H_k, r)  # (M, D, 2), (M, D)
             finite = np.isfinite(G).all(axis=(1, 2))
             G, support = G[finite], support[finite]
-            if len(G) > 1:  # sections inside others change nothing but the union's cost
-                keep_g = _undominated(support)
-                G = G[keep_g]
+            G = G[_undominated(support)]  # sections inside others change nothing but the union's cost
             hit = (G[..., 0].max(1) >= minx) & (G[..., 0].min(1) <= maxx) & (G[..., 1].max(1) >= miny) \
                 & (G[..., 1].min(1) <= maxy)
             if hit.any():
