@@ -165,3 +165,33 @@ def test_example_1_local_control_moves_the_wrist_off_the_block(robot, rng):
     skip = {(f"{f}_fingertip", "target") for f in ("left", "right", "thumb")}
     for q in out.q[::2]:
         assert links_inside_objects(urdf, scene, q, rng, tol=1e-3, skip=skip) == []
+
+
+def test_a_finger_flipping_its_elbow_between_steps_is_checked_on_the_way(robot):
+    """Two approach steps with the same palm and fingertips, the left finger's elbow on
+    either side (finger_ik's two solutions): its middle link swings through what is beside
+    it while tip and palm stay.  A 6 mm pin where yourdfpy puts that link halfway between
+    the steps, clear of both ends, is found by densify_segment.  (Checking only the
+    fingertips' and the palm's motion inserted no point between the two and passed it.)"""
+    from grasp_nodes.core.approach.straight_line import densify_segment
+
+    a_left = np.array([0.5, 0.4, 1.2])
+    tip = robot.finger_tip_in_palm("left", a_left)
+    b_left = next(s for s in robot.finger_ik("left", tip, a_left) if abs(s[2] - a_left[2]) > 1.0)
+    q_a = robot.full_q(np.array([0.0, 1.5708, -1.5708, 0.0, 0.0, 0.0]))
+    q_b = q_a.copy()
+    q_a[6:9], q_b[6:9] = a_left, b_left
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    names = list(urdf.actuated_joint_names)
+    urdf.update_cfg(dict(zip(names, (q_a + q_b) / 2)))
+    mid = urdf.get_transform("left_link_3", "base_link")[:3, 3]  # base = world here
+    post = Polyhedron.box([0.006] * 3)
+    scene = Scene("flip", REPO / "flip.yaml", 0.5, np.eye(4), q_a[:6],
+                  [SceneObject("post", "box", post, transform(np.eye(3), mid), size=np.full(3, 0.006)),
+                   SceneObject("target", "box", Polyhedron.box([0.05] * 3), transform(np.eye(3), [1.5, 0, 0]),
+                               size=np.full(3, 0.05))])
+    checker = CollisionChecker(robot, scene)
+    assert not checker.contacts(q_a) and not checker.contacts(q_b)  # both steps are clear
+    assert checker.contacts((q_a + q_b) / 2)  # the link passes through the post halfway
+    out = densify_segment(robot, checker, "target", q_a, q_b, 0.005)
+    assert isinstance(out, Rejection) and out.code == ResultCode.APPROACH_COLLIDES and "post" in out.reason

@@ -186,3 +186,49 @@ def test_pruning_when_the_object_is_taller_than_the_fingers(tmp_path, robot):
     assert reason is not None and "reaches" in reason  # prune_reason is the 3.1 test itself, a sentence
     extent = float(reason.split("reaches ")[1].split(" mm")[0])
     assert abs(extent - 265) <= 1  # 1.5 cm above the contacts plus the 25 cm added
+
+
+def test_a_stalled_push_out_gives_up_early_and_a_free_one_is_untouched(robot):
+    """The stall test (PushConfig.stall_window): a push of the cage scene's first candidate
+    that ends in collision after the full iteration limit without it stops sooner, still in
+    collision, at a depth it had already reached; the fig. 3.6 push that ends free takes
+    the same steps to the same configuration with and without it."""
+    import dataclasses
+
+    limit = PushConfig(stall_window=0)
+    stalling = PushConfig()
+    assert stalling.stall_window > 0
+    scene = load_scene(REPO / "tests" / "scenes" / "cage.yaml", robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    hand = HandGeometry.of(robot)
+    failing = None
+    for cand in synthesize(scene, "cube", robot.fingertip_radius).candidates:
+        T0, _ = starting_palm_pose(cand, hand)
+        q0, _ = ik_for_palm(robot, scene.T_world_base, T0, cand.centres, robot.full_q(scene.start_arm))
+        if q0 is None:
+            continue
+        full = push_out(robot, checker, q0, cand.centres, "cube", limit)
+        if not full.free:
+            failing = (q0, cand, full)
+            break
+    assert failing is not None
+    q0, cand, full = failing
+    assert full.iterations == limit.max_iterations + 1 and not full.stalled
+    early = push_out(robot, checker, q0, cand.centres, "cube", stalling)
+    assert early.stalled and not early.free and early.iterations < full.iterations
+    assert early.iterations > stalling.stall_after
+    assert checker.contacts(early.q, target="cube")  # still in collision where it stopped
+    # what it saw up to where it stopped is what the full push saw
+    assert [h.depth for h in early.history] == [h.depth for h in full.history[:early.iterations]]
+    assert "no longer falling" in early.why_not_free()
+
+    fig_scene, fig_cand = _fig_candidate(robot)
+    fig_checker = CollisionChecker(robot, fig_scene)
+    T0, _ = starting_palm_pose(fig_cand, hand)
+    q0, _ = ik_for_palm(robot, fig_scene.T_world_base, T0, fig_cand.centres, robot.full_q(fig_scene.start_arm))
+    for k in (2.5, 10.0):  # a stiff push starts slowly: the test waits stall_after iterations
+        free = [push_out(robot, fig_checker, q0, fig_cand.centres, "target", dataclasses.replace(c, stiffness=k,
+                                                                                              max_iterations=400))
+                for c in (limit, stalling)]
+        assert free[0].free and free[1].free and free[0].iterations == free[1].iterations
+        assert np.array_equal(free[0].q, free[1].q)

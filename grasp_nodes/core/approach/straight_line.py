@@ -149,9 +149,16 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     T_pw = invert_transform(T_palm_goal)
     final_local = (T_pw[:3, :3] @ goal_tips.T).T + T_pw[:3, 3]
     extension = float(np.max(np.linalg.norm(final_local - knuckles2, axis=1)))
-    def build(steps):
-        qs, palms, tips_log, openings, pushes, remaining = [], [], [], [], [], []
-        q_prev = None
+    tracked = [robot.link_index[f"{f}_fingertip"] for f in FINGERS] + [robot.link_index["palm"]]
+
+    def build(steps: int, final: bool):
+        """The approach at ``steps`` steps, each segment checked as soon as it is made; None
+        when a coarse build (not ``final``) should give way to a finer one: a fingertip or
+        the wrist moved more than two steps' length between constructed points, or a
+        segment failed its check (the finer steps bend round the envelope more closely)."""
+        palms, tips_log, openings, pushes, remaining = [], [], [], [], []
+        dense: list[np.ndarray] = []
+        q_prev, last_points = None, None
         for k in range(steps + 1):
             s = k / steps  # fraction of the way to the contacts
             tips = goal_tips + (1 - s) * offset_palm  # eq. 4.1: constant velocity towards the contacts
@@ -177,36 +184,41 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
                 n_push = res.iterations
                 if not res.free:
                     return _rejected(ResultCode.APPROACH_COLLIDES,
-                                     f"still colliding {(1 - s) * cfg.distance * 1000:.0f} mm before the contact after "
-                                     f"{cfg.push.max_iterations} push-out iterations")
+                                     f"{(1 - s) * cfg.distance * 1000:.0f} mm before the contact: {res.why_not_free()}")
                 q_step = res.q
             if k < steps and checker.fingertip_contacts(q_step, object_id):
                 return _rejected(ResultCode.APPROACH_TOUCHES,
                                  f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact")
-            qs.append(q_step)
-            palms.append(T_wb @ robot.fk(q_step)[robot.link_index["palm"]])
-            tips_log.append(fingertip_centres(robot, T_wb, robot.fk(q_step)))
+            T_step = robot.fk(q_step)
+            points = (T_wb @ T_step[tracked])[:, :3, 3]  # fingertips and palm
+            if last_points is not None:
+                if not final and np.linalg.norm(points - last_points, axis=1).max() > 2 * cfg.step:
+                    return None
+                # The last step is the grasp itself.
+                seg = densify_segment(robot, checker, object_id, q_prev, final_state if k == steps else q_step, cfg.step)
+                if isinstance(seg, Rejection):
+                    return None if not final else seg
+                dense.extend(seg)
+            else:
+                dense.append(q_step)
+            last_points = points
+            palms.append(T_wb @ T_step[tracked[3]])
+            tips_log.append(points[:3])
             openings.append(opened)
             pushes.append(n_push)
             remaining.append((1 - s) * cfg.distance)
             q_prev = q_step
-        qs[-1] = final_state  # the last step is the grasp itself
-        return qs, palms, tips_log, openings, pushes, remaining
+        return np.array(dense), palms, tips_log, openings, pushes, remaining
 
     # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
-    # moves more than the step between constructed points.
-    for factor in (1, 2):
-        built = build(steps * factor)
-        if isinstance(built, Rejection):
-            return built
-        qs, palms, tips_log, openings, pushes, remaining = built
-        moves = np.linalg.norm(np.diff(np.concatenate([np.array(tips_log), np.array(palms)[:, None, :3, 3]], axis=1),
-                                       axis=0), axis=2)
-        if moves.max() <= 2 * cfg.step:  # the checked interpolation below covers the rest
-            break
-    dense = densify_checked(robot, checker, object_id, np.array(qs), cfg.step)
-    if isinstance(dense, Rejection):
-        return dense
+    # moves more than two steps' length between constructed points (the checked
+    # interpolation covers the rest).
+    built = build(steps, final=False)
+    if built is None:
+        built = build(2 * steps, final=True)
+    if isinstance(built, Rejection):
+        return built
+    dense, palms, tips_log, openings, pushes, remaining = built
     return Approach(dense, np.array(palms), theta, phi, d, np.array(remaining), np.array(tips_log),
                     np.array(openings), np.array(pushes), search.moved_origin)
 
@@ -258,45 +270,51 @@ def _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, tota
     return best, lo
 
 
-def densify_checked(robot: RobotModel, checker: CollisionChecker, object_id: str, Q: np.ndarray,
-                    resolution: float) -> np.ndarray | Rejection:
-    """Joint-space interpolation between approach steps so no fingertip or the wrist moves more
-    than ``resolution`` between checked points; every inserted point is checked (a fingertip
-    grazing its target by under 1 mm between two envelope points is not a collision)."""
+def densify_segment(robot: RobotModel, checker: CollisionChecker, object_id: str, a: np.ndarray, b: np.ndarray,
+                    resolution: float) -> list[np.ndarray] | Rejection:
+    """Joint-space interpolation from approach step a to b (15,) so no link origin (every
+    finger joint, the fingertip centres, the palm and the arm's joints) moves more than
+    ``resolution`` between checked points: the configurations after a, up to and including
+    b.  Every inserted point is checked (a fingertip grazing its target by under 1 mm between
+    two envelope points is not a collision).
+
+    The fingertips and the palm alone are not enough: a finger that flips its first joint
+    between two steps keeps its tip in place while its links sweep through whatever is
+    beside it (a post of a cage, 12 mm thick, went unseen that way).
+    """
     T_wb = checker.T_world_base
-    idx = [robot.link_index[f"{f}_fingertip"] for f in FINGERS] + [robot.link_index["palm"]]
 
     def points(q):
-        return (T_wb @ robot.fk(q)[idx])[:, :3, 3]
+        return (T_wb @ robot.fk(q))[:, :3, 3]  # (L, 3) every link's origin
 
-    out = [Q[0]]
-    for a, b in zip(Q[:-1], Q[1:]):
-        n = 1
-        while True:
-            qs = [a + (b - a) * t for t in np.linspace(0, 1, n + 1)]
-            P = np.array([points(q) for q in qs])
-            if np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= resolution or n >= 64:
-                break
-            n *= 2
-        tip_gaps = [checker.fingertip_gaps(q, object_id)[0] for q in qs]  # each configuration once
-        for q, g in zip(qs[1:-1], tip_gaps[1:-1]):
-            # Sliding in along the envelope a fingertip may graze its target; closing on the
-            # contacts, touching is the point.  Pressing into it (over 1 mm) is a collision.
-            hit = [(c.depth, c.link, c.other) for c in checker.contacts(q, target=object_id)]
-            hit += [(-gap, link, object_id) for gap, link in zip(g, checker.tip_links) if -gap > GRAZE]
-            if hit:
-                depth, link, other = max(hit)
-                return _rejected(ResultCode.APPROACH_COLLIDES,
-                                 f"a point between approach steps collides ({link} with {other}, {depth * 1000:.1f} mm)")
-        gaps = [g.min() for g in tip_gaps]
-        for k, (q0, q1) in enumerate(zip(qs[:-1], qs[1:])):
-            fine = _grazing_refined(checker, object_id, q0, q1, min(gaps[k], gaps[k + 1]),
-                                    float(np.linalg.norm(P[k + 1, :3] - P[k, :3], axis=1).max()))
-            if isinstance(fine, Rejection):
-                return fine
-            out.extend(fine)
-            out.append(q1)
-    return np.array(out)
+    n = 1
+    while True:
+        qs = [a + (b - a) * t for t in np.linspace(0, 1, n + 1)]
+        P = np.array([points(q) for q in qs])
+        if np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= resolution or n >= 64:
+            break
+        n *= 2
+    tip_gaps = [checker.fingertip_gaps(q, object_id)[0] for q in qs]  # each configuration once
+    for q, g in zip(qs[1:-1], tip_gaps[1:-1]):
+        # Sliding in along the envelope a fingertip may graze its target; closing on the
+        # contacts, touching is the point.  Pressing into it (over 1 mm) is a collision.
+        hit = [(c.depth, c.link, c.other) for c in checker.contacts(q, target=object_id)]
+        hit += [(-gap, link, object_id) for gap, link in zip(g, checker.tip_links) if -gap > GRAZE]
+        if hit:
+            depth, link, other = max(hit)
+            return _rejected(ResultCode.APPROACH_COLLIDES,
+                             f"a point between approach steps collides ({link} with {other}, {depth * 1000:.1f} mm)")
+    gaps = [g.min() for g in tip_gaps]
+    out: list[np.ndarray] = []
+    tips = [robot.link_index[f"{f}_fingertip"] for f in FINGERS]
+    for k, (q0, q1) in enumerate(zip(qs[:-1], qs[1:])):
+        fine = _grazing_refined(checker, object_id, q0, q1, min(gaps[k], gaps[k + 1]),
+                                float(np.linalg.norm(P[k + 1, tips] - P[k, tips], axis=1).max()))
+        if isinstance(fine, Rejection):
+            return fine
+        out.extend(fine)
+        out.append(q1)
+    return out
 
 
 # m along the palm's line: how close the bisection for the farthest palm the fingers reach

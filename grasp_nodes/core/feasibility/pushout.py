@@ -39,29 +39,48 @@ class PushConfig:
     max_iterations: int = param(60, "push-out iterations before giving up", 1, 10000)
     damping: float = 1e-6  # added to J K^-1 J^T only when it is nearly singular (a stretched finger)
     max_step: float = 0.1  # rad: a step larger than this is scaled down (eq. 3.12 assumes small motions)
+    stall_window: int = param(12, "push-out gives up once the deepest penetration has fallen by less than "
+                                  "stall_fraction over this many iterations (0: only the iteration limit)", 0, 10000)
+    stall_fraction: float = 0.1
+    stall_after: int = 20  # iterations before the stall test applies: a stiff push can start slowly
 
 
 @dataclass
 class Iteration:
     """What one step saw before it moved: contacts on the arm and on each finger, the
-    fingertip error (root sum of squares, m), the palm position (3,) and its yaw, pitch, roll (rad)."""
+    fingertip error (root sum of squares, m), the palm position (3,) and its yaw, pitch, roll
+    (rad), and the deepest penetration among the contacts (m)."""
 
     arm_contacts: int
     finger_contacts: dict[str, int]
     tip_error: float
     wrist_position: np.ndarray
     wrist_ypr: np.ndarray
+    depth: float = 0.0
 
 
 @dataclass
 class PushResult:
+    """Where the push-out ended: ``q`` (15,), whether it is ``free`` of collision, what each
+    step saw, and whether it gave up early because it had stopped making progress."""
+
     q: np.ndarray
     free: bool
     history: list[Iteration] = field(default_factory=list)
+    stalled: bool = False
 
     @property
     def iterations(self) -> int:
         return len(self.history)
+
+    def why_not_free(self) -> str:
+        """Why it ended in collision, for a rejection's reason."""
+        h = self.history[-1]
+        moved = self.iterations - 1  # the last step saw the collision and did not move
+        where = f"{h.arm_contacts} arm and {sum(h.finger_contacts.values())} finger contacts"
+        if self.stalled:
+            return f"still colliding after {moved} iterations, {h.depth * 1000:.1f} mm deep and no longer falling ({where})"
+        return f"still colliding after {moved} iterations ({where})"
 
 
 def fingertip_centres(robot: RobotModel, T_world_base: np.ndarray, T_links: np.ndarray) -> np.ndarray:
@@ -95,7 +114,8 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
             arm += 1
         else:
             counts[f] += 1
-    record = Iteration(arm, counts, float(np.linalg.norm(dx)), T_palm[:3, 3].copy(), rpy_from_matrix(T_palm[:3, :3])[::-1])
+    record = Iteration(arm, counts, float(np.linalg.norm(dx)), T_palm[:3, 3].copy(), rpy_from_matrix(T_palm[:3, :3])[::-1],
+                       max((c.depth for c in contacts), default=0.0))
     if not contacts:
         return q, record, True
     # External torques: contact forces through the link Jacobians (eq. 3.2) ...
@@ -138,14 +158,28 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
 
 def push_out(robot: RobotModel, checker: CollisionChecker, q0: np.ndarray, target_centres: np.ndarray, target: str,
              cfg: PushConfig | None = None) -> PushResult:
-    """Iterate eq. 3.12 from q0 until the robot is free of collision or the iteration limit."""
+    """Iterate eq. 3.12 from q0 until the robot is free of collision, the iteration limit,
+    or a stall: after ``cfg.stall_after`` iterations, the least deepest-penetration seen has
+    fallen by less than ``cfg.stall_fraction`` over the last ``cfg.stall_window`` iterations.
+
+    A push that will succeed drives the penetration down steadily (fig. 3.7); one that
+    is caught between the object and the held fingertips keeps moving but no longer
+    gets shallower.  On the walk scenes no push that ended free would have been stopped
+    by the stall test, and two in three iterations of the failing ones were saved
+    (docs/walk.md, "Speed").
+    """
     cfg = cfg or PushConfig()
     q = q0.copy()
     history: list[Iteration] = []
+    least: list[float] = []  # least deepest-penetration up to each iteration, m
+    W = cfg.stall_window
     for _ in range(cfg.max_iterations + 1):
         q_next, rec, free = step(robot, checker, q, target_centres, target, cfg)
         history.append(rec)
         if free:
             return PushResult(q, True, history)
+        least.append(min(rec.depth, least[-1]) if least else rec.depth)
+        if W and len(least) > max(W, cfg.stall_after) and least[-1] > (1.0 - cfg.stall_fraction) * least[-1 - W]:
+            return PushResult(q, False, history, stalled=True)
         q = q_next
     return PushResult(q, False, history)

@@ -135,7 +135,11 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
             return last if last is not None and _round else why
         # Later rounds (3.4) keep to the branch the first one took.
         q_ref, hold = q0, dataclasses.replace(hold, arm_branch=0)
-        pushed = push_out(robot, checker, q0, current.centres, object_id, cfg.push)
+        # A push whose end turns the plane (3.4) runs its full iterations: where the wrist
+        # went says where to turn.  Any other gives up once it stalls.
+        will_turn = _round < cfg.adjust_rounds and current.leeway >= math.radians(cfg.adjust_min_leeway_deg)
+        push_cfg = dataclasses.replace(cfg.push, stall_window=0) if will_turn else cfg.push
+        pushed = push_out(robot, checker, q0, current.centres, object_id, push_cfg)
         pushes.append(pushed)
         q, err = _polish(robot, checker, pushed.q, current.centres)
         if pushed.free and err <= TIP_TOLERANCE:
@@ -145,10 +149,7 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
                 return WristGrasp(q, current, q0, T, pushes, err, adjusted)
             last = bad
         elif not pushed.free:
-            h = pushed.history[-1]
-            last = Rejection("wrist", ResultCode.STILL_COLLIDING,
-                             f"still colliding after {cfg.push.max_iterations} iterations "
-                             f"({h.arm_contacts} arm and {sum(h.finger_contacts.values())} finger contacts)")
+            last = Rejection("wrist", ResultCode.STILL_COLLIDING, pushed.why_not_free())
         else:
             last = Rejection("wrist", ResultCode.TIPS_OFF, f"fingertips {err * 1000:.1f} mm off their contacts after the IK polish")
         # 3.4: turn the grasp plane towards the first-joint plane of where the wrist went.
