@@ -429,6 +429,7 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
     """Convex pieces (shapely) of the plane r above ``face`` where a fingertip centre lies
     within r of ``solid`` or inside it."""
     tris = solid.triangle_corners()  # (T, 3, 3)
+    convex = solid.is_convex()
     H = tris @ face.normal - face.offset  # (T, 3)
     keep = (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
     minx, miny, maxx, maxy = window
@@ -441,11 +442,18 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
             G, support = _grown_sections(uv, H_k, r)  # (M, D, 2), (M, D)
             finite = np.isfinite(G).all(axis=(1, 2))
             G, support = G[finite], support[finite]
-            G = G[_undominated(support)]  # sections inside others change nothing but the union's cost
             hit = (G[..., 0].max(1) >= minx) & (G[..., 0].min(1) <= maxx) & (G[..., 1].max(1) >= miny) \
                 & (G[..., 1].min(1) <= maxy)
-            if hit.any():
-                pieces.extend(shapely.polygons(G[hit]).tolist())
+            G, support = G[hit], support[hit]
+            if convex:
+                # Only their hull is used below: one polygon of all their corners.
+                if len(G):
+                    pieces.append(shapely.convex_hull(shapely.multipoints(G.reshape(-1, 2))))
+            else:
+                # Sections inside others change nothing but the union's cost.  (One inside
+                # another hits the window only if that one does: filtering first keeps the
+                # same sections and leaves fewer to compare.)
+                pieces.extend(shapely.polygons(G[_undominated(support)]).tolist())
     above = H > r
     cross = above.any(axis=1) & ~above.all(axis=1)
     near_cross = False
@@ -463,7 +471,7 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
         centre = face.to_3d(np.array([[(minx + maxx) / 2, (miny + maxy) / 2]]))[0] + r * face.normal
         if solid.contains(centre[None])[0]:
             pieces.append(shapely.box(minx - r, miny - r, maxx + r, maxy + r))
-    if pieces and solid.is_convex():
+    if pieces and convex:
         # A convex solid grown by the ball is convex, and lies inside its face planes moved
         # out by r: the hull of the pieces cut by those planes is one polygon, exact along
         # the faces (a table top's edge of the blocked set is a straight line, not the
