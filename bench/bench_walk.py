@@ -9,6 +9,7 @@ surfaces against the objects' face planes).
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import tempfile
@@ -155,12 +156,16 @@ def _cold_cli() -> tuple[float, float, float]:
 
     exe = Path(sys.executable).parent / "grasp"
     cache = ROOT / "build" / "cache"
+    # As a user runs it: Python keeps the compiled bytecode (the first run writes it).  With
+    # PYTHONDONTWRITEBYTECODE set, as on these machines, every run compiled the package's
+    # modules again (0.1-0.2 s).
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
     def once() -> tuple[float, float]:
         with tempfile.TemporaryDirectory() as d:
             t0 = time.perf_counter()
             out = subprocess.run([str(exe), "plan", "--bag", str(Path(d) / "p.mcap")], capture_output=True, text=True,
-                                 cwd=ROOT, check=True)
+                                 cwd=ROOT, check=True, env=env)
             wall = time.perf_counter() - t0
         return wall, float(re.search(r"total (\d+) ms", out.stdout).group(1)) / 1000
 

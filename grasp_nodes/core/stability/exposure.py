@@ -446,9 +446,10 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
                 & (G[..., 1].min(1) <= maxy)
             G, support = G[hit], support[hit]
             if convex:
-                # Only their hull is used below: one polygon of all their corners.
+                # Only their hull is used below: one polygon of all their corners (a line through them
+                # is one geometry; a multipoint builds one per point, eight times slower).
                 if len(G):
-                    pieces.append(shapely.convex_hull(shapely.multipoints(G.reshape(-1, 2))))
+                    pieces.append(shapely.convex_hull(shapely.linestrings(G.reshape(-1, 2))))
             else:
                 # Sections inside others change nothing but the union's cost.  (One inside
                 # another hits the window only if that one does: filtering first keeps the
