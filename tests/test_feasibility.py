@@ -192,7 +192,8 @@ def test_a_stalled_push_out_gives_up_early_and_a_free_one_is_untouched(robot):
     """The stall test (PushConfig.stall_window): a push of the cage scene's first candidate
     that ends in collision after the full iteration limit without it stops sooner, still in
     collision, at a depth it had already reached; the fig. 3.6 push that ends free takes
-    the same steps to the same configuration with and without it."""
+    the same steps to the same configuration with and without it, at the default stiffness
+    and at stiffer ones (which take proportionally more iterations)."""
     import dataclasses
 
     limit = PushConfig(stall_window=0)
@@ -226,7 +227,7 @@ def test_a_stalled_push_out_gives_up_early_and_a_free_one_is_untouched(robot):
     fig_checker = CollisionChecker(robot, fig_scene)
     T0, _ = starting_palm_pose(fig_cand, hand)
     q0, _ = ik_for_palm(robot, fig_scene.T_world_base, T0, fig_cand.centres, robot.full_q(fig_scene.start_arm))
-    for k in (2.5, 10.0):  # a stiff push starts slowly: the test waits stall_after iterations
+    for k in (2.5, 10.0, 20.0):  # a stiff push starts slowly: the test waits longer
         free = [push_out(robot, fig_checker, q0, fig_cand.centres, "target", dataclasses.replace(c, stiffness=k,
                                                                                               max_iterations=400))
                 for c in (limit, stalling)]

@@ -15,6 +15,7 @@ correction of the fingertip drift left by earlier steps.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +26,7 @@ from ..params import param
 from ..robot import FINGERS, RobotModel
 
 TIP_LINKS = tuple(f"{f}_fingertip" for f in FINGERS)
+STALL_STIFFNESS = 2.5  # the stiffness factor at which the stall test's counts hold (see push_out)
 
 
 @dataclass
@@ -160,7 +162,8 @@ def push_out(robot: RobotModel, checker: CollisionChecker, q0: np.ndarray, targe
              cfg: PushConfig | None = None) -> PushResult:
     """Iterate eq. 3.12 from q0 until the robot is free of collision, the iteration limit,
     or a stall: after ``cfg.stall_after`` iterations, the least deepest-penetration seen has
-    fallen by less than ``cfg.stall_fraction`` over the last ``cfg.stall_window`` iterations.
+    fallen by less than ``cfg.stall_fraction`` over the last ``cfg.stall_window`` iterations
+    (both counts at stiffness 2.5, scaled up with a stiffer push).
 
     A push that will succeed drives the penetration down steadily (fig. 3.7); one that
     is caught between the object and the held fingertips keeps moving but no longer
@@ -172,14 +175,18 @@ def push_out(robot: RobotModel, checker: CollisionChecker, q0: np.ndarray, targe
     q = q0.copy()
     history: list[Iteration] = []
     least: list[float] = []  # least deepest-penetration up to each iteration, m
-    W = cfg.stall_window
+    # A step moves the joints by about force / stiffness, so a stiffer push needs
+    # proportionally more iterations for the same way: the window and the wait before the
+    # test are counted at the stiffness they were measured at (the default, 2.5).
+    scale = max(1.0, cfg.stiffness / STALL_STIFFNESS)
+    W, after = int(math.ceil(cfg.stall_window * scale)), int(math.ceil(cfg.stall_after * scale))
     for _ in range(cfg.max_iterations + 1):
         q_next, rec, free = step(robot, checker, q, target_centres, target, cfg)
         history.append(rec)
         if free:
             return PushResult(q, True, history)
         least.append(min(rec.depth, least[-1]) if least else rec.depth)
-        if W and len(least) > max(W, cfg.stall_after) and least[-1] > (1.0 - cfg.stall_fraction) * least[-1 - W]:
+        if W and len(least) > max(W, after) and least[-1] > (1.0 - cfg.stall_fraction) * least[-1 - W]:
             return PushResult(q, False, history, stalled=True)
         q = q_next
     return PushResult(q, False, history)
