@@ -533,3 +533,53 @@ def test_sections_inside_others_leave_the_blocked_set_as_it_is():
     assert shapely.symmetric_difference(full, pruned).area < 1e-12
     twins = _undominated(np.vstack([support[:1], support[:1]]))
     assert twins.tolist() == [True, False]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_box_far_from_its_edges_blocks_exactly_the_points_within_r_of_it(seed, monkeypatch):
+    """A table-sized box and a patch sloping 70 degrees off its top, turned together by a
+    random rotation: in the plane r above the patch, far from the box's edges, its face
+    planes moved out by r are the blocked set.  Checked against the distance to the box
+    worked out in its own frame at 4000 points of the window, and against the general
+    path (grown triangle pieces), which may block at most its stated 0.5 % of r more."""
+    import shapely
+
+    from grasp_nodes.core.geometry import transform
+    from grasp_nodes.core.polyhedron import Polyhedron, _plane_basis
+    from grasp_nodes.core.stability import exposure
+    from grasp_nodes.core.stability.exposure import GRID, SLAB_EPS, FaceExposure, _blocked, _box_far_from_its_edges
+
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    Rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    half = np.array([0.3, 0.5, 0.025])
+    box_centre = Rot @ np.array([0.0, 0.0, -half[2]])  # its top at z = 0 before the turn
+    box = Polyhedron.box(2 * half).transformed(transform(Rot, box_centre))
+    tilt = math.radians(70)
+    n = Rot @ np.array([math.sin(tilt), 0.0, math.cos(tilt)])
+    origin = Rot @ np.array([0.0, 0.0, 0.004])
+    u, v = _plane_basis(n)
+    face = FaceExposure(0, n, float(n @ origin), origin, u, v, shapely.Polygon(), None)
+    window = (-0.01, -0.01, 0.01, 0.01)
+    assert _box_far_from_its_edges(box, face, R, window)
+    exact = shapely.union_all(_blocked(box, face, R, -SLAB_EPS, window))
+
+    uv = rng.uniform(-0.01, 0.01, (4000, 2))
+    centres = face.to_3d(uv) + R * n
+    local = (centres - box_centre) @ Rot  # in the box's frame
+    dist = np.linalg.norm(np.maximum(np.abs(local) - half, 0.0), axis=1)
+    inside = shapely.contains_xy(exact, uv[:, 0], uv[:, 1])
+    near_edge = shapely.distance(exact.boundary, shapely.points(uv)) < 1e-6
+    assert 0 < (dist <= R).sum() < len(uv)  # the boundary crosses the window
+    assert np.array_equal(inside[~near_edge], (dist <= R)[~near_edge])
+
+    monkeypatch.setattr(exposure, "_box_far_from_its_edges", lambda *a: False)
+    general = shapely.union_all(_blocked(box, face, R, -SLAB_EPS, window))
+    win = shapely.box(*window)
+    e, g = exact.intersection(win), general.intersection(win)
+    assert e.difference(g).area < GRID * 0.08  # the general path blocks everything blocked (to its grid)
+    assert g.difference(e).area < 0.005 * R * 0.02 * 4  # and no more than 0.5 % of r along the window

@@ -428,11 +428,15 @@ def _split_near(tris: np.ndarray, face: FaceExposure, r: float, lo: float, windo
 def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window) -> list:
     """Convex pieces (shapely) of the plane r above ``face`` where a fingertip centre lies
     within r of ``solid`` or inside it."""
+    minx, miny, maxx, maxy = window
+    if _box_far_from_its_edges(solid, face, r, window):
+        # Exact: every point within r of the box here is within r of a face's interior.
+        grown = _grown_planes_section(solid, face, r, (minx - 2 * r, miny - 2 * r, maxx + 2 * r, maxy + 2 * r))
+        return [Polygon(grown)] if len(grown) >= 3 else []
     tris = solid.triangle_corners()  # (T, 3, 3)
     convex = solid.is_convex()
     H = tris @ face.normal - face.offset  # (T, 3)
     keep = (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
-    minx, miny, maxx, maxy = window
     pieces = []
     if keep.any():
         tri_k = _split_near(tris[keep], face, r, lo, window)
@@ -481,6 +485,51 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
         grown = _grown_planes_section(solid, face, r, (minx - 2 * r, miny - 2 * r, maxx + 2 * r, maxy + 2 * r))
         pieces = [shapely.intersection(hull, Polygon(grown), grid_size=GRID)] if len(grown) >= 3 else []
     return pieces
+
+
+def _box_edges(solid: Polyhedron) -> np.ndarray | None:
+    """The 12 edges (12, 2, 3) of ``solid`` when it is a rectangular box (six faces whose
+    normals are three orthogonal axes either way), else None; computed once."""
+    if "_box_edges" not in solid.__dict__:
+        edges = None
+        N = solid.normals
+        if len(solid.faces) == 6 and len(solid.vertices) == 8 and all(len(f) == 4 for f in solid.faces):
+            dots = np.abs(N @ N.T)
+            if np.all((dots < 1e-9) | (dots > 1 - 1e-9)) and np.all((dots > 1 - 1e-9).sum(axis=1) == 2):
+                pairs = {tuple(sorted((int(a), int(b)))) for f in solid.faces for a, b in zip(f, np.roll(f, -1))}
+                edges = solid.vertices[np.array(sorted(pairs))]
+        solid.__dict__["_box_edges"] = edges
+    return solid.__dict__["_box_edges"]
+
+
+def _box_far_from_its_edges(solid: Polyhedron, face: FaceExposure, r: float, window) -> bool:
+    """Whether ``solid`` is a rectangular box and the window (minx, miny, maxx, maxy) of the
+    plane r above ``face`` is further than r sqrt(3) from each of its edges, with no face
+    of it parallel to the patch where its plane moved out by r would run along that plane.
+
+    Then the box's face planes moved out by r give its blocked set there exactly: a point
+    inside them whose nearest point of the box is not inside a face lies within r sqrt(3) of
+    an edge (each coordinate at most r past the box).  A table's top, far from its edges, is
+    one straight line, without growing and uniting the pieces of its triangles.
+    """
+    edges = _box_edges(solid)
+    if edges is None:
+        return False
+    h = solid.offsets - solid.normals @ face.origin  # each face plane's height along the patch normal
+    along = solid.normals @ face.normal
+    parallel = np.abs(np.abs(along) - 1) < 1e-9
+    # moved out by r, a parallel plane lies at height h + r (same way) or h - r (facing it)
+    moved = np.where(along > 0, h + r, -h - r)
+    if np.any(parallel & (np.abs(moved - r) < 1e-6)):
+        return False
+    minx, miny, maxx, maxy = window
+    centre = face.to_3d(np.array([[(minx + maxx) / 2, (miny + maxy) / 2]]))[0] + r * face.normal
+    rho = 0.5 * math.hypot(maxx - minx, maxy - miny)
+    a, b = edges[:, 0], edges[:, 1]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", centre - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    dist = np.linalg.norm(a + t[:, None] * ab - centre, axis=1)
+    return bool(dist.min() > rho + math.sqrt(3) * r + 1e-6)
 
 
 def _grown_planes_section(solid: Polyhedron, face: FaceExposure, r: float, box) -> np.ndarray:
