@@ -101,7 +101,8 @@ def test_action_feedback_and_result_equal_the_service(graph, tmp_path):
 
 
 def test_cancel_mid_plan_and_ctrl_c_of_grasp_call(graph, tmp_path, ros_env):
-    """A goal on a long plan (a caged cube: every way dies in the push-out, 60 s budget)
+    """A goal on a long plan (a caged cube: its ways die in the push-out and the approach for
+    about 15 s, 60 s budget)
     cancelled mid-walk ends ResultCode.CANCELED naming its stage, soon after the step that was running;
     a second goal queues behind it (one slot) and, cancelled while waiting, ends at once;
     the planner serves the next goal; `grasp call` under SIGINT exits 130 after the planner
@@ -137,7 +138,8 @@ def test_cancel_mid_plan_and_ctrl_c_of_grasp_call(graph, tmp_path, ros_env):
     t_done = time.monotonic()
     assert got.result().status == GoalStatus.STATUS_CANCELED
     res = got.result().result
-    assert res.error_code == -8 and res.stage in ("wrist", "approach") and "cancelled" in res.message
+    # (the walk fetches more candidates as it goes: the contacts stage may be the one running)
+    assert res.error_code == -8 and res.stage in ("contacts", "wrist", "approach") and "cancelled" in res.message
     assert cancel.done()
     # Within a step's end: the walk reported the end of the step that was running, then
     # stopped; allow the DDS delivery of two messages on a loaded two-core machine.

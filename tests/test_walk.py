@@ -213,9 +213,10 @@ def test_just_beyond_reach_is_answered_quickly_by_candidate(robot, cmap, tmp_pat
 
 
 def test_cancel_stops_the_walk_at_the_end_of_the_step_it_came_in(robot, cmap):
-    """A cancel asked for in the middle of a long walk (a cube caged by posts: every way dies
-    in the push-out) stops it within 100 ms of the end of the step that was running, with
-    code ResultCode.CANCELED and the stage it was in; the events came for every step before."""
+    """A cancel asked for in the middle of a long walk (a cube caged by posts: its ways die
+    in the push-out and the approach for about 15 s) stops it within 100 ms of the end of the
+    step that was running, with code ResultCode.CANCELED and the stage it was in; the events
+    came for every step before."""
     import time
 
     from grasp_nodes.core.cspace.planner import ArmPlanner

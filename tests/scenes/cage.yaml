@@ -1,5 +1,6 @@
 # A 5 cm cube in a close cage of thin posts on a table: ways to hold it are many and
-# each dies in the push-out (a long walk, for the cancel test).
+# nearly all die in the push-out or the approach (a long walk, for the cancel tests: the
+# first plan comes after about 15 s, with candidate 47).
 name: cage
 friction: 0.5
 robot:
