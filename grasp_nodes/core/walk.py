@@ -82,7 +82,7 @@ class WalkLimits:
     candidate whose ways have failed the expensive stages ``tries`` times is given up (its
     ways fail together: the same faces among the same neighbours)."""
 
-    first: int = 8
+    first: int = 24
     most: int = 192
     tries: int = 6
 
