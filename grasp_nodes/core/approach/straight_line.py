@@ -191,7 +191,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
                                  f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact")
             T_step = robot.fk(q_step)
             points = (T_wb @ T_step[tracked])[:, :3, 3]  # fingertips and palm
-            if last_points is not None:
+            if q_prev is not None and last_points is not None:
                 if not final and np.linalg.norm(points - last_points, axis=1).max() > 2 * cfg.step:
                     return None
                 # The last step is the grasp itself.
