@@ -96,6 +96,11 @@ class ContactCandidate:
         return self.certificate.epsilon if self.certificate is not None else self.known_epsilon
 
     @property
+    def towards_palm(self) -> np.ndarray:
+        """The grasp plane's normal (3,) on the side the palm comes from."""
+        return self.plane_normal * np.sign(self.plane_normal @ self.approach_from)
+
+    @property
     def smallest_region(self) -> float:
         return float(self.region_sizes.min())
 

@@ -189,8 +189,8 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
             if k < steps and checker.fingertip_contacts(q_step, object_id):
                 return _rejected(ResultCode.APPROACH_TOUCHES,
                                  f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact")
-            T_step = robot.fk(q_step)
-            points = (T_wb @ T_step[tracked])[:, :3, 3]  # fingertips and palm
+            T_tracked = T_wb @ robot.fk(q_step)[tracked]  # (4, 4, 4) fingertips and palm
+            points = T_tracked[:, :3, 3]
             if q_prev is not None and last_points is not None:
                 if not final and np.linalg.norm(points - last_points, axis=1).max() > 2 * cfg.step:
                     return None
@@ -202,7 +202,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
             else:
                 dense.append(q_step)
             last_points = points
-            palms.append(T_wb @ T_step[tracked[3]])
+            palms.append(T_tracked[3])
             tips_log.append(points[:3])
             openings.append(opened)
             pushes.append(n_push)
@@ -278,9 +278,9 @@ def densify_segment(robot: RobotModel, checker: CollisionChecker, object_id: str
     b.  Every inserted point is checked (a fingertip grazing its target by under 1 mm between
     two envelope points is not a collision).
 
-    The fingertips and the palm alone are not enough: a finger that flips its first joint
-    between two steps keeps its tip in place while its links sweep through whatever is
-    beside it (a post of a cage, 12 mm thick, went unseen that way).
+    The fingertips and the palm alone are not enough: a finger that flips its elbow between
+    two steps keeps its tip in place while its links sweep through whatever is beside it (a
+    post of a cage, 12 mm thick, went unseen that way).
     """
     T_wb = checker.T_world_base
 

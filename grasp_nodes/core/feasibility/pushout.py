@@ -169,7 +169,7 @@ def push_out(robot: RobotModel, checker: CollisionChecker, q0: np.ndarray, targe
     is caught between the object and the held fingertips keeps moving but no longer
     gets shallower.  On the walk scenes no push that ended free would have been stopped
     by the stall test, and two in three iterations of the failing ones were saved
-    (docs/walk.md, "Speed").
+    (docs/walk.md, "Failing ways end sooner").
     """
     cfg = cfg or PushConfig()
     q = q0.copy()

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..collision import CollisionChecker
 from ..errors import NoIKSolutionError, ResultCode
-from ..geometry import invert_transform
+from ..geometry import invert_transform, rotate_about
 from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import contacts_in_plane
 from ..types import ContactCandidate, Rejection
@@ -208,10 +208,9 @@ class Holder:
             else:
                 plane_key = (id(cand), spec.side, round(spec.tilt, 9))
                 if plane_key not in self._in_plane:
-                    a = cand.plane_normal * np.sign(cand.plane_normal @ cand.approach_from)  # towards the palm
+                    a = cand.towards_palm
                     if spec.tilt:
-                        k = cand.leeway_axis / np.linalg.norm(cand.leeway_axis)
-                        a = a * math.cos(spec.tilt) + np.cross(k, a) * math.sin(spec.tilt) + k * (k @ a) * (1 - math.cos(spec.tilt))
+                        a = rotate_about(a, cand.leeway_axis / np.linalg.norm(cand.leeway_axis), spec.tilt)
                     nxt = contacts_in_plane(self.scene, self.target, self.robot.fingertip_radius, cand.faces, a,
                                             a * spec.side)
                     if nxt is not None:

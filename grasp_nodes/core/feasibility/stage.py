@@ -19,7 +19,7 @@ import numpy as np
 
 from ..collision import CollisionChecker
 from ..errors import ResultCode
-from ..geometry import invert_transform
+from ..geometry import invert_transform, rotate_about
 from ..params import param
 from ..robot import FINGERS, RobotModel
 from ..stability.synthesizer import contacts_in_plane
@@ -155,7 +155,7 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
         # 3.4: turn the grasp plane towards the first-joint plane of where the wrist went.
         T_now = checker.T_world_base @ robot.fk(pushed.q)[robot.link_index["palm"]]
         toward = -T_now[:3, 2]  # the palm axis, as an approach_from direction
-        a = current.plane_normal * np.sign(current.plane_normal @ current.approach_from)
+        a = current.towards_palm
         angle = math.acos(float(np.clip(a @ toward, -1, 1)))
         if angle < math.radians(cfg.adjust_min_deg) or current.leeway < math.radians(cfg.adjust_min_leeway_deg):
             break
@@ -164,7 +164,7 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
         if np.linalg.norm(axis) < 1e-9:
             break
         axis /= np.linalg.norm(axis)
-        new_a = a * math.cos(turn) + np.cross(axis, a) * math.sin(turn)
+        new_a = rotate_about(a, axis, turn)
         nxt = contacts_in_plane(scene, object_id, robot.fingertip_radius, current.faces, new_a, new_a)
         if nxt is None:
             break

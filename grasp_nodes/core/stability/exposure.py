@@ -429,8 +429,9 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
     """Convex pieces (shapely) of the plane r above ``face`` where a fingertip centre lies
     within r of ``solid`` or inside it."""
     minx, miny, maxx, maxy = window
-    if _box_far_from_its_edges(solid, face, r, window):
-        # Exact: every point within r of the box here is within r of a face's interior.
+    if lo <= 0 and _box_far_from_its_edges(solid, face, r, window):
+        # Exact: every point within r of the box here is within r of a face's interior.  (For
+        # another solid only: the target itself blocks only where it rises in front, lo > 0.)
         grown = _grown_planes_section(solid, face, r, (minx - 2 * r, miny - 2 * r, maxx + 2 * r, maxy + 2 * r))
         return [Polygon(grown)] if len(grown) >= 3 else []
     tris = solid.triangle_corners()  # (T, 3, 3)
@@ -518,7 +519,8 @@ def _box_far_from_its_edges(solid: Polyhedron, face: FaceExposure, r: float, win
     h = solid.offsets - solid.normals @ face.origin  # each face plane's height along the patch normal
     along = solid.normals @ face.normal
     parallel = np.abs(np.abs(along) - 1) < 1e-9
-    # moved out by r, a parallel plane lies at height h + r (same way) or h - r (facing it)
+    # moved out by r, a parallel plane's boundary lies at height h + r (same way as the patch
+    # normal) or -h - r (facing it)
     moved = np.where(along > 0, h + r, -h - r)
     if np.any(parallel & (np.abs(moved - r) < 1e-6)):
         return False
