@@ -583,3 +583,79 @@ def test_a_box_far_from_its_edges_blocks_exactly_the_points_within_r_of_it(seed,
     e, g = exact.intersection(win), general.intersection(win)
     assert e.difference(g).area < GRID * 0.08  # the general path blocks everything blocked (to its grid)
     assert g.difference(e).area < 0.005 * R * 0.02 * 4  # and no more than 0.5 % of r along the window
+
+
+def test_the_blocked_pieces_unite_with_points_and_lines_beside_them():
+    """Repair and clipping can leave a piece as a polygon with points and lines beside it.
+    The union keeps the polygons (hand: two overlapping 2 x 1 boxes, area 3) and can be
+    taken from a patch, where an overlay given the points with the polygons fails."""
+    import shapely
+
+    from grasp_nodes.core.stability.exposure import GRID, union_of_polygons
+
+    a, b = shapely.box(0.0, 0.0, 0.02, 0.01), shapely.box(0.01, 0.0, 0.03, 0.01)
+    mixed = shapely.GeometryCollection([a, shapely.Point(0.05, 0.05), shapely.LineString([(0.0, 0.02), (0.03, 0.02)])])
+    blocked = union_of_polygons(np.array([mixed, b, shapely.LineString([(0.0, -0.01), (0.01, -0.01)])], dtype=object))
+    assert blocked.geom_type == "Polygon" and math.isclose(blocked.area, 3e-4, rel_tol=1e-9)
+    patch = shapely.box(0.0, -0.01, 0.04, 0.03)
+    left = shapely.difference(patch, blocked, grid_size=GRID)
+    assert math.isclose(left.area, patch.area - 3e-4, rel_tol=1e-9)
+    with pytest.raises(shapely.errors.GEOSException, match="mixed-dimension"):
+        shapely.difference(patch, shapely.union_all([mixed, b]), grid_size=GRID)
+
+
+@pytest.mark.parametrize("turn_deg", [0.0, 25.0])
+def test_a_step_blocks_what_its_distance_says_with_walls_as_one_piece(tmp_path, robot, turn_deg, monkeypatch):
+    """An L on a box, turned about the vertical, united into one solid: on the box's top, a
+    point is reachable where the fingertip centre r above it keeps r from the rest of the
+    solid.  Truth: trimesh's distance at 3000 points.  No reachable point is closer than r;
+    every point whose centre keeps 6 % of r more (the stated stand-off of the pieces) is
+    reachable.  The walls (convex faces: one hull each) block what their pieces block, to
+    the grid's and pieces' tolerance."""
+    import shapely
+
+    from grasp_nodes.core.polyhedron import Polyhedron
+    from grasp_nodes.core.stability.exposure import GRID, patch_exposures
+
+    lower = trimesh.creation.box((0.07, 0.05, 0.02))
+    # an L 16 mm high over the +x edge: its top, in the fingertip's reach, is not convex, and
+    # the 25 x 35 mm notch between its arms holds points a fingertip reaches
+    arms = [trimesh.creation.box((0.045, 0.01, 0.016)), trimesh.creation.box((0.01, 0.04, 0.016))]
+    arms[0].apply_translation((0.0225, -0.015, 0.0))
+    arms[1].apply_translation((0.005, 0.0, 0.0))
+    upper = trimesh.boolean.union(arms)
+    upper.apply_transform(trimesh.transformations.rotation_matrix(math.radians(turn_deg), (0, 0, 1)))
+    upper.apply_translation((0.0, 0.0, 0.0175))
+    mesh = trimesh.boolean.union([lower, upper])
+    assert mesh.is_watertight
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+    assert not solid.convex_faces().all() and solid.convex_faces().any()
+    rng = np.random.default_rng(int(turn_deg))
+    # the surface but the lower top, which every fingertip centre r above it is r from
+    on_top = (mesh.face_normals[:, 2] > 0.999) & (np.abs(mesh.triangles_center[:, 2] - 0.01) < 1e-9)
+    rest = trimesh.Trimesh(mesh.vertices, mesh.faces[~on_top], process=False)
+
+    def lower_top():
+        low = [e for e in patch_exposures(solid, [], R) if e.normal[2] > 0.999 and abs(e.offset - 0.01) < 1e-9]
+        assert len(low) == 1
+        return low[0]
+
+    def check(e):
+        minx, miny, maxx, maxy = e.polygon.bounds
+        uv = rng.uniform((minx, miny), (maxx, maxy), (6000, 2))
+        uv = uv[shapely.contains_xy(e.polygon, uv[:, 0], uv[:, 1])][:3000]
+        centres = e.to_3d(uv) + R * e.normal
+        _, dist, _ = trimesh.proximity.closest_point(rest, centres)
+        dist[mesh.contains(centres)] = 0.0
+        reachable = shapely.contains_xy(e.exposed, uv[:, 0], uv[:, 1])
+        assert 0.2 * len(uv) < reachable.sum() < 0.8 * len(uv)
+        assert np.all(dist[reachable] >= R * (1 - 1e-6))
+        assert np.all(reachable[dist > 1.06 * R])
+
+    hulls = lower_top()
+    check(hulls)
+    # every face taken piece by piece: the hulls block at least what their pieces do
+    monkeypatch.setattr(Polyhedron, "convex_faces", lambda self, tol=1e-9: np.zeros(len(self.faces), dtype=bool))
+    pieces = lower_top()
+    check(pieces)
+    assert shapely.difference(hulls.exposed, pieces.exposed, grid_size=GRID).area < 1e-12

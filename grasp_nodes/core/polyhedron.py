@@ -212,6 +212,29 @@ class Polyhedron:
             self.__dict__["_triangles"] = cached
         return cached
 
+    def triangle_faces(self) -> np.ndarray:
+        """The face (T,) each triangle of :meth:`triangles` belongs to; computed once."""
+        cached = self.__dict__.get("_triangle_faces")
+        if cached is None:
+            cached = np.repeat(np.arange(len(self.faces)), [len(t) for t in self.face_triangles()])
+            self.__dict__["_triangle_faces"] = cached
+        return cached
+
+    def convex_faces(self, tol: float = 1e-9) -> np.ndarray:
+        """Whether each face (F,) is a convex polygon: every corner turns the way of the
+        face's normal (a straight corner, a T-junction, counts as convex); computed once."""
+        cached = self.__dict__.get("_convex_faces")
+        if cached is None:
+            out = []
+            for f, n in zip(self.faces, self.normals):
+                P = self.vertices[f]
+                turn = np.cross(P - np.roll(P, 1, axis=0), np.roll(P, -1, axis=0) - P) @ n  # (k,) m^2
+                scale = float(np.ptp(P, axis=0).max()) ** 2
+                out.append(bool(turn.min() >= -tol * scale))
+            cached = np.array(out, dtype=bool)
+            self.__dict__["_convex_faces"] = cached
+        return cached
+
     def triangle_corners(self) -> np.ndarray:
         """Corners (T, 3, 3) of the triangulation, m; computed once."""
         cached = self.__dict__.get("_triangle_corners")

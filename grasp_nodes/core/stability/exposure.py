@@ -22,9 +22,13 @@ Convex neighbours of the target never block (they fall behind the patch plane);
 concave neighbours rising in front do.  Each convex section is bounded by its support
 lines in 32 directions (the boundary sampled at 9 heights per edge plus the height r),
 so a blocked set is exact to within 0.5 % of r outwards (conservative) on planar faces.
+A convex face grown by the ball is convex too, so the sections of its triangles (and of
+the pieces they are cut into) are replaced by their hull, one polygon per face.
 
-2-D booleans run on a grid of GRID (0.1 um) and every geometry is made valid first,
-so GEOS topology errors cannot arise from nearly coincident edges.
+Every geometry is made valid first and every result lies on a grid of GRID (0.1 um), so
+GEOS topology errors cannot arise from nearly coincident edges: the blocked pieces are
+united by GEOS's robust overlay and put on the grid (the snapped union is the fallback),
+and the difference with the patch is snapped.
 """
 
 from __future__ import annotations
@@ -397,8 +401,10 @@ def _slice_loops(tris: np.ndarray, H: np.ndarray, level: float, face: FaceExposu
     return out
 
 
-def _split_near(tris: np.ndarray, face: FaceExposure, r: float, lo: float, window) -> np.ndarray:
-    """The triangles (T, 3, 3) that may block the patch, cut into pieces no longer than r.
+def _split_near(tris: np.ndarray, labels: np.ndarray, face: FaceExposure, r: float, lo: float,
+                window) -> tuple[np.ndarray, np.ndarray]:
+    """The triangles (T, 3, 3) that may block the patch, cut into pieces no longer than r,
+    and the label (T,) of the triangle (``labels``, one per triangle) each piece came from.
 
     A grown section is bounded by support lines in DISK_SIDES directions, which stand off
     a long piece by up to tan(pi / DISK_SIDES) / 2 of its length: a table top's two 1 m
@@ -408,21 +414,24 @@ def _split_near(tris: np.ndarray, face: FaceExposure, r: float, lo: float, windo
     so the stand-off is at most 5 % of r.
     """
     minx, miny, maxx, maxy = window
-    out = []
+    out, out_labels = [], []
     while len(tris):
         UV = np.stack([(tris - face.origin) @ face.u, (tris - face.origin) @ face.v], axis=-1)
         H = tris @ face.normal - face.offset
         near = (UV[..., 0].max(1) >= minx - r) & (UV[..., 0].min(1) <= maxx + r) \
             & (UV[..., 1].max(1) >= miny - r) & (UV[..., 1].min(1) <= maxy + r) \
             & (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
-        tris = tris[near]
+        tris, labels = tris[near], labels[near]
         longest = np.linalg.norm(tris - np.roll(tris, -1, axis=1), axis=2).max(axis=1)
         out.append(tris[longest <= r])
-        big = tris[longest > r]
+        out_labels.append(labels[longest <= r])
+        big, labels = tris[longest > r], np.tile(labels[longest > r], 4)
         a, b, c = big[:, 0], big[:, 1], big[:, 2]
         ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
         tris = np.concatenate([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
-    return np.concatenate(out) if out else np.zeros((0, 3, 3))
+    if not out:
+        return np.zeros((0, 3, 3)), np.zeros(0, dtype=int)
+    return np.concatenate(out), np.concatenate(out_labels)
 
 
 def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window) -> list:
@@ -440,26 +449,39 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
     keep = (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
     pieces = []
     if keep.any():
-        tri_k = _split_near(tris[keep], face, r, lo, window)
+        tri_k, face_k = _split_near(tris[keep], solid.triangle_faces()[keep], face, r, lo, window)
         H_k = tri_k @ face.normal - face.offset
         if len(tri_k):
             uv = np.stack([(tri_k - face.origin) @ face.u, (tri_k - face.origin) @ face.v], axis=-1)
             G, support = _grown_sections(uv, H_k, r)  # (M, D, 2), (M, D)
             finite = np.isfinite(G).all(axis=(1, 2))
-            G, support = G[finite], support[finite]
+            G, support, face_k = G[finite], support[finite], face_k[finite]
             hit = (G[..., 0].max(1) >= minx) & (G[..., 0].min(1) <= maxx) & (G[..., 1].max(1) >= miny) \
                 & (G[..., 1].min(1) <= maxy)
-            G, support = G[hit], support[hit]
+            G, support, face_k = G[hit], support[hit], face_k[hit]
             if convex:
                 # Only their hull is used below: one polygon of all their corners (a line through them
                 # is one geometry; a multipoint builds one per point, eight times slower).
                 if len(G):
                     pieces.append(shapely.convex_hull(shapely.linestrings(G.reshape(-1, 2))))
-            else:
+            elif len(G):
+                # A convex face grown by the ball is convex, and so is its section: the union of
+                # its pieces' sections is their hull (each within 0.5 % of r of the true one,
+                # so the hull is too).  A stepped mesh's walls are a few such faces cut into
+                # many pieces; one polygon per face leaves the union far less to do.
+                on_convex = solid.convex_faces()[face_k]
+                if on_convex.any():
+                    order = np.argsort(face_k[on_convex], kind="stable")
+                    _, group = np.unique(face_k[on_convex][order], return_inverse=True)
+                    corners = G[on_convex][order].reshape(-1, 2)
+                    lines = shapely.linestrings(corners, indices=np.repeat(group, DISK_SIDES))
+                    pieces.extend(shapely.convex_hull(lines).tolist())
                 # Sections inside others change nothing but the union's cost.  (One inside
                 # another hits the window only if that one does: filtering first keeps the
                 # same sections and leaves fewer to compare.)
-                pieces.extend(shapely.polygons(G[_undominated(support)]).tolist())
+                rest = ~on_convex
+                if rest.any():
+                    pieces.extend(shapely.polygons(G[rest][_undominated(support[rest])]).tolist())
     above = H > r
     cross = above.any(axis=1) & ~above.all(axis=1)
     near_cross = False
@@ -587,14 +609,30 @@ def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron],
         # (GEOS's clipping is fast but may leave a non-convex piece invalid: repaired after.)
         clipped = shapely.make_valid(shapely.clip_by_rect(shapely.make_valid(pieces_arr), window[0] - m, window[1] - m,
                                                           window[2] + m, window[3] + m))
-        # Snapped to the grid: an unsnapped union was three times faster on stepped meshes
-        # but, with no error raised, blocked the whole end face of a prism on a table.
-        blocked = shapely.union_all(clipped, grid_size=GRID)
-        return shapely.difference(face.polygon, blocked, grid_size=GRID)
+        return shapely.difference(face.polygon, union_of_polygons(clipped), grid_size=GRID)
     except shapely.errors.GEOSException:
         # Snapping and repair make this unreachable in practice; if GEOS still fails,
         # the patch is treated as unreachable rather than guessed at.
         return Polygon()
+
+
+def union_of_polygons(geoms: np.ndarray):
+    """The union, on the grid, of the polygons among the valid shapely geometries ``geoms``
+    (M,): the points and lines that repair and clipping leave beside a piece's polygon
+    block nothing, and an overlay given them with polygons fails ("mixed-dimension"; once
+    caught below as a failure, it made a prism's end face unreachable)."""
+    parts = shapely.get_parts(geoms)
+    parts = parts[shapely.get_type_id(parts) == shapely.GeometryType.POLYGON]
+    try:
+        # GEOS's robust overlay unites valid polygons without a grid at a third of the
+        # snapped union's cost; the result is put on the grid after.
+        out = shapely.set_precision(shapely.union_all(parts), GRID)
+    except shapely.errors.GEOSException:
+        return shapely.union_all(parts, grid_size=GRID)
+    if out.geom_type in ("Polygon", "MultiPolygon"):
+        return out
+    parts = shapely.get_parts(out)  # a part that collapsed to a line on the grid
+    return shapely.union_all(parts[shapely.get_type_id(parts) == shapely.GeometryType.POLYGON], grid_size=GRID)
 
 
 def _valid(g):
