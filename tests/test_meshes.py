@@ -659,3 +659,70 @@ def test_a_step_blocks_what_its_distance_says_with_walls_as_one_piece(tmp_path, 
     pieces = lower_top()
     check(pieces)
     assert shapely.difference(hulls.exposed, pieces.exposed, grid_size=GRID).area < 1e-12
+
+
+def _rest_of_surface(mesh: trimesh.Trimesh, e) -> trimesh.Trimesh:
+    """The mesh without its triangles in the plane of patch ``e`` (every fingertip centre r
+    above the patch is r from those: the distance to the rest says what blocks it)."""
+    on_plane = np.all(np.abs(mesh.vertices[mesh.faces] @ e.normal - e.offset) < 1e-9, axis=1)
+    return trimesh.Trimesh(mesh.vertices, mesh.faces[~on_plane], process=False)
+
+
+@pytest.mark.parametrize("width, blocked", [(0.012, True), (0.03, False)])
+def test_a_slot_narrower_than_a_fingertip_is_proven_blocked_cheaply(width, blocked):
+    """Two 2 cm walls on a base: the slot's floor between them.  By hand, a fingertip centre
+    r above the floor keeps r from both walls only if the slot is wider than 2r: a 12 mm
+    slot is blocked everywhere (the cheap proof says so, and the exact blocked set leaves
+    nothing), a 30 mm one is not (the proof decides nothing, the exact set leaves its middle
+    10 mm)."""
+    from grasp_nodes.core.stability.exposure import _blocked_everywhere, patch_exposures
+
+    base = trimesh.creation.box((0.04 + width, 0.04, 0.01))
+    walls = [trimesh.creation.box((0.02, 0.04, 0.02)) for _ in range(2)]
+    walls[0].apply_translation((-(width / 2 + 0.01), 0.0, 0.015))
+    walls[1].apply_translation((width / 2 + 0.01, 0.0, 0.015))
+    mesh = trimesh.boolean.union([base, *walls])
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+    floor = [e for e in patch_exposures(solid, [], R) if e.normal[2] > 0.999 and abs(e.offset - 0.005) < 1e-9]
+    assert len(floor) == 1 and math.isclose(floor[0].area, width * 0.04, rel_tol=1e-9)
+    assert _blocked_everywhere(floor[0], [solid], R) is blocked
+    expected = 0.0 if blocked else (width - 2 * R) * 0.04
+    assert math.isclose(floor[0].exposed_area, expected, rel_tol=5e-3, abs_tol=1e-10)
+
+
+def test_patches_proven_blocked_are_blocked_at_every_point(monkeypatch):
+    """On a blob of 14 random boxes united (the random_urdfs kind), every patch the cheap
+    proof calls blocked is blocked at 200 points by trimesh's distance (the rest of the
+    surface within r of the fingertip centre), and the exact blocked set leaves nothing of
+    it; the proof decides some patches and not others."""
+    import shapely
+
+    from grasp_nodes.core.stability import exposure
+    from grasp_nodes.core.stability.exposure import _blocked_everywhere, patch_exposures
+
+    rng = np.random.default_rng(3)
+    boxes = []
+    for _ in range(14):
+        b = trimesh.creation.box(rng.uniform(0.006, 0.03, 3))
+        b.apply_translation(rng.uniform(-0.015, 0.015, 3))
+        boxes.append(b)
+    mesh = trimesh.boolean.union(boxes)
+    mesh = max(mesh.split(only_watertight=True), key=lambda m: m.volume)
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+    exposures = patch_exposures(solid, [], R)
+    proven = [e for e in exposures if _blocked_everywhere(e, [solid], R)]
+    assert 0 < len(proven) < len(exposures)
+    sampled = 0
+    for e in proven:
+        minx, miny, maxx, maxy = e.polygon.bounds
+        uv = rng.uniform((minx, miny), (maxx, maxy), (2000, 2))
+        uv = uv[shapely.contains_xy(e.polygon, uv[:, 0], uv[:, 1])][:200]
+        _, dist, _ = trimesh.proximity.closest_point(_rest_of_surface(mesh, e), e.to_3d(uv) + R * e.normal)
+        sampled += len(uv)
+        assert np.all(dist < R)
+        assert exposure._reachable(e, solid, [], R).area == 0.0
+    assert sampled > 100 * len(proven)
+    # the exact sets agree without the proof
+    monkeypatch.setattr(exposure, "_blocked_everywhere", lambda *a: False)
+    for e in proven:
+        assert exposure._reachable(e, solid, [], R).area < 1e-10

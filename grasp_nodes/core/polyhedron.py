@@ -91,6 +91,43 @@ def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
     return tris
 
 
+def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Nearest point (..., 3) to ``p`` of the triangle with corners ``a``, ``b``, ``c``, all
+    (..., 3) broadcast together (Ericson, Real-Time Collision Detection 5.1.5); NaN in the
+    interior case of a zero-area triangle."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.sum(ab * ap, -1), np.sum(ac * ap, -1)
+    bp = p - b
+    d3, d4 = np.sum(ab * bp, -1), np.sum(ac * bp, -1)
+    cp = p - c
+    d5, d6 = np.sum(ab * cp, -1), np.sum(ac * cp, -1)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = 1.0 / (va + vb + vc)
+        v = vb * denom
+        w = vc * denom
+        q = a + ab * v[..., None] + ac * w[..., None]  # interior of the face
+        t_ab = d1 / (d1 - d3)
+        t_ac = d2 / (d2 - d6)
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    regions = [
+        ((d1 <= 0) & (d2 <= 0), a + 0 * q),
+        ((d3 >= 0) & (d4 <= d3), b + 0 * q),
+        ((d6 >= 0) & (d5 <= d6), c + 0 * q),
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[..., None]),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[..., None]),
+        ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[..., None]),
+    ]
+    done = np.zeros(q.shape[:-1], dtype=bool)
+    for mask, point in regions:
+        take = mask & ~done
+        q = np.where(take[..., None], point, q)
+        done |= take
+    return q
+
+
 @dataclass
 class Polyhedron:
     """A closed polyhedral surface.
@@ -281,37 +318,7 @@ class Polyhedron:
         if triangles is not None:
             tris = tris[triangles]
         p = np.asarray(points, dtype=float)[:, None, :]  # (N, 1, 3)
-        a, b, c = tris[None, :, 0], tris[None, :, 1], tris[None, :, 2]
-        ab, ac, ap = b - a, c - a, p - a
-        d1, d2 = np.sum(ab * ap, -1), np.sum(ac * ap, -1)
-        bp = p - b
-        d3, d4 = np.sum(ab * bp, -1), np.sum(ac * bp, -1)
-        cp = p - c
-        d5, d6 = np.sum(ab * cp, -1), np.sum(ac * cp, -1)
-        va = d3 * d6 - d5 * d4
-        vb = d5 * d2 - d1 * d6
-        vc = d1 * d4 - d3 * d2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            denom = 1.0 / (va + vb + vc)
-            v = vb * denom
-            w = vc * denom
-            q = a + ab * v[..., None] + ac * w[..., None]  # interior of the face
-            t_ab = d1 / (d1 - d3)
-            t_ac = d2 / (d2 - d6)
-            t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        regions = [
-            ((d1 <= 0) & (d2 <= 0), a + 0 * q),
-            ((d3 >= 0) & (d4 <= d3), b + 0 * q),
-            ((d6 >= 0) & (d5 <= d6), c + 0 * q),
-            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[..., None]),
-            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[..., None]),
-            ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[..., None]),
-        ]
-        done = np.zeros(q.shape[:2], dtype=bool)
-        for mask, point in regions:
-            take = mask & ~done
-            q = np.where(take[..., None], point, q)
-            done |= take
+        q = closest_on_triangles(p, tris[None, :, 0], tris[None, :, 1], tris[None, :, 2])  # (N, T, 3)
         dist = np.linalg.norm(q - p, axis=-1)  # (N, T)
         # A zero-area triangle (a sliver a mesh may carry) gives 0/0 in its interior
         # case; its edges belong to its neighbours too, so it can simply be skipped.

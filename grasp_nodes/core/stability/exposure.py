@@ -41,7 +41,7 @@ import shapely
 import shapely.errors
 from shapely.geometry import Polygon
 
-from ..polyhedron import Polyhedron, _plane_basis
+from ..polyhedron import Polyhedron, _plane_basis, closest_on_triangles
 
 GRID = 1e-7  # m: snapping grid of every 2-D boolean
 SLAB_EPS = 1e-6  # m: what lies this close in front of the patch plane counts as lying on it
@@ -583,10 +583,92 @@ def _grown_planes_section(solid: Polyhedron, face: FaceExposure, r: float, box) 
     return poly
 
 
+PROOF_SPACING = 0.25  # of r: the first grid of the cheap proof that a patch is blocked everywhere
+PROOF_MAX_POINTS = 400  # a patch needing more first grid points than this is left to the exact sets
+PROOF_LEVELS = 3  # times a cell without the margin it needs is halved
+
+
+def _blocked_everywhere(face: FaceExposure, solids: list[Polyhedron], r: float) -> bool:
+    """Whether a fingertip sphere touching ``face`` anywhere is proven to cut a surface of
+    ``solids``: sufficient, not necessary (False decides nothing).
+
+    Square cells of side s (PROOF_SPACING r at first) tile the patch's box; every point of
+    the patch lies within delta = s / sqrt(2) of the centre of a cell within delta of the
+    patch.  The distance from a fingertip centre (r above its point) to a surface changes
+    by at most the centre's move, so when each such cell centre's fingertip centre has a
+    surface within r - delta, every fingertip centre over the cell has one closer than r:
+    its sphere holds a surface point, and the exact blocked set blocks all of it.  A cell
+    whose centre has a surface within r but not within r - delta is halved (up to
+    PROOF_LEVELS times); one whose centre has none within r ends the proof.  (The patch's
+    own faces and its convex neighbours lie behind its plane, at least r from every centre:
+    they never count.)  Most patches the ranking reaches on a stepped mesh of thousands of
+    faces are such crevices: point-triangle distances instead of their blocked sets."""
+    minx, miny, maxx, maxy = face.polygon.bounds
+    s = PROOF_SPACING * r
+    nx, ny = max(1, math.ceil((maxx - minx) / s)), max(1, math.ceil((maxy - miny) / s))
+    if nx * ny > PROOF_MAX_POINTS:
+        return False
+    gx, gy = np.meshgrid(minx + s * (np.arange(nx) + 0.5), miny + s * (np.arange(ny) + 0.5))
+    cells = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    # the triangles that may come within r of a fingertip centre over the patch's box
+    corners = face.to_3d(np.array([[minx, miny], [maxx, maxy]])) + r * face.normal
+    mid, spread = corners.mean(axis=0), 0.5 * float(np.linalg.norm(corners[1] - corners[0]))
+    near = []
+    for solid in solids:
+        c, rad = solid.triangle_spheres()
+        near.append(np.flatnonzero(np.linalg.norm(c - mid, axis=1) <= spread + r + rad))
+    # the point deepest in the patch first: a reachable patch usually fails there
+    inner = np.asarray(shapely.get_coordinates(shapely.point_on_surface(face.polygon)))
+    if _nearest_surface(face, solids, near, inner, r, r - s / math.sqrt(2))[0] >= r:
+        return False
+    for level in range(PROOF_LEVELS + 1):
+        delta = s / math.sqrt(2)
+        cells = cells[shapely.dwithin(face.polygon, shapely.points(cells), delta * (1 + 1e-9))]
+        if not len(cells):
+            return True
+        if len(cells) > PROOF_MAX_POINTS:
+            return False
+        nearest = _nearest_surface(face, solids, near, cells, r, r - delta)
+        if np.any(nearest >= r) or level == PROOF_LEVELS:
+            return bool(np.all(nearest < r - delta))
+        halve = cells[nearest >= r - delta]
+        s /= 2
+        cells = (halve[:, None, :] + 0.5 * s * np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]])).reshape(-1, 2)
+    return False
+
+
+def _nearest_surface(face: FaceExposure, solids: list[Polyhedron], near: list[np.ndarray], uv: np.ndarray,
+                     r: float, enough: float) -> np.ndarray:
+    """Distance (N,) from the fingertip centre r above each patch point ``uv`` (N, 2) to the
+    nearest of the triangles ``near`` (one index array per solid) of ``solids``: exact where
+    it is at least ``enough`` and below r, some value below ``enough`` where the true one is,
+    inf where it is r or more."""
+    centres = face.to_3d(uv) + r * face.normal
+    nearest = np.full(len(uv), np.inf)
+    for solid, tri in zip(solids, near):
+        if not len(tri):
+            continue
+        c, rad = solid.triangle_spheres()
+        to_centroid = np.linalg.norm(centres[:, None] - c[tri][None], axis=2)  # (N, T): at least the distance
+        nearest = np.minimum(nearest, np.where(to_centroid.min(axis=1) < enough, to_centroid.min(axis=1), np.inf))
+        # exact distances only for the centres not yet settled, to the triangles whose
+        # bounding sphere comes within r (beyond r, decides nothing more than inf does)
+        ii, jj = np.nonzero((to_centroid - rad[tri][None] < r) & (nearest >= enough)[:, None])
+        if not len(ii):
+            continue
+        corners = solid.triangle_corners()[tri[jj]]
+        q = closest_on_triangles(centres[ii], corners[:, 0], corners[:, 1], corners[:, 2])
+        d = np.linalg.norm(q - centres[ii], axis=1)
+        np.minimum.at(nearest, ii, np.where(np.isnan(d) | (d >= r), np.inf, d))
+    return nearest
+
+
 def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron], r: float):
     """The points of ``face.polygon`` where the fingertip sphere is clear of ``others`` and
     of the target itself."""
     if face.polygon.is_empty:
+        return Polygon()
+    if _blocked_everywhere(face, [target, *others], r):
         return Polygon()
     try:
         window = face.polygon.bounds
