@@ -105,3 +105,18 @@ def test_opposition_margin_matches_a_search_over_the_sphere():
     assert np.all(ours >= sampled - 1e-9)  # no sample beats the optimum
     assert np.all(ours <= sampled + 0.01)  # and the samples come within their spacing of it
     assert ours.min() < 0.35 and ours.max() > 0.8  # (three vectors always share an open half-space)
+
+
+def test_opposition_margin_by_hand_for_coplanar_and_shared_normals():
+    """Three coplanar normals 120 degrees apart sum to zero, so min_i n_i . w <= 0 for every
+    w, and w normal to their plane gives 0: the margin is 0.  Two fingers on one face and
+    one on a face at angle t: the margin is cos(t / 2) (the bisector).  From the pairwise
+    cosines alone, as the enumeration asks it."""
+    from grasp_nodes.core.stability.synthesizer import opposition_margins, opposition_margins_gram
+
+    angles = np.radians([0.0, 120.0, 240.0])
+    star = np.stack([np.cos(angles), np.sin(angles), np.zeros(3)], axis=1)[None]
+    assert abs(opposition_margins(star)[0]) < 1e-7  # the square root of a determinant at rounding level
+    t = np.radians([30.0, 100.0, 170.0])
+    shared = opposition_margins_gram(np.ones(3), np.cos(t), np.cos(t))
+    np.testing.assert_allclose(shared, np.cos(t / 2), atol=1e-12)

@@ -84,28 +84,35 @@ class SynthesisResult:
 
 def opposition_margins(N: np.ndarray) -> np.ndarray:
     """max over unit w of min_i n_i . w for each normal triple (M, 3, 3): how far the outward
-    normals lie inside one half-space; (M,).
+    normals lie inside one half-space; (M,).  See :func:`opposition_margins_gram`."""
+    return opposition_margins_gram(np.einsum("mk,mk->m", N[:, 0], N[:, 1]), np.einsum("mk,mk->m", N[:, 0], N[:, 2]),
+                                   np.einsum("mk,mk->m", N[:, 1], N[:, 2]))
+
+
+def opposition_margins_gram(g_ab: np.ndarray, g_ac: np.ndarray, g_bc: np.ndarray) -> np.ndarray:
+    """The opposition margin (M,) of unit normal triples given by their pairwise cosines
+    (M,) each: max over unit w of min_i n_i . w.
 
     If it exceeds sin(atan mu) no forces inside the friction cones can sum to zero.  The
-    optimum of this smallest-enclosing-cap problem is equidistant from one, two or three
-    of the normals, so those candidates suffice.
+    optimum of this smallest-enclosing-cap problem is equidistant from one, two or three of
+    the normals, and each candidate's value needs only the cosines: w = n_a gives
+    min(g_ab, g_ac); the bisector of n_a and n_b gives min(1 + g_ab, g_ac + g_bc) /
+    sqrt(2 + 2 g_ab); the direction with n_i . w equal for all three (w along N^-1 1) gives
+    1 / sqrt(1' G^-1 1) = sqrt(det G / 1' adj(G) 1) for the Gram matrix G, which falls to 0
+    as the normals become coplanar (w then normal to their plane).  No 3 x 3 solves: the
+    enumeration asks this of a few hundred thousand sets per mesh.
     """
-    cands = [N[:, k] for k in range(3)]
-    for i in range(3):
-        for j in range(i + 1, 3):
-            s = N[:, i] + N[:, j]
-            n = np.linalg.norm(s, axis=1, keepdims=True)
-            cands.append(np.where(n > 1e-12, s / np.maximum(n, 1e-12), N[:, i]))
-    det = np.linalg.det(N)
-    ok = np.abs(det) > 1e-12
-    w = np.zeros((len(N), 3))
-    if ok.any():
-        w[ok] = np.linalg.solve(N[ok], np.ones((int(ok.sum()), 3, 1)))[..., 0]
-    w /= np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-12)
-    cands += [np.where(ok[:, None], w, N[:, 0]), np.where(ok[:, None], -w, N[:, 0])]
-    W = np.stack(cands, axis=1)  # (M, C, 3)
-    values = (W @ N.transpose(0, 2, 1)).min(axis=2)  # (M, C): n_i . w_c (matmul: einsum is slower here)
-    return values.max(axis=1)
+    values = [np.minimum(g_ab, g_ac), np.minimum(g_ab, g_bc), np.minimum(g_ac, g_bc)]
+    for g_ij, g_ki, g_kj in ((g_ab, g_ac, g_bc), (g_ac, g_ab, g_bc), (g_bc, g_ab, g_ac)):
+        length = np.sqrt(np.maximum(2.0 + 2.0 * g_ij, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            values.append(np.where(length > 1e-9, np.minimum(1.0 + g_ij, g_ki + g_kj) / length, -np.inf))
+    det = 1.0 + 2.0 * g_ab * g_ac * g_bc - g_ab ** 2 - g_ac ** 2 - g_bc ** 2
+    cofactors = (3.0 - g_ab ** 2 - g_ac ** 2 - g_bc ** 2
+                 + 2.0 * (g_ac * g_bc - g_ab + g_ab * g_bc - g_ac + g_ab * g_ac - g_bc))  # 1' adj(G) 1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values.append(np.where(cofactors > 1e-12, np.sqrt(np.maximum(det, 0.0) / cofactors), -np.inf))
+    return np.max(values, axis=0)
 
 
 class _PlaneFrame:
@@ -494,13 +501,12 @@ def _patch_sets(ctx: _Context, usable: np.ndarray, span: float, triples_of: np.n
     if len(pairs):
         out.append(np.stack([pairs[:, 0], pairs[:, 0], pairs[:, 1]], axis=1))
         out.append(np.stack([pairs[:, 0], pairs[:, 1], pairs[:, 1]], axis=1))
-        allowed = np.ones(U, dtype=bool) if triples_of is None else np.isin(usable, triples_of)
-        near3 = near & allowed[:, None] & allowed[None, :]
-        for a, b in pairs[allowed[pairs[:, 0]] & allowed[pairs[:, 1]]].tolist():
-            c = np.flatnonzero(near3[a] & near3[b])
-            c = c[c > b]
-            if len(c):
-                out.append(np.stack([np.full(len(c), a), np.full(len(c), b), c], axis=1))
+        allowed = np.flatnonzero(np.ones(U, dtype=bool) if triples_of is None else np.isin(usable, triples_of))
+        sub = np.triu(near[np.ix_(allowed, allowed)], 1)  # (A, A): i < j and near
+        # a < b < c, each pair near: lexicographic, as a loop over the pairs and then c would give
+        a, b, c = np.nonzero(sub[:, :, None] & sub[None, :, :] & sub[:, None, :])
+        if len(a):
+            out.append(allowed[np.stack([a, b, c], axis=1)])
     if not out:
         return np.zeros((0, 3), dtype=int)
     return usable[np.concatenate(out)]
@@ -601,23 +607,17 @@ class _SetQueue:
 
     def _push(self, sets: np.ndarray, mult: np.ndarray) -> None:
         ctx = self.ctx
-        N = ctx.normals[sets]
         friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
-        # The mean normal's direction is one w of the cap problem: where every normal lies
-        # past the friction angle from it the set cannot oppose, and most sets of a mesh's
-        # patches (neighbours facing one way) are decided so without the exact margin.
-        mean = N.sum(axis=1)
-        mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-12)
-        opposed = np.einsum("sik,sk->si", N, mean).min(axis=1) < friction_sine
-        if opposed.any():
-            opposed[opposed] = opposition_margins(N[opposed]) < friction_sine[opposed]
+        n = ctx.normals
+        g_ab, g_ac, g_bc = (np.einsum("sk,sk->s", n[sets[:, i]], n[sets[:, j]]) for i, j in ((0, 1), (0, 2), (1, 2)))
+        opposed = opposition_margins_gram(g_ab, g_ac, g_bc) < friction_sine
         self.n_mult += int(mult.sum())
         n_refused = int(mult[~opposed].sum())
         self._refused = n_refused
         if n_refused:
             self.result.weeded[OPPOSE_KEY] = self.result.weeded.get(OPPOSE_KEY, 0) + n_refused
-        sets, N = sets[opposed], N[opposed]
-        preferred = _preferred_sets(N, self.cfg)
+        sets = sets[opposed]
+        preferred = _preferred_sets(ctx.normals[sets], self.cfg)
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
         order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
