@@ -610,13 +610,18 @@ def _blocked_everywhere(face: FaceExposure, solids: list[Polyhedron], r: float) 
         return False
     gx, gy = np.meshgrid(minx + s * (np.arange(nx) + 0.5), miny + s * (np.arange(ny) + 0.5))
     cells = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    # the triangles that may come within r of a fingertip centre over the patch's box
+    # the triangles that may come within r of a fingertip centre over the patch's box: in
+    # the slab 0 < height < 2r in front of it, and near its box
     corners = face.to_3d(np.array([[minx, miny], [maxx, maxy]])) + r * face.normal
     mid, spread = corners.mean(axis=0), 0.5 * float(np.linalg.norm(corners[1] - corners[0]))
     near = []
     for solid in solids:
         c, rad = solid.triangle_spheres()
-        near.append(np.flatnonzero(np.linalg.norm(c - mid, axis=1) <= spread + r + rad))
+        H = solid.triangle_corners() @ face.normal - face.offset
+        near.append(np.flatnonzero((np.linalg.norm(c - mid, axis=1) <= spread + r + rad)
+                                   & (H.max(axis=1) > 0.0) & (H.min(axis=1) < 2 * r)))
+    if not any(len(n) for n in near):
+        return False
     # the point deepest in the patch first: a reachable patch usually fails there
     inner = np.asarray(shapely.get_coordinates(shapely.point_on_surface(face.polygon)))
     if _nearest_surface(face, solids, near, inner, r, r - s / math.sqrt(2))[0] >= r:
