@@ -111,8 +111,9 @@ class CollisionChecker:
         self._self_pairs = self._self_collision_pairs()
         self.self_pair_joints = robot.joints_between([self.prim_links[i] for i in self._self_pairs[:, 0]],
                                                      [self.prim_links[j] for j in self._self_pairs[:, 1]])
+        self._obj_hulls = [solid_hull_planes(o.solid) for o in scene.objects]
         self.certificate = FreeCertificate([(p.kind, p.dims) for p in prims], [o.solid.vertices for o in scene.objects],
-                                           self._self_pairs, [solid_hull_planes(o.solid) for o in scene.objects])
+                                           self._self_pairs, self._obj_hulls)
 
     def _self_collision_pairs(self) -> np.ndarray:
         """Primitive index pairs (K, 2) checked for self-collision.
@@ -209,7 +210,7 @@ class CollisionChecker:
             # FCL's normal points from the first object (the link) to the second.
             return [Contact(link, oid, np.array(c.pos), -np.array(c.normal), float(abs(c.penetration_depth)))
                     for c in res.contacts]
-        if not self._obj_solid[k]:
+        if self._may_swallow(k, T_prim[:3, 3]):
             centre = T_prim[:3, 3]
             solid = self.scene.objects[k].solid
             if solid.contains(centre[None])[0]:
@@ -220,6 +221,17 @@ class CollisionChecker:
                 out_dir = (nearest[0] - centre) / max(dist[0], 1e-12)
                 return [Contact(link, oid, centre.copy(), out_dir, float(dist[0]))]
         return []
+
+    def _may_swallow(self, k: int, centre: np.ndarray) -> bool:
+        """Whether a primitive centred at ``centre`` (3,) that FCL finds clear of object k's
+        surface may still lie inside it whole: only a non-convex object's mesh (FCL's is a
+        surface) can, and only with the centre in its box and its convex hull (the winding
+        number over every triangle is what the push-out paid for at each step of each link
+        near the object)."""
+        if self._obj_solid[k] or not (np.all(centre >= self._obj_lo[k]) and np.all(centre <= self._obj_hi[k])):
+            return False
+        normals, offsets = self._obj_hulls[k]
+        return bool(np.all(normals @ centre <= offsets + 1e-9))
 
     def _self_contacts(self, T_prims: np.ndarray) -> list[Contact]:
         pairs = self._self_pairs
@@ -251,7 +263,7 @@ class CollisionChecker:
             hit, _ = self._collide(int(i), T_prims[i], self._obj[k], False)
             if hit:
                 return True
-            if not self._obj_solid[k] and self.scene.objects[k].solid.contains(T_prims[i][None, :3, 3])[0]:
+            if self._may_swallow(k, T_prims[i][:3, 3]) and self.scene.objects[k].solid.contains(T_prims[i][None, :3, 3])[0]:
                 return True
         if include_self and self._self_contacts(T_prims):
             return True

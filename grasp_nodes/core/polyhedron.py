@@ -297,14 +297,17 @@ class Polyhedron:
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Whether each of ``points`` (N, 3) lies inside the solid (generalised winding number)."""
         tris = self.triangle_corners()  # (T, 3, 3)
-        a = tris[None, :, 0, :] - points[:, None, :]
-        b = tris[None, :, 1, :] - points[:, None, :]
-        c = tris[None, :, 2, :] - points[:, None, :]
-        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
-        det = np.einsum("ntk,ntk->nt", a, np.cross(b, c))
-        den = la * lb * lc + np.einsum("ntk,ntk->nt", a, b) * lc + np.einsum("ntk,ntk->nt", b, c) * la \
-            + np.einsum("ntk,ntk->nt", c, a) * lb
-        winding = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
+        # corners relative to each point, one (N, T) array per coordinate: the triple product
+        # and the dot products written out (np.cross and einsum cost a third more here)
+        ax, ay, az = (tris[None, :, 0, k] - points[:, None, k] for k in range(3))
+        bx, by, bz = (tris[None, :, 1, k] - points[:, None, k] for k in range(3))
+        cx, cy, cz = (tris[None, :, 2, k] - points[:, None, k] for k in range(3))
+        la, lb, lc = np.sqrt(ax * ax + ay * ay + az * az), np.sqrt(bx * bx + by * by + bz * bz), \
+            np.sqrt(cx * cx + cy * cy + cz * cz)
+        det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+        den = la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (bx * cx + by * cy + bz * cz) * la \
+            + (cx * ax + cy * ay + cz * az) * lb
+        winding = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)  # solid angles (Van Oosterom and Strackee)
         return winding > 0.5
 
     def closest_points(self, points: np.ndarray, triangles=None) -> tuple[np.ndarray, np.ndarray]:
