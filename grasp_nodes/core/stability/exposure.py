@@ -23,7 +23,9 @@ concave neighbours rising in front do.  Each convex section is bounded by its su
 lines in 32 directions (the boundary sampled at 9 heights per edge plus the height r),
 so a blocked set is exact to within 0.5 % of r outwards (conservative) on planar faces.
 A convex face grown by the ball is convex too, so the sections of its triangles (and of
-the pieces they are cut into) are replaced by their hull, one polygon per face.
+the pieces they are cut into) are replaced by their hull, one polygon per face.  Before
+any of this, a patch proven blocked at every point by point-triangle distances on a grid
+(:func:`_blocked_everywhere`, a crevice) is unreachable without its blocked sets.
 
 Every geometry is made valid first and every result lies on a grid of GRID (0.1 um), so
 GEOS topology errors cannot arise from nearly coincident edges: the blocked pieces are
@@ -707,7 +709,7 @@ def union_of_polygons(geoms: np.ndarray):
     """The union, on the grid, of the polygons among the valid shapely geometries ``geoms``
     (M,): the points and lines that repair and clipping leave beside a piece's polygon
     block nothing, and an overlay given them with polygons fails ("mixed-dimension"; once
-    caught below as a failure, it made a prism's end face unreachable)."""
+    caught by :func:`_reachable`'s handler, it made a prism's end face unreachable)."""
     parts = shapely.get_parts(geoms)
     parts = parts[shapely.get_type_id(parts) == shapely.GeometryType.POLYGON]
     try:
