@@ -726,3 +726,25 @@ def test_patches_proven_blocked_are_blocked_at_every_point(monkeypatch):
     monkeypatch.setattr(exposure, "_blocked_everywhere", lambda *a: False)
     for e in proven:
         assert exposure._reachable(e, solid, [], R).area < 1e-10
+
+
+def test_a_patch_whose_geometry_fails_is_unreachable_and_counted(robot, monkeypatch):
+    """Should GEOS fail on a patch's blocked set, the patch is taken as unreachable (never
+    guessed at), the search goes on, and the result counts such patches by name."""
+    import shapely
+
+    from grasp_nodes.core.files import DEFAULT_SCENE
+    from grasp_nodes.core.stability import exposure
+    from grasp_nodes.core.stability.synthesizer import GEOMETRY_FAILED
+
+    def fails(geoms):
+        raise shapely.errors.GEOSException("TopologyException: side location conflict")
+
+    monkeypatch.setattr(exposure, "union_of_polygons", fails)
+    scene = load_scene(DEFAULT_SCENE, robot.lower, robot.upper)  # fresh: no patches cached
+    result = synthesize(scene, "block_a", R)
+    failed = [e for e in result.exposures if e.geometry_failed]
+    assert failed and result.weeded[GEOMETRY_FAILED] == len(failed)
+    assert all(e.exposed.is_empty for e in failed)
+    # the block's faces beside the table are blocked by it; those the union never reached stay whole
+    assert any(not e.geometry_failed and e.exposed_area > 0 for e in result.exposures if e._exposed is not None)

@@ -75,6 +75,7 @@ class FaceExposure:
     spread: float = 0.0
     _blockers: tuple | None = field(default=None, repr=False)  # (target, others, r) to compute it from
     rim: bool = False  # a rim patch: a strip along a convex edge between two patches (see rim_patches)
+    geometry_failed: bool = False  # GEOS could not work out its blocked set: taken as unreachable
 
     @property
     def exposed(self):
@@ -701,7 +702,9 @@ def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron],
         return shapely.difference(face.polygon, union_of_polygons(clipped), grid_size=GRID)
     except shapely.errors.GEOSException:
         # Snapping and repair make this unreachable in practice; if GEOS still fails,
-        # the patch is treated as unreachable rather than guessed at.
+        # the patch is treated as unreachable rather than guessed at, and the result
+        # says how many were (a swallowed failure once hid a bug for a day).
+        face.geometry_failed = True
         return Polygon()
 
 

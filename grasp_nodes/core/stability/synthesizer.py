@@ -397,6 +397,7 @@ NO_PLANE_CUTS = "no grasp plane cuts all three faces with contact segments"
 PATCH_BULGES = "the patch bulges too far from its plane at a contact"
 SETTLED_SINKS = "a settled fingertip sphere sinks into the target or touches another object"
 NO_SURFACE = "a fingertip found no surface to settle on"
+GEOMETRY_FAILED = "patches whose blocked set the 2-D geometry could not work out (taken as unreachable)"
 SOLVE_REFUSALS = (TIPS_OVERLAP, NO_PLANE_CUTS, PATCH_BULGES, SETTLED_SINKS, NO_SURFACE)
 
 
@@ -714,6 +715,9 @@ class _SetQueue:
     def account(self) -> None:
         """Put the counts of what was weeded, and what was never examined, into the result."""
         w = self.result.weeded
+        failed = sum(e.geometry_failed for e in self.ctx.exposures)
+        if failed:
+            w[GEOMETRY_FAILED] = failed
         if self.given:
             self.result.mappings_considered += self.n_mult
             return
