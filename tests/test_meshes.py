@@ -655,7 +655,7 @@ def test_a_step_blocks_what_its_distance_says_with_walls_as_one_piece(tmp_path, 
     hulls = lower_top()
     check(hulls)
     # every face taken piece by piece: the hulls block at least what their pieces do
-    monkeypatch.setattr(Polyhedron, "convex_faces", lambda self, tol=1e-9: np.zeros(len(self.faces), dtype=bool))
+    monkeypatch.setattr(Polyhedron, "convex_faces", lambda self: np.zeros(len(self.faces), dtype=bool))
     pieces = lower_top()
     check(pieces)
     assert shapely.difference(hulls.exposed, pieces.exposed, grid_size=GRID).area < 1e-12

@@ -210,8 +210,8 @@ class CollisionChecker:
             # FCL's normal points from the first object (the link) to the second.
             return [Contact(link, oid, np.array(c.pos), -np.array(c.normal), float(abs(c.penetration_depth)))
                     for c in res.contacts]
-        if self._may_swallow(k, T_prim[:3, 3]):
-            centre = T_prim[:3, 3]
+        centre = T_prim[:3, 3]
+        if self._may_swallow(k, centre):
             solid = self.scene.objects[k].solid
             if solid.contains(centre[None])[0]:
                 # Swallowed whole by a non-convex solid (FCL's mesh is only a surface):

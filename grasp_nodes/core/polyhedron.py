@@ -257,9 +257,10 @@ class Polyhedron:
             self.__dict__["_triangle_faces"] = cached
         return cached
 
-    def convex_faces(self, tol: float = 1e-9) -> np.ndarray:
+    def convex_faces(self) -> np.ndarray:
         """Whether each face (F,) is a convex polygon: every corner turns the way of the
-        face's normal (a straight corner, a T-junction, counts as convex); computed once."""
+        face's normal, to 1e-9 of its squared extent (a straight corner, a T-junction,
+        counts as convex); computed once."""
         cached = self.__dict__.get("_convex_faces")
         if cached is None:
             out = []
@@ -267,7 +268,7 @@ class Polyhedron:
                 P = self.vertices[f]
                 turn = np.cross(P - np.roll(P, 1, axis=0), np.roll(P, -1, axis=0) - P) @ n  # (k,) m^2
                 scale = float(np.ptp(P, axis=0).max()) ** 2
-                out.append(bool(turn.min() >= -tol * scale))
+                out.append(bool(turn.min() >= -1e-9 * scale))
             cached = np.array(out, dtype=bool)
             self.__dict__["_convex_faces"] = cached
         return cached

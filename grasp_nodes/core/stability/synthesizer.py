@@ -608,17 +608,16 @@ class _SetQueue:
 
     def _push(self, sets: np.ndarray, mult: np.ndarray) -> None:
         ctx = self.ctx
+        N = ctx.normals[sets]
         friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
-        n = ctx.normals
-        g_ab, g_ac, g_bc = (np.einsum("sk,sk->s", n[sets[:, i]], n[sets[:, j]]) for i, j in ((0, 1), (0, 2), (1, 2)))
-        opposed = opposition_margins_gram(g_ab, g_ac, g_bc) < friction_sine
+        opposed = opposition_margins(N) < friction_sine
         self.n_mult += int(mult.sum())
         n_refused = int(mult[~opposed].sum())
         self._refused = n_refused
         if n_refused:
             self.result.weeded[OPPOSE_KEY] = self.result.weeded.get(OPPOSE_KEY, 0) + n_refused
-        sets = sets[opposed]
-        preferred = _preferred_sets(ctx.normals[sets], self.cfg)
+        sets, N = sets[opposed], N[opposed]
+        preferred = _preferred_sets(N, self.cfg)
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
         order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
