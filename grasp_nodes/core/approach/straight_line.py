@@ -151,68 +151,79 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     extension = float(np.max(np.linalg.norm(final_local - knuckles2, axis=1)))
     tracked = [robot.link_index[f"{f}_fingertip"] for f in FINGERS] + [robot.link_index["palm"]]
 
+    def place(k: int, steps: int, q_ref: np.ndarray):
+        """Approach step k of ``steps``: (q (15,), fingertip and palm transforms (4, 4, 4) in
+        the world, how far each finger opened (3,), push-out iterations), or the Rejection."""
+        s = k / steps  # fraction of the way to the contacts
+        mm = f"{(1 - s) * cfg.distance * 1000:.0f} mm"  # how far before the contact
+        tips = goal_tips + (1 - s) * offset_palm  # eq. 4.1: constant velocity towards the contacts
+        opened = np.zeros(3)
+        if k < steps:
+            clearance = robot.fingertip_radius + cfg.envelope * (1 - s)
+            for i in range(3):
+                o = open_around(solid, tips[i], outward[i], clearance, limit=hand.reach)
+                if o is None:
+                    return _rejected(ResultCode.FINGER_CANNOT_OPEN, f"the {FINGERS[i]} finger cannot open wide "
+                                     f"enough to pass the target ({mm} before the contact)")
+                opened[i] = o
+                tips[i] = tips[i] + o * outward[i]
+        # Wrist point: on the line from the goal wrist point towards the start's, fully extended.
+        q_step, _lam = _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
+                                   q_ref, (1 - s) * w_len, knuckles2, extension)
+        if q_step is None:
+            return _rejected(ResultCode.APPROACH_NO_IK, f"no IK for the hand {mm} before the contact")
+        n_push = 0
+        if checker.contacts(q_step, target=object_id):
+            res = push_out(robot, checker, q_step, tips, object_id, cfg.push)
+            n_push = res.iterations
+            if not res.free:
+                return _rejected(ResultCode.APPROACH_COLLIDES, f"{mm} before the contact: {res.why_not_free()}")
+            q_step = res.q
+        if k < steps and checker.fingertip_contacts(q_step, object_id):
+            return _rejected(ResultCode.APPROACH_TOUCHES, f"a fingertip touches the target {mm} before its contact")
+        return q_step, T_wb @ robot.fk(q_step)[tracked], opened, n_push
+
     def build(steps: int, final: bool):
         """The approach at ``steps`` steps, each segment checked as soon as it is made; None
         when a coarse build (not ``final``) should give way to a finer one: a fingertip or
         the wrist moved more than two steps' length between constructed points, or a
-        segment failed its check (the finer steps bend round the envelope more closely)."""
-        palms, tips_log, openings, pushes, remaining = [], [], [], [], []
-        dense: list[np.ndarray] = []
-        q_prev, last_points = None, None
-        for k in range(steps + 1):
-            s = k / steps  # fraction of the way to the contacts
-            tips = goal_tips + (1 - s) * offset_palm  # eq. 4.1: constant velocity towards the contacts
-            opened = np.zeros(3)
+        segment failed its check (the finer steps bend round the envelope more closely).
+
+        The steps are made from the contacts outwards, each IK seeded by the step nearer the
+        grasp: where the fingers close round the target is where approaches fail, and there
+        a failure costs a few steps instead of the whole approach."""
+        placed: list = [None] * (steps + 1)
+        segments: list = [None] * steps
+        q_ref = final_state
+        for k in range(steps, -1, -1):
+            step = place(k, steps, q_ref)
+            if isinstance(step, Rejection):
+                return step
+            placed[k] = step
             if k < steps:
-                clearance = robot.fingertip_radius + cfg.envelope * (1 - s)
-                for i in range(3):
-                    o = open_around(solid, tips[i], outward[i], clearance, limit=hand.reach)
-                    if o is None:
-                        return _rejected(ResultCode.FINGER_CANNOT_OPEN,
-                                         f"the {FINGERS[i]} finger cannot open wide enough to pass the target "
-                                         f"({(1 - s) * cfg.distance * 1000:.0f} mm before the contact)")
-                    opened[i] = o
-                    tips[i] = tips[i] + o * outward[i]
-            # Wrist point: on the line from the goal wrist point towards the start's, fully extended.
-            q_step, lam = _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
-                                      q_prev if q_prev is not None else final_state, (1 - s) * w_len, knuckles2, extension)
-            if q_step is None:
-                return _rejected(ResultCode.APPROACH_NO_IK, f"no IK for the hand {(1 - s) * cfg.distance * 1000:.0f} mm before the contact")
-            n_push = 0
-            if checker.contacts(q_step, target=object_id):
-                res = push_out(robot, checker, q_step, tips, object_id, cfg.push)
-                n_push = res.iterations
-                if not res.free:
-                    return _rejected(ResultCode.APPROACH_COLLIDES,
-                                     f"{(1 - s) * cfg.distance * 1000:.0f} mm before the contact: {res.why_not_free()}")
-                q_step = res.q
-            if k < steps and checker.fingertip_contacts(q_step, object_id):
-                return _rejected(ResultCode.APPROACH_TOUCHES,
-                                 f"a fingertip touches the target {(1 - s) * cfg.distance * 1000:.0f} mm before its contact")
-            T_tracked = T_wb @ robot.fk(q_step)[tracked]  # (4, 4, 4) fingertips and palm
-            points = T_tracked[:, :3, 3]
-            if q_prev is not None and last_points is not None:
-                if not final and np.linalg.norm(points - last_points, axis=1).max() > 2 * cfg.step:
+                q_next, T_next = placed[k + 1][0], placed[k + 1][1]
+                if not final and np.linalg.norm(step[1][:, :3, 3] - T_next[:, :3, 3], axis=1).max() > 2 * cfg.step:
                     return None
                 # The last step is the grasp itself.
-                seg = densify_segment(robot, checker, object_id, q_prev, final_state if k == steps else q_step, cfg.step)
+                seg = densify_segment(robot, checker, object_id, step[0], final_state if k + 1 == steps else q_next,
+                                      cfg.step)
                 if isinstance(seg, Rejection):
                     return None if not final else seg
-                dense.extend(seg)
-            else:
-                dense.append(q_step)
-            last_points = points
-            palms.append(T_tracked[3])
-            tips_log.append(points[:3])
-            openings.append(opened)
-            pushes.append(n_push)
-            remaining.append((1 - s) * cfg.distance)
-            q_prev = q_step
-        return np.array(dense), palms, tips_log, openings, pushes, remaining
+                segments[k] = seg
+            q_ref = step[0]
+        dense = [placed[0][0]] + [q for seg in segments for q in seg]
+        remaining = [(1 - k / steps) * cfg.distance for k in range(steps + 1)]
+        return (np.array(dense), [p[1][3] for p in placed], [p[1][:3, :3, 3] for p in placed], [p[2] for p in placed],
+                [p[3] for p in placed], remaining)
 
     # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
     # moves more than two steps' length between constructed points (the checked
     # interpolation covers the rest).
+    # The far end first, seeded by the grasp as the steps nearer it will be: an arm that
+    # cannot reach the start fails at once.
+    far_end = place(0, steps, final_state)
+    if isinstance(far_end, Rejection):
+        return far_end
     built = build(steps, final=False)
     if built is None:
         built = build(2 * steps, final=True)
