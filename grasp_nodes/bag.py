@@ -1,7 +1,7 @@
 """Recording plans to rosbag2-compatible MCAP files (layer: ROS).
 
-Profile ros2, ros2msg schemas with their dependencies, CDR messages (rclpy's own
-serialiser), statistics, and each channel's ``offered_qos_profiles`` so a replay keeps
+Profile ros2, ros2msg schemas with their dependencies, CDR messages (``cdr.serialize``:
+rclpy's bytes without loading rclpy), statistics, and each channel's ``offered_qos_profiles`` so a replay keeps
 the recorded QoS.  A bag is written under a temporary name and renamed when complete:
 a crash never leaves a truncated file under the final name.
 """
@@ -14,9 +14,9 @@ import time
 from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
-from rclpy.serialization import serialize_message
 
 from . import interfaces as ifc
+from .cdr import serialize
 
 BUILTIN = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
            "int64", "uint64", "string", "wstring"}
@@ -115,7 +115,7 @@ class BagRecorder:
 
     def write(self, topic: ifc.Topic, msg, stamp_ns: int | None = None) -> None:
         t = time.time_ns() if stamp_ns is None else stamp_ns
-        self._writer.add_message(self._channel(topic), log_time=t, data=serialize_message(msg), publish_time=t)
+        self._writer.add_message(self._channel(topic), log_time=t, data=serialize(msg), publish_time=t)
 
     def close(self) -> Path:
         self._writer.finish()
