@@ -195,3 +195,30 @@ def test_a_finger_flipping_its_elbow_between_steps_is_checked_on_the_way(robot):
     assert checker.contacts((q_a + q_b) / 2)  # the link passes through the post halfway
     out = densify_segment(robot, checker, "target", q_a, q_b, 0.005)
     assert isinstance(out, Rejection) and out.code == ResultCode.APPROACH_COLLIDES and "post" in out.reason
+
+
+def test_a_failure_at_the_contacts_costs_a_few_steps(robot, default_scene, monkeypatch):
+    """Approaches fail where the fingers close round the target, so the steps are made from
+    the contacts outwards: the first segment checked is the one into the grasp, and when it
+    fails the approach is refused after the far end and two steps per build (coarse, then
+    fine) are placed (the whole builds place 30 and 59 on this grasp)."""
+    import grasp_nodes.core.approach.straight_line as sl
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.pipeline import plan_grasp
+
+    checker = CollisionChecker(robot, default_scene)
+    plan = plan_grasp(robot, default_scene, load_or_build(robot, REPO / "build" / "cache"), "block_a", checker=checker)
+    assert plan.ok
+    placed, ends = [], []
+    real_place = sl._place_hand
+    monkeypatch.setattr(sl, "_place_hand", lambda *a: (placed.append(1), real_place(*a))[1])
+
+    def failing(robot_, checker_, object_id, a, b, resolution):
+        ends.append(b)
+        return Rejection("approach", ResultCode.APPROACH_COLLIDES, "a point between approach steps collides (test)")
+
+    monkeypatch.setattr(sl, "densify_segment", failing)
+    out = plan_approach(robot, default_scene, checker, "block_a", plan.final_state, plan.candidate)
+    assert isinstance(out, Rejection) and out.code == ResultCode.APPROACH_COLLIDES
+    assert len(ends) == 2 and all(np.array_equal(b, plan.final_state) for b in ends)  # coarse, then fine: into the grasp
+    assert len(placed) == 1 + 2 + 2
