@@ -225,3 +225,22 @@ def test_closest_points_match_the_analytic_box_distance(rng):
     truth = np.where(np.all(np.abs(pts) <= half, axis=1), inside, outside)
     assert np.allclose(dist, truth, atol=1e-12)
     assert np.array_equal(box.contains(pts), np.all(np.abs(pts) < half, axis=1))
+
+
+def test_convexity_against_trimesh_on_dented_spheres(rng):
+    """Polyhedron.is_convex tests the face planes a block at a time and stops at the first
+    vertex outside one: the same answer as trimesh's on a 1280-face sphere (convex) and on
+    the same sphere with one vertex pushed in, among them vertices whose faces all lie past
+    the first block of planes (only those planes have vertices outside them)."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    poly = Polyhedron.from_triangles(sphere.vertices, sphere.faces)
+    assert poly.is_convex() and sphere.is_convex
+    first_face = np.array([min(f for f, face in enumerate(poly.faces) if v in face) for v in range(len(poly.vertices))])
+    late = np.flatnonzero(first_face >= 512)
+    assert len(late) > 10
+    for v in list(rng.choice(len(sphere.vertices), size=4, replace=False)) + list(rng.choice(late, size=4, replace=False)):
+        dented = sphere.copy()
+        dented.vertices[v] *= 0.9
+        assert not Polyhedron.from_triangles(dented.vertices, dented.faces).is_convex() and not dented.is_convex, v

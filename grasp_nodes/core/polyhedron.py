@@ -215,12 +215,20 @@ class Polyhedron:
 
     def is_convex(self, tol: float = 1e-9) -> bool:
         """Whether every vertex lies on the inner side of every face plane; computed once per
-        tolerance (V x F work: 20 ms on a 2000-face mesh, asked at every approach step)."""
+        tolerance (V x F work for a convex solid, asked at every approach step)."""
         cache = self.__dict__.setdefault("_is_convex", {})
         if tol not in cache:
-            dist = self.vertices @ self.normals.T - self.offsets  # (V, F)
             scale = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
-            cache[tol] = bool(dist.max() <= tol * scale + 1e-12)
+            limit = tol * scale + 1e-12
+            # Face planes a block at a time: a non-convex mesh shows a vertex outside one of
+            # the first few (the whole (V, F) product of a 9000-face scan took 2 s and 300 MB).
+            convex = True
+            for start in range(0, len(self.normals), 256):
+                dist = self.vertices @ self.normals[start:start + 256].T - self.offsets[start:start + 256]
+                if dist.max() > limit:
+                    convex = False
+                    break
+            cache[tol] = convex
         return cache[tol]
 
     def face_triangles(self) -> list[np.ndarray]:
