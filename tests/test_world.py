@@ -244,3 +244,29 @@ def test_convexity_against_trimesh_on_dented_spheres(rng):
         dented = sphere.copy()
         dented.vertices[v] *= 0.9
         assert not Polyhedron.from_triangles(dented.vertices, dented.faces).is_convex() and not dented.is_convex, v
+
+
+def test_inside_and_nearest_a_block_of_points_at_a_time(rng, monkeypatch):
+    """contains and closest_points take the points a block at a time on a big mesh (bounded
+    memory): with blocks of a few points the answers are the one-block answers, and trimesh
+    (an independent implementation) agrees with them."""
+    import trimesh
+
+    import grasp_nodes.core.polyhedron as polyhedron
+
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)  # not convex
+    poly = Polyhedron.from_triangles(mesh.vertices, mesh.faces)
+    pts = rng.uniform(-0.04, 0.04, size=(500, 3))
+    inside, (near, dist) = poly.contains(pts), poly.closest_points(pts)
+    monkeypatch.setattr(polyhedron, "PAIRS_PER_BLOCK", 7 * len(poly.triangle_corners()))  # blocks of 7 points
+    assert np.array_equal(poly.contains(pts), inside)
+    near_b, dist_b = poly.closest_points(pts)
+    assert np.array_equal(near_b, near) and np.array_equal(dist_b, dist)
+    assert np.array_equal(inside, mesh.contains(pts))
+    # trimesh's point-triangle distance over every triangle (its proximity query prunes
+    # candidates and came out 0.7 um long on one point here)
+    tri = mesh.triangles
+    their = [np.linalg.norm(trimesh.triangles.closest_point(tri, np.repeat(p[None], len(tri), 0)) - p, axis=1).min()
+             for p in pts[::5]]
+    assert np.allclose(dist[::5], their, atol=1e-12)

@@ -91,6 +91,16 @@ def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
     return tris
 
 
+# Point-triangle pairs worked out at once by contains and closest_points: a block of points
+# at a time, so that a scan of 100 000 triangles asked about a thousand points does not
+# make (N, T, 3) temporaries of gigabytes (each pair costs about 30 doubles of them).
+PAIRS_PER_BLOCK = 2_000_000
+
+
+def _points_per_block(n_triangles: int) -> int:
+    return max(1, PAIRS_PER_BLOCK // max(n_triangles, 1))
+
+
 def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Nearest point (..., 3) to ``p`` of the triangle with corners ``a``, ``b``, ``c``, all
     (..., 3) broadcast together (Ericson, Real-Time Collision Detection 5.1.5); NaN in the
@@ -306,6 +316,10 @@ class Polyhedron:
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Whether each of ``points`` (N, 3) lies inside the solid (generalised winding number)."""
         tris = self.triangle_corners()  # (T, 3, 3)
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        step = _points_per_block(len(tris))
+        if len(points) > step:
+            return np.concatenate([self.contains(points[i:i + step]) for i in range(0, len(points), step)])
         # corners relative to each point, one (N, T) array per coordinate: the triple product
         # and the dot products written out (np.cross and einsum cost a third more here)
         ax, ay, az = (tris[None, :, 0, k] - points[:, None, k] for k in range(3))
@@ -329,7 +343,12 @@ class Polyhedron:
         tris = self.triangle_corners()
         if triangles is not None:
             tris = tris[triangles]
-        p = np.asarray(points, dtype=float)[:, None, :]  # (N, 1, 3)
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        step = _points_per_block(len(tris))
+        if len(points) > step:
+            parts = [self.closest_points(points[i:i + step], triangles) for i in range(0, len(points), step)]
+            return np.concatenate([q for q, _ in parts]), np.concatenate([d for _, d in parts])
+        p = points[:, None, :]  # (N, 1, 3)
         q = closest_on_triangles(p, tris[None, :, 0], tris[None, :, 1], tris[None, :, 2])  # (N, T, 3)
         dist = np.linalg.norm(q - p, axis=-1)  # (N, T)
         # A zero-area triangle (a sliver a mesh may carry) gives 0/0 in its interior
