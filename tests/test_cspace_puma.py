@@ -87,3 +87,50 @@ def test_path_errors_say_which(robot, cmap, default_scene):
     with pytest.raises(PathError) as e:
         plan_arm_path(robot, default_scene, cmap, checker, q0, beyond)
     assert e.value.which == "unreachable"
+
+
+def test_occupancy_of_a_non_convex_mesh_with_the_base_moved(robot, cmap, tmp_path):
+    """Voxels (5.1) whose centre lies in a non-convex mesh grown by half a voxel diagonal,
+    with the robot's base moved and turned: the voxel centres, put into the world by hand,
+    against trimesh's inside test and its distance to every triangle."""
+    import math
+
+    import trimesh
+
+    outline = [(0, 0), (0.12, 0), (0.12, 0.04), (0.04, 0.04), (0.04, 0.12), (0, 0.12)]  # an L, 12 cm
+    ell = trimesh.creation.extrude_polygon(trimesh.path.polygons.Polygon(outline), 0.06)
+    (tmp_path / "ell.stl").write_bytes(trimesh.exchange.stl.export_stl(ell))
+    yaw, base = 0.4, np.array([0.1, -0.2, 0.05])
+    (tmp_path / "s.yaml").write_text(f"""
+name: moved
+friction: 0.5
+robot:
+  base: {{xyz: [{base[0]}, {base[1]}, {base[2]}], rpy: [0, 0, {yaw}]}}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: ell
+    shape: mesh
+    file: ell.stl
+    pose: {{xyz: [0.55, 0.1, 0.3], rpy: [0, 0, 0.7]}}
+""")
+    scene = load_scene(tmp_path / "s.yaml", robot.lower, robot.upper)
+    assert not scene.object("ell").solid.is_convex()
+    occ = cmap.occupancy(scene)
+    n = cmap.spec.voxels
+    idx = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    centres_base = cmap.origin + (idx + 0.5) * cmap.voxel
+    c, s = math.cos(yaw), math.sin(yaw)
+    centres_world = centres_base @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T + base
+    world_ell = ell.copy()
+    world_ell.apply_transform(scene.object("ell").T_world_object)
+    h = cmap.voxel * math.sqrt(3) / 2
+    lo, hi = world_ell.bounds
+    near = np.all((centres_world >= lo - h) & (centres_world <= hi + h), axis=1)
+    assert not occ.ravel()[~near].any()
+    pts = centres_world[near]
+    tri = world_ell.triangles
+    dist = np.array([np.linalg.norm(trimesh.triangles.closest_point(tri, np.repeat(p[None], len(tri), 0)) - p, axis=1).min()
+                     for p in pts])
+    truth = world_ell.contains(pts) | (dist <= h)
+    assert truth.sum() >= 8
+    assert np.array_equal(occ.ravel()[near], truth)
