@@ -74,6 +74,38 @@ def test_open_around_by_hand():
     assert open_around(box, tip, np.array([0.0, 1.0, 0.0]), clearance=0.02, limit=0.01) is None
 
 
+def test_open_around_a_non_convex_solid_with_its_hull(rng):
+    """On a non-convex solid a tip at least the clearance outside a hull plane is outside
+    without the per-triangle tests: the openings are those without the hull, and trimesh
+    puts each opened tip outside the grown solid and a micrometre less open inside it."""
+    import trimesh
+
+    from grasp_nodes.core.certify import hull_planes
+
+    bar = trimesh.creation.box(extents=[0.1, 0.04, 0.04], transform=transform(np.eye(3), [0.05, 0, 0.02]))
+    post = trimesh.creation.box(extents=[0.02, 0.07, 0.07], transform=transform(np.eye(3), [0.01, 0.015, 0.035]))
+    m = trimesh.boolean.union([bar, post])
+    ell = Polyhedron.from_triangles(m.vertices, m.faces)
+    assert not ell.is_convex()
+    hull = hull_planes(ell.vertices)
+    opened = 0
+    for _ in range(60):
+        tip = rng.uniform([-0.02, -0.04, -0.02], [0.12, 0.08, 0.09])
+        outward = rng.normal(size=3)
+        outward /= np.linalg.norm(outward)
+        a = open_around(ell, tip, outward, 0.015, limit=0.15)
+        assert a == open_around(ell, tip, outward, 0.015, limit=0.15, hull=hull)
+        if a:
+            opened += 1
+            for o, outside in ((a, True), (a - 1e-6, False)):
+                p = tip + o * outward
+                # trimesh's distance to every triangle (its pruned query can come out long)
+                d = np.linalg.norm(trimesh.triangles.closest_point(m.triangles, np.repeat(p[None], len(m.faces), 0)) - p,
+                                   axis=1).min()
+                assert (not m.contains(p[None])[0] and d >= 0.015 - 1e-9) == outside, (tip, outward, o, d)
+    assert opened >= 10
+
+
 def _ell(stem: float):
     """An L: a bar with a stem sticking out sideways (+y) and up at one end, one solid."""
     import trimesh

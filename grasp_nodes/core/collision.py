@@ -222,6 +222,11 @@ class CollisionChecker:
                 return [Contact(link, oid, centre.copy(), out_dir, float(dist[0]))]
         return []
 
+    def hull_planes(self, object_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """Outward normals (F, 3) and offsets (F,) of an object's convex hull in the world
+        (a convex object's own faces), as the certificate uses them."""
+        return self._obj_hulls[self.object_ids.index(object_id)]
+
     def _may_swallow(self, k: int, centre: np.ndarray) -> bool:
         """Whether a primitive centred at ``centre`` (3,) that FCL finds clear of object k's
         surface may still lie inside it whole: only a non-convex object's mesh (FCL's is a

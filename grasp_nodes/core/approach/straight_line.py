@@ -77,26 +77,38 @@ def _rotation(k: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
-def _outside_envelope(solid, p: np.ndarray, clearance: float) -> float:
-    """How far (m) p lies inside the target grown by ``clearance`` (<= 0: outside)."""
+def _outside_envelope(solid, p: np.ndarray, clearance: float, hull=None) -> float:
+    """How far (m) p lies inside the target grown by ``clearance`` (<= 0: outside).
+
+    ``hull`` (normals (F, 3), offsets (F,)): the convex hull of a non-convex target.  A point
+    at least ``clearance`` outside one of its planes is that far from the target too, so it
+    is outside without the distance to every triangle and the winding number (a third of
+    the approach's tests on the evaluation meshes); the value returned is then an upper
+    bound (<= 0), which is all the callers read: its sign."""
     if solid.is_convex():
         return float(np.min(solid.offsets + clearance - solid.normals @ p))
+    if hull is not None:
+        gap = float(np.max(hull[0] @ p - hull[1]))
+        if gap >= clearance:
+            return clearance - gap
     _, dist = solid.closest_points(p[None])
     inside = solid.contains(p[None])[0]
     return float(clearance + dist[0]) if inside else float(clearance - dist[0])
 
 
-def open_around(solid, tip: np.ndarray, outward: np.ndarray, clearance: float, limit: float = 0.2) -> float | None:
+def open_around(solid, tip: np.ndarray, outward: np.ndarray, clearance: float, limit: float = 0.2,
+                hull=None) -> float | None:
     """Smallest opening (m) along ``outward`` that puts the tip outside the envelope, or None
-    when even ``limit`` does not (the finger cannot open wide enough)."""
-    if _outside_envelope(solid, tip, clearance) <= 0:
+    when even ``limit`` does not (the finger cannot open wide enough).  ``hull``: see
+    _outside_envelope."""
+    if _outside_envelope(solid, tip, clearance, hull) <= 0:
         return 0.0
-    if _outside_envelope(solid, tip + limit * outward, clearance) > 0:
+    if _outside_envelope(solid, tip + limit * outward, clearance, hull) > 0:
         return None
     lo, hi = 0.0, limit
     for _ in range(30):
         mid = (lo + hi) / 2
-        if _outside_envelope(solid, tip + mid * outward, clearance) > 0:
+        if _outside_envelope(solid, tip + mid * outward, clearance, hull) > 0:
             lo = mid
         else:
             hi = mid
@@ -135,6 +147,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
         outward_rows.append(m / np.linalg.norm(m) if np.linalg.norm(m) > 1e-9 else -n_in)
     outward = np.array(outward_rows)
     solid = scene.object(object_id).solid
+    hull = None if solid.is_convex() else checker.hull_planes(object_id)
     offset_palm = cfg.distance * d
     T_palm_start = T_palm_goal.copy()
     T_palm_start[:3, 3] += offset_palm
@@ -161,7 +174,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
         if k < steps:
             clearance = robot.fingertip_radius + cfg.envelope * (1 - s)
             for i in range(3):
-                o = open_around(solid, tips[i], outward[i], clearance, limit=hand.reach)
+                o = open_around(solid, tips[i], outward[i], clearance, limit=hand.reach, hull=hull)
                 if o is None:
                     return _rejected(ResultCode.FINGER_CANNOT_OPEN, f"the {FINGERS[i]} finger cannot open wide "
                                      f"enough to pass the target ({mm} before the contact)")
