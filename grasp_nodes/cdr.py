@@ -3,8 +3,8 @@
 The bytes rclpy's ``serialize_message`` gives (classic CDR, little endian, as ROS 2's
 middleware puts on the wire and rosbag2 stores), from the Python message classes' own
 field list.  Loading rclpy's C extension and each package's type support costs a cold
-`grasp plan` about 0.15 s; this walks the fields instead.  tests/test_replay.py holds it to
-rclpy's bytes, message by message, on every topic of a plan.
+`grasp plan` about 0.15 s; this walks the fields instead.  tests/test_cdr.py holds it to
+rclpy's bytes and to rosbags, message by message, on every topic of a plan.
 
 Layout: a 4-byte encapsulation header (0x00 0x01: CDR, little endian), then the fields in
 order, each primitive aligned to its size (counted from after the header); a string is
@@ -77,18 +77,18 @@ def _element(type_name: str):
 
 
 def _plan(cls: type) -> list:
-    """Per field: (name, kind, element, count): kind "one", "seq" (counted) or "array" (fixed)."""
+    """Per field: (name, kind, element): kind "one", "seq" (counted) or "array" (fixed)."""
     plan = _PLANS.get(cls)
     if plan is None:
         plan = []
         for name, type_name in cls.get_fields_and_field_types().items():
             seq, arr = _SEQUENCE.match(type_name), _ARRAY.match(type_name)
             if seq:
-                plan.append((name, "seq", _element(seq.group(1)), 0))
+                plan.append((name, "seq", _element(seq.group(1))))
             elif arr:
-                plan.append((name, "array", _element(arr.group(1)), int(arr.group(2))))
+                plan.append((name, "array", _element(arr.group(1))))
             else:
-                plan.append((name, "one", _element(type_name), 1))
+                plan.append((name, "one", _element(type_name)))
         _PLANS[cls] = plan
     return plan
 
@@ -120,7 +120,7 @@ def _write_message(buf: _Buffer, msg) -> None:
     if not plan:
         buf.put(b"\x00")  # rosidl's structure_needs_at_least_one_member
         return
-    for name, kind, element, _count in plan:
+    for name, kind, element in plan:
         value = getattr(msg, name)
         if kind == "one":
             if element[0] == "prim":
@@ -144,7 +144,7 @@ def _write_message(buf: _Buffer, msg) -> None:
 
 def _fixed_size(cls: type) -> bool:
     """Whether every message of ``cls`` has the same size: no strings or sequences, at any depth."""
-    for name, kind, element, _count in _plan(cls):
+    for name, kind, element in _plan(cls):
         if kind == "seq" or element[0] == "string":
             return False
         if element[0] == "msg":

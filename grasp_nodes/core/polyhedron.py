@@ -97,6 +97,9 @@ def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
 PAIRS_PER_BLOCK = 2_000_000
 
 
+PLANES_PER_BLOCK = 256  # face planes is_convex tests at once
+
+
 def _points_per_block(n_triangles: int) -> int:
     return max(1, PAIRS_PER_BLOCK // max(n_triangles, 1))
 
@@ -233,8 +236,9 @@ class Polyhedron:
             # Face planes a block at a time: a non-convex mesh shows a vertex outside one of
             # the first few (the whole (V, F) product of a 9000-face scan took 2 s and 300 MB).
             convex = True
-            for start in range(0, len(self.normals), 256):
-                dist = self.vertices @ self.normals[start:start + 256].T - self.offsets[start:start + 256]
+            for start in range(0, len(self.normals), PLANES_PER_BLOCK):
+                end = start + PLANES_PER_BLOCK
+                dist = self.vertices @ self.normals[start:end].T - self.offsets[start:end]
                 if dist.max() > limit:
                     convex = False
                     break

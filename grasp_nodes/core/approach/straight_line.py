@@ -229,14 +229,15 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
         return (np.array(dense), [p[1][3] for p in placed], [p[1][:3, :3, 3] for p in placed], [p[2] for p in placed],
                 [p[3] for p in placed], remaining)
 
-    # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
-    # moves more than two steps' length between constructed points (the checked
-    # interpolation covers the rest).
     # The far end first, seeded by the grasp as the steps nearer it will be: an arm that
-    # cannot reach the start fails at once.
+    # cannot reach the start fails at once.  (The builds place it again, seeded by the step
+    # next to it.)
     far_end = place(0, steps, final_state)
     if isinstance(far_end, Rejection):
         return far_end
+    # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
+    # moves more than two steps' length between constructed points (the checked
+    # interpolation covers the rest).
     built = build(steps, final=False)
     if built is None:
         built = build(2 * steps, final=True)

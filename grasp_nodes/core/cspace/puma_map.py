@@ -164,8 +164,7 @@ class CSpaceMap:
                 # The voxel centres taken into the world (distances are the same there), not
                 # the solid into base_link: a moved Polyhedron is validated again, 70 ms on a
                 # 900-face mesh.
-                T_world_base = scene.T_world_base
-                P_world = P @ T_world_base[:3, :3].T + T_world_base[:3, 3]
+                P_world = P @ scene.T_world_base[:3, :3].T + scene.T_world_base[:3, 3]
                 _, dist = obj.solid.closest_points(P_world)
                 inside = obj.solid.contains(P_world) | (dist <= h)
             block = occ[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
