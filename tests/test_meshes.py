@@ -319,23 +319,23 @@ def test_curved_search_stops_within_its_slack_of_the_exact_search(tmp_path, robo
     mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
     path = _mesh_scene(tmp_path, mesh, 0.43)
     solved = []
-    real = sy._mapping_candidates
+    real = sy._SetSolution.__init__
 
-    def counting(*args, **kwargs):
+    def counting(self, *args, **kwargs):
         solved.append(args[0])
-        return real(*args, **kwargs)
+        real(self, *args, **kwargs)
 
     cfg = SynthesisConfig()
     results = {}
     for slack in (0.0, cfg.curved_region_slack):
         solved.clear()
-        sy._mapping_candidates = counting
+        sy._SetSolution.__init__ = counting
         try:
             scene = load_scene(path, robot.lower, robot.upper)  # a scene of its own: no set solved before
             results[slack] = (synthesize(scene, "m", robot.fingertip_radius, config=dataclasses.replace(
                 cfg, curved_region_slack=slack)), len(solved))
         finally:
-            sy._mapping_candidates = real
+            sy._SetSolution.__init__ = real
     (exact, n_exact), (fast, n_fast) = results[0.0], results[cfg.curved_region_slack]
     assert len(exact.candidates) == len(fast.candidates) == cfg.max_candidates
     assert n_fast < n_exact / 2, (n_fast, n_exact)
@@ -354,17 +354,19 @@ def test_asking_again_for_more_candidates_solves_only_new_sets(tmp_path, robot):
 
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
     scene = load_scene(_mesh_scene(tmp_path, mesh, 0.43), robot.lower, robot.upper)
-    solved, enumerated = [], []
-    real, real_enumerate = sy._mapping_candidates, sy._SetQueue._enumerate
-    sy._mapping_candidates = lambda *a, **k: (solved.append(a[0]), real(*a, **k))[1]
+    solved, planes, enumerated = [], [], []
+    real, real_solve, real_enumerate = sy._SetSolution.__init__, sy._SetSolution._solve, sy._SetQueue._enumerate
+    sy._SetSolution.__init__ = lambda self, *a, **k: (solved.append(a[0]), real(self, *a, **k))[1]
+    sy._SetSolution._solve = lambda self, job: (planes.append((self.mapping, job.label, job.side)), real_solve(self, job))[1]
     sy._SetQueue._enumerate = lambda self, *a: (enumerated.append(1), real_enumerate(self, *a))[1]
     try:
         first = synthesize(scene, "m", robot.fingertip_radius)
         n_first = len(solved)
         more = synthesize(scene, "m", robot.fingertip_radius, config=dataclasses.replace(SynthesisConfig(), max_candidates=48))
     finally:
-        sy._mapping_candidates, sy._SetQueue._enumerate = real, real_enumerate
+        sy._SetSolution.__init__, sy._SetSolution._solve, sy._SetQueue._enumerate = real, real_solve, real_enumerate
     assert len(set(solved)) == len(solved)  # no set solved twice
+    assert len(set(planes)) == len(planes)  # nor a grasp plane of one
     assert len(enumerated) == 1
     assert more.weeded[sy.OPPOSE_KEY] == first.weeded[sy.OPPOSE_KEY] > 0
     assert n_first > 0 and len(more.candidates) > len(first.candidates)
@@ -391,13 +393,13 @@ def test_bounds_from_reachable_parts_keep_the_ranking(tmp_path, robot, monkeypat
         mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
         path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
     solved = []
-    real = synthesizer._mapping_candidates
+    real = synthesizer._SetSolution.__init__
 
-    def counting(mapping, *args, **kw):
+    def counting(self, mapping, *args, **kw):
         solved.append(mapping)
-        return real(mapping, *args, **kw)
+        real(self, mapping, *args, **kw)
 
-    monkeypatch.setattr(synthesizer, "_mapping_candidates", counting)
+    monkeypatch.setattr(synthesizer._SetSolution, "__init__", counting)
     tight = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
     n_tight = len(solved)
     solved.clear()
@@ -408,6 +410,53 @@ def test_bounds_from_reachable_parts_keep_the_ranking(tmp_path, robot, monkeypat
         assert a.faces == b.faces
         np.testing.assert_allclose(a.points, b.points, atol=1e-12)
     assert n_tight <= len(solved)
+
+
+@pytest.mark.parametrize("shape", ["stepped", "bumpy"])
+def test_planes_solved_as_the_ranking_needs_them_keep_the_ranking(tmp_path, robot, monkeypatch, shape):
+    """A set's grasp planes are solved only when their bound (the patches' widths along the
+    contact edges, then the edges' longest pieces) reaches the need-th kept region.  The
+    second method solves every plane of every set that comes up: the candidates are the
+    same, in the same order, from fewer planes solved; and no candidate's smallest region
+    exceeds its plane's bound (checked over every plane the second method solves), which on
+    curved patches it mostly comes within 10 % of."""
+    from grasp_nodes.core.stability import synthesizer
+
+    if shape == "stepped":
+        V, F = _boxes(((0.06, 0.04, 0.03), (0, 0, 0.015)), ((0.03, 0.04, 0.02), (-0.015, 0, 0.04)),
+                      ((0.02, 0.02, 0.015), (0.02, 0.0, 0.0375)))
+        path = _mesh_scene(tmp_path, trimesh.Trimesh(V, F, process=False), 0.4005, name="steps.obj")
+        cfg = SynthesisConfig()
+    else:
+        rng = np.random.default_rng(4)
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+        mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
+        path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
+        cfg = SynthesisConfig(curved_region_slack=0.0)  # the exact search on curved patches too
+    bounds = []  # (the plane's bound, its candidate's smallest region)
+    real_solve = synthesizer._SetSolution._solve
+
+    def solving(self, job):
+        cand = real_solve(self, job)
+        bounds.append((job.bound, cand.smallest_region if cand is not None else 0.0))
+        return cand
+
+    monkeypatch.setattr(synthesizer._SetSolution, "_solve", solving)
+    lazy = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=cfg)
+    n_lazy = len(bounds)
+    bounds.clear()
+    monkeypatch.setattr(synthesizer, "_beats", lambda bound, floor: True)
+    every = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=cfg)
+    assert lazy.candidates and len(lazy.candidates) == len(every.candidates) == cfg.max_candidates
+    for a, b in zip(lazy.candidates, every.candidates):
+        assert (a.faces, a.orientation) == (b.faces, b.orientation)
+        np.testing.assert_allclose(a.regions, b.regions, atol=1e-12)
+    assert all(region <= bound + 1e-12 for bound, region in bounds)
+    met = sum(region > 0.9 * bound for bound, region in bounds)
+    if shape == "stepped":  # big planar faces, two fingers often sharing one: 44 of 82 planes solved
+        assert 0 < n_lazy < len(bounds) and met > 0
+    else:  # small curved patches, where the regions mostly fill their edges: 62 of 1904
+        assert 0 < n_lazy < len(bounds) / 10 and met > len(bounds) / 2, (n_lazy, len(bounds), met)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.13, 0.4, 0.77])

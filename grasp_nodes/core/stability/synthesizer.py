@@ -331,62 +331,127 @@ def _farthest_apart(A: np.ndarray, B: np.ndarray) -> float:
     return float(np.sqrt(((A[:, None, :] - B[None, :, :]) ** 2).sum(-1)).max())
 
 
-def _mapping_candidates(mapping, priority: int, ctx: _Context, out: list, planes=None, sides=(1.0, -1.0)) -> bool:
-    """Append the candidates of one finger-to-face mapping to ``out``; whether there were any.
+@dataclass
+class _PlaneJob:
+    """One grasp plane of a finger-to-patch set (an orientation and the side the palm comes
+    from) not solved yet, with an upper bound (m) on the smallest region it can give."""
 
-    ``planes`` replaces the candidate orientations by the given (normal, label) pairs.
+    bound: float
+    a: np.ndarray
+    label: str
+    mu_eff: np.ndarray
+    side: float
+    offset: float
+    edges: list | None = None  # the contact edges, once the bound by the patches' widths is passed
+
+
+def _beats(bound: float, floor: float | None) -> bool:
+    """Whether a region bound (m) may still reach the floor: ``floor`` is the need-th kept
+    candidate's smallest region rounded as ``ContactCandidate.rank_key`` rounds it, or None
+    (nothing can be ruled out).  1 nm covers the rounding of the regions' own arithmetic."""
+    return floor is None or round(bound + 1e-9, 6) >= floor
+
+
+class _SetSolution:
+    """The candidates of one finger-to-patch set, solved plane by plane as the ranking needs them.
+
+    A candidate's smallest region is at most the shortest of its three contact edges'
+    longest pieces (every region lies in one piece of its edge), and a piece at most the
+    width of its patch's reachable part along the edge.  On meshes the ranking's bound for
+    a set (its patches' diameters) is far above what the set gives, while these bounds are
+    mostly met: over twelve evaluation meshes the smallest region equalled the shortest
+    piece in most solved planes.  So ``advance`` solves only the planes whose bound reaches
+    the floor the search has come to, and the rest wait (``bound``) with their set back in
+    the queue; the ranking is the same as if every plane had been solved.
     """
-    exposures, r, cfg = ctx.exposures, ctx.r, ctx.cfg
-    N = ctx.normals[list(mapping)]
-    mu = ctx.mus[list(mapping)]  # (3,) friction narrowed by each patch's normal spread
-    # Candidates on curved or rim patches are settled onto the real surface before certifying.
-    curved = bool(ctx.spreads[list(mapping)].max() > 0 or ctx.rims[list(mapping)].any())
-    rank, orientations, lw = candidate_orientations(float(mu.min()), N, cfg.per_family)
-    if planes is not None:
-        orientations = planes
-    alpha_best, leeway_best = lw.best
-    found = False
-    for a, label in orientations:
-        mu_eff = effective_friction(mu, N, a)
-        if mu_eff.min() <= 1e-9:
-            continue
-        ranges = []
-        for i, f in enumerate(mapping):
-            V = exposures[f].to_3d(np.vstack(exposures[f].rings())) + r * N[i]
-            h = V @ a
-            ranges.append((h.min(), h.max()))
-        lo, hi = max(x for x, _ in ranges), min(y for _, y in ranges)
-        if hi - lo < 1e-4:
-            continue
-        for side in sides:
-            depth = min(cfg.nominal_depth, (hi - lo) / 2)
-            offset = hi - depth if side > 0 else lo + depth
-            frame = _PlaneFrame(a, offset, ctx.centroid)
-            found_edges = [_contact_edge(exposures[f], frame, r, float(mu_eff[i])) for i, f in enumerate(mapping)]
-            edges = [e for e in found_edges if e is not None]
-            if len(edges) < 3:
+
+    def __init__(self, mapping, priority: int, ctx: _Context, planes=None, sides=(1.0, -1.0)):
+        self.mapping, self.priority, self.ctx = tuple(mapping), priority, ctx
+        r, cfg = ctx.r, ctx.cfg
+        idx = list(mapping)
+        self.N = N = ctx.normals[idx]
+        mu = ctx.mus[idx]  # (3,) friction narrowed by each patch's normal spread
+        # Candidates on curved or rim patches are settled onto the real surface before certifying.
+        self.curved = bool(ctx.spreads[idx].max() > 0 or ctx.rims[idx].any())
+        self.rank, orientations, self.lw = candidate_orientations(float(mu.min()), N, cfg.per_family)
+        if planes is not None:
+            orientations = planes
+        self.found: list[ContactCandidate] = []
+        self.pending: list[_PlaneJob] = []
+        # Where a fingertip centre can be on each patch: its reachable outline moved out by r.
+        lifted = [ctx.exposures[f].to_3d(np.vstack(ctx.exposures[f].rings())) + r * N[i] for i, f in enumerate(mapping)]
+        for a, label in orientations:
+            mu_eff = effective_friction(mu, N, a)
+            if mu_eff.min() <= 1e-9:
                 continue
-            sol = _solve_plane(edges, rank, cfg, bound=20 * ctx.radius + 1.0)
-            if sol is None:
+            heights = [V @ a for V in lifted]
+            lo, hi = max(h.min() for h in heights), min(h.max() for h in heights)
+            if hi - lo < 1e-4:
                 continue
-            cls, method, f2, g2, intervals, approx_s, exact_s = sol
-            regions = np.array([[frame.to_3d(e.point(lo_)), frame.to_3d(e.point(hi_))]
-                                for e, (lo_, hi_) in zip(edges, intervals)])
-            sizes = np.linalg.norm(regions[:, 1] - regions[:, 0], axis=1)
-            if sizes.min() <= 1e-6:
+            width = math.inf  # along each edge, the patch's reachable part is at most this wide
+            for i, V in enumerate(lifted):
+                t3 = cross3(a, N[i])
+                norm = math.sqrt(float(t3 @ t3))
+                if norm > 1e-9:
+                    s = V @ (t3 / norm)
+                    width = min(width, float(s.max() - s.min()))
+            for side in sides:
+                depth = min(cfg.nominal_depth, (hi - lo) / 2)
+                offset = hi - depth if side > 0 else lo + depth
+                self.pending.append(_PlaneJob(width, a, label, mu_eff, side, offset))
+
+    @property
+    def bound(self) -> float:
+        """The best smallest region a plane not solved yet may give, m (-inf when none waits)."""
+        return max((job.bound for job in self.pending), default=-math.inf)
+
+    def advance(self, floor: float | None) -> list[ContactCandidate]:
+        """Solve the waiting planes whose bound reaches ``floor`` (see :func:`_beats`); the
+        new candidates, also appended to ``found``."""
+        ctx, r = self.ctx, self.ctx.r
+        new, waiting = [], []
+        for job in self.pending:
+            if not _beats(job.bound, floor):
+                waiting.append(job)
                 continue
-            centres = regions.mean(axis=1)
-            if not np.all(np.isfinite(regions)):
-                continue
-            points, inward = centres - r * N, -N.copy()
-            out.append(ContactCandidate(
-                ctx.object_id, tuple(mapping), cls, method, label, a.copy(), float(offset), side * a,
-                None if f2 is None else frame.to_3d(f2), None if g2 is None else frame.vec_3d(g2),
-                points, centres, inward, regions, sizes, mu_eff.copy(),
-                float(leeway_best), lw.axis(alpha_best), approx_s, exact_s,
-                priority=priority if method == "infinity" else 1, leeway_curve=lw, on_surface=not curved))
-            found = True
-    return found
+            if job.edges is None:
+                frame = _PlaneFrame(job.a, job.offset, ctx.centroid)
+                found_edges = [_contact_edge(ctx.exposures[f], frame, r, float(job.mu_eff[i]))
+                               for i, f in enumerate(self.mapping)]
+                job.edges = [e for e in found_edges if e is not None]
+                if len(job.edges) < 3:
+                    continue
+                job.bound = min(job.bound, min(float((e.segs[:, 1] - e.segs[:, 0]).max()) for e in job.edges))
+                if not _beats(job.bound, floor):
+                    waiting.append(job)
+                    continue
+            cand = self._solve(job)
+            if cand is not None:
+                new.append(cand)
+        self.pending = waiting
+        self.found.extend(new)
+        return new
+
+    def _solve(self, job: _PlaneJob) -> ContactCandidate | None:
+        ctx, r, N, edges = self.ctx, self.ctx.r, self.N, job.edges
+        sol = _solve_plane(edges, self.rank, ctx.cfg, bound=20 * ctx.radius + 1.0)
+        if sol is None:
+            return None
+        cls, method, f2, g2, intervals, approx_s, exact_s = sol
+        frame = _PlaneFrame(job.a, job.offset, ctx.centroid)
+        regions = np.array([[frame.to_3d(e.point(lo_)), frame.to_3d(e.point(hi_))]
+                            for e, (lo_, hi_) in zip(edges, intervals)])
+        sizes = np.linalg.norm(regions[:, 1] - regions[:, 0], axis=1)
+        if sizes.min() <= 1e-6 or not np.all(np.isfinite(regions)):
+            return None
+        centres = regions.mean(axis=1)
+        alpha_best, leeway_best = self.lw.best
+        return ContactCandidate(
+            ctx.object_id, self.mapping, cls, method, job.label, job.a.copy(), float(job.offset), job.side * job.a,
+            None if f2 is None else frame.to_3d(f2), None if g2 is None else frame.vec_3d(g2),
+            centres - r * N, centres, -N.copy(), regions, sizes, job.mu_eff.copy(),
+            float(leeway_best), self.lw.axis(alpha_best), approx_s, exact_s,
+            priority=self.priority if method == "infinity" else 1, leeway_curve=self.lw, on_surface=not self.curved)
 
 
 # Why solved candidates were refused; the result's reason lists them when none is left.
@@ -438,28 +503,22 @@ def settled(cand: ContactCandidate, ctx: _Context) -> str:
     return ""
 
 
-def _relabelled_candidates(mapping, priority: int, ctx: _Context, out: list, solved: dict) -> bool:
-    """Candidates of ``mapping``, solving each set of faces once.
+def _relabelled(cands: list[ContactCandidate], mapping, out: list) -> None:
+    """Append to ``out`` the candidates of a canonical (sorted) set with their rows
+    relabelled for ``mapping``, one of its orderings.
 
     Stability depends on where the contacts are, not on which finger makes them, so
-    the mappings (A, A, B), (A, B, A) and (B, A, A) share one solution with its rows
-    relabelled.
+    the mappings (A, A, B), (A, B, A) and (B, A, A) share one solution.
     """
     order = sorted(range(3), key=lambda i: (mapping[i], i))
-    canonical = tuple(mapping[i] for i in order)
-    if canonical not in solved:
-        found: list[ContactCandidate] = []
-        _mapping_candidates(canonical, priority, ctx, found)
-        solved[canonical] = found
     # row i of the relabelled candidate is row slot[i] of the canonical one
     slot = [0] * 3
     for k, i in enumerate(order):
         slot[i] = k
-    for c in solved[canonical]:
+    for c in cands:
         out.append(dataclasses.replace(
             c, faces=tuple(mapping), points=c.points[slot], centres=c.centres[slot], normals=c.normals[slot],
             regions=c.regions[slot], region_sizes=c.region_sizes[slot], effective_friction=c.effective_friction[slot]))
-    return bool(solved[canonical])
 
 
 def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, faces, plane_normal: np.ndarray,
@@ -470,9 +529,7 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     ctx = _context(scene, object_id, fingertip_radius, cfg, rims=_names_rims(scene, object_id, cfg, faces))
     a = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
     side = 1.0 if a @ approach_from >= 0 else -1.0
-    found: list[ContactCandidate] = []
-    _mapping_candidates(tuple(faces), 1, ctx, found, planes=[(a, "adjusted")], sides=(side,))
-    for cand in found:
+    for cand in _SetSolution(tuple(faces), 1, ctx, planes=[(a, "adjusted")], sides=(side,)).advance(None):
         if settled(cand, ctx):
             continue
         cert = certify(cand.points, cand.normals, scene.friction, ctx.centroid, ctx.radius, cfg.certificate_margin)
@@ -699,6 +756,11 @@ class _SetQueue:
             self._top = (preferred, from_list)
             return bound, patches, loose
 
+    def requeue(self, preferred: bool, patches: tuple[int, ...], bound: float, loose: float) -> None:
+        """Put a set back by a lower bound: some of its grasp planes wait (see _SetSolution)."""
+        self._seq += 1
+        heapq.heappush(self.rekeyed[preferred], (-bound, self._seq, tuple(patches), loose))
+
     def pop(self, preferred: bool) -> tuple[int, int, int]:
         top = self.peek(preferred)
         assert top is not None and self._top[0] == preferred
@@ -735,6 +797,28 @@ class _SetQueue:
         left = len(self.candidates) - examined - self.beyond_caps
         if left > 0:
             w["patches whose reachability was never needed (no set on them came up)"] = left
+
+
+@dataclass
+class _Group:
+    """The search's state in one group of sets (preferred configurations or the rest): its
+    candidates' best priority, how many it must keep, the pool of solved candidates in rank
+    order and the sets that came up in this request."""
+
+    preferred: bool
+    priority: int
+    need: int
+    pool: list = field(default_factory=list)
+    taken: dict = field(default_factory=dict)  # canonical set -> its bound by whole patches, m
+
+    def floor(self) -> float | None:
+        """The need-th pooled candidate's smallest region as the ranking rounds it: a plane
+        whose bound is below it cannot place a candidate among the first need (see _beats).
+        None while fewer are pooled, or when the need-th has a lower priority than this
+        group's best (an exact focus among preferred sets), which any region of it beats."""
+        if len(self.pool) < self.need or self.pool[self.need - 1].priority > self.priority:
+            return None
+        return round(self.pool[self.need - 1].smallest_region, 6)
 
 
 def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
@@ -783,56 +867,88 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
                 result.dropped_by_certificate += 1
         return cand.certified
 
+    def take(group: _Group, canonical: tuple[int, ...], loose: float) -> None:
+        # Solve what the ranking needs of a set that came up and pool its candidates; a set
+        # with planes left waiting goes back into the queue by their bound, and keeps its
+        # bound by whole patches (``loose``, which the curved slack reads).
+        nonlocal budget
+        solution = solved.get(canonical)
+        if solution is None:
+            solution = solved[canonical] = _SetSolution(canonical, group.priority, ctx)
+        new = solution.advance(group.floor())
+        if canonical not in group.taken:  # first time up in this request: what earlier requests solved too
+            group.taken[canonical] = loose
+            budget -= 1
+            new = solution.found
+        fresh: list[ContactCandidate] = []
+        for mapping in mappings_of(canonical):
+            _relabelled(new, mapping, fresh)
+        for c in fresh:
+            insort(group.pool, c, key=ContactCandidate.rank_key)
+        if solution.pending:
+            queue.requeue(group.preferred, canonical, solution.bound, group.taken[canonical])
+        elif not solution.found:
+            result.weed(NO_PLANE_CUTS)
+
+    def waiting_in_taken(group: _Group) -> list[tuple[float, tuple[int, ...]]]:
+        return [(solved[c].bound, c) for c in group.taken if solved[c].pending]
+
     kept: list[ContactCandidate] = []
     budget = cfg.max_solved_sets
+    out_of_time = False
     for want_preferred, priority in ((True, 0), (False, 1)):
         need = cfg.max_candidates - len(kept)
         if need <= 0:
             break
-        pool: list[ContactCandidate] = []  # solved, not yet refused by the certificate
+        group = _Group(want_preferred, priority, need)
         ok: list[ContactCandidate] = []
         while True:
             # Solve sets until the bound of the next is below the need-th best so far.
-            while budget > 0:
+            while True:
                 top = queue.peek(want_preferred)
                 if top is None:
                     break
                 if deadline is not None and time.perf_counter() > deadline:
                     result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
-                    budget = 0
+                    out_of_time = True
                     break
-                if len(pool) >= need:
+                if len(group.pool) >= need:
                     # Exact: no region of the set can beat the need-th kept.  On curved patches,
                     # also when by its whole patches it could beat it by at most the slack.
-                    worst_kept = pool[need - 1].smallest_region
+                    worst_kept = group.pool[need - 1].smallest_region
                     slack = cfg.curved_region_slack if ctx.spreads[list(top[1])].max() > 0 else 0.0
                     if top[0] < worst_kept - 1e-12 or (slack and top[2] < worst_kept * (1.0 + slack) - 1e-12):
                         break
-                canonical = queue.pop(want_preferred)
-                budget -= 1
-                fresh: list[ContactCandidate] = []
-                for mapping in mappings_of(canonical):
-                    _relabelled_candidates(mapping, priority, ctx, fresh, solved)
-                if not fresh:
-                    result.weed(NO_PLANE_CUTS)
-                for c in fresh:
-                    insort(pool, c, key=ContactCandidate.rank_key)
+                if budget <= 0 and top[1] not in group.taken:
+                    break  # no new set once the budget is spent
+                queue.pop(want_preferred)
+                take(group, top[1], top[2])
+            # Whatever stopped the solving (the next set's bound, the budget), the planes still
+            # waiting in the sets taken are solved as far as the ranking needs them, best bound
+            # first: each set taken is searched as if it had been solved whole when it came up.
+            while not out_of_time and (waiting := waiting_in_taken(group)):
+                bound, canonical = max(waiting)
+                if not _beats(bound, group.floor()):
+                    break
+                take(group, canonical, group.taken[canonical])
             # Certify in rank order; a refusal frees a place, which may need more solving.
+            pool = group.pool
             before = len(pool)
             ok, k = [], 0
             while len(ok) < need and k < len(pool):
                 if certified(pool[k]):
                     ok.append(pool[k])
                 k += 1
-            pool = [c for c in pool if c.certified or np.isnan(c.residual)]
+            group.pool = [c for c in pool if c.certified or np.isnan(c.residual)]
             # Nothing refused: the bound that stopped the solving stands.  Something refused:
             # the need-th place may now be worse, and a set left unsolved may beat it, so the
             # solving loop checks its bound again (even with need candidates in hand).
-            if budget <= 0 or len(pool) == before or queue.peek(want_preferred) is None:
+            if (out_of_time or len(group.pool) == before or queue.peek(want_preferred) is None
+                    or (budget <= 0 and not waiting_in_taken(group))):
                 break
         kept.extend(ok[:need])
-    if budget <= 0 and "sets left unsolved when the time budget ran out" not in result.weeded:
-        result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
+        if out_of_time:
+            break
     return kept, queue
 
 
