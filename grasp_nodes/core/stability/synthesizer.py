@@ -434,6 +434,7 @@ class _SetSolution:
 
     def _solve(self, job: _PlaneJob) -> ContactCandidate | None:
         ctx, r, N, edges = self.ctx, self.ctx.r, self.N, job.edges
+        assert edges is not None  # advance() cuts them first
         sol = _solve_plane(edges, self.rank, ctx.cfg, bound=20 * ctx.radius + 1.0)
         if sol is None:
             return None
@@ -867,6 +868,8 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
                 result.dropped_by_certificate += 1
         return cand.certified
 
+    budget = cfg.max_solved_sets  # sets taken at most in this request
+
     def take(group: _Group, canonical: tuple[int, ...], loose: float) -> None:
         # Solve what the ranking needs of a set that came up and pool its candidates; a set
         # with planes left waiting goes back into the queue by their bound, and keeps its
@@ -894,7 +897,6 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
         return [(solved[c].bound, c) for c in group.taken if solved[c].pending]
 
     kept: list[ContactCandidate] = []
-    budget = cfg.max_solved_sets
     out_of_time = False
     for want_preferred, priority in ((True, 0), (False, 1)):
         need = cfg.max_candidates - len(kept)
