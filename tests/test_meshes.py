@@ -419,7 +419,8 @@ def test_planes_solved_as_the_ranking_needs_them_keep_the_ranking(tmp_path, robo
     second method solves every plane of every set that comes up: the candidates are the
     same, in the same order, from fewer planes solved; and no candidate's smallest region
     exceeds its plane's bound (checked over every plane the second method solves), which on
-    curved patches it mostly comes within 10 % of."""
+    curved patches it mostly comes within 10 % of; there, most planes are ruled out before
+    all three of their contact edges are cut."""
     from grasp_nodes.core.stability import synthesizer
 
     if shape == "stepped":
@@ -441,9 +442,12 @@ def test_planes_solved_as_the_ranking_needs_them_keep_the_ranking(tmp_path, robo
         bounds.append((job.bound, cand.smallest_region if cand is not None else 0.0))
         return cand
 
+    cuts = [0]
+    real_cut = synthesizer._contact_edge
+    monkeypatch.setattr(synthesizer, "_contact_edge", lambda *a: (cuts.__setitem__(0, cuts[0] + 1), real_cut(*a))[1])
     monkeypatch.setattr(synthesizer._SetSolution, "_solve", solving)
     lazy = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=cfg)
-    n_lazy = len(bounds)
+    n_lazy, cuts_lazy = len(bounds), cuts[0]
     bounds.clear()
     monkeypatch.setattr(synthesizer, "_beats", lambda bound, floor: True)
     every = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=cfg)
@@ -457,6 +461,8 @@ def test_planes_solved_as_the_ranking_needs_them_keep_the_ranking(tmp_path, robo
         assert 0 < n_lazy < len(bounds) and met > 0
     else:  # small curved patches, where the regions mostly fill their edges: 62 of 1904
         assert 0 < n_lazy < len(bounds) / 10 and met > len(bounds) / 2, (n_lazy, len(bounds), met)
+        # a plane's edges are cut narrowest patch first, up to the one whose piece rules it out
+        assert cuts_lazy < (cuts[0] - cuts_lazy) / 3, (cuts_lazy, cuts[0] - cuts_lazy)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.13, 0.4, 0.77])

@@ -342,7 +342,8 @@ class _PlaneJob:
     mu_eff: np.ndarray
     side: float
     offset: float
-    edges: list | None = None  # the contact edges, once the bound by the patches' widths is passed
+    widths: np.ndarray  # (3,) m: each patch's reachable part along its contact edge
+    edges: list = field(default_factory=lambda: [None] * 3)  # the contact edges cut so far
 
 
 def _beats(bound: float, floor: float | None) -> bool:
@@ -388,17 +389,17 @@ class _SetSolution:
             lo, hi = max(h.min() for h in heights), min(h.max() for h in heights)
             if hi - lo < 1e-4:
                 continue
-            width = math.inf  # along each edge, the patch's reachable part is at most this wide
+            widths = np.full(3, math.inf)  # along each edge, the patch's reachable part is at most this wide
             for i, V in enumerate(lifted):
                 t3 = cross3(a, N[i])
                 norm = math.sqrt(float(t3 @ t3))
                 if norm > 1e-9:
                     s = V @ (t3 / norm)
-                    width = min(width, float(s.max() - s.min()))
+                    widths[i] = float(s.max() - s.min())
             for side in sides:
                 depth = min(cfg.nominal_depth, (hi - lo) / 2)
                 offset = hi - depth if side > 0 else lo + depth
-                self.pending.append(_PlaneJob(width, a, label, mu_eff, side, offset))
+                self.pending.append(_PlaneJob(float(widths.min()), a, label, mu_eff, side, offset, widths))
 
     @property
     def bound(self) -> float:
@@ -414,17 +415,26 @@ class _SetSolution:
             if not _beats(job.bound, floor):
                 waiting.append(job)
                 continue
-            if job.edges is None:
-                frame = _PlaneFrame(job.a, job.offset, ctx.centroid)
-                found_edges = [_contact_edge(ctx.exposures[f], frame, r, float(job.mu_eff[i]))
-                               for i, f in enumerate(self.mapping)]
-                job.edges = [e for e in found_edges if e is not None]
-                if len(job.edges) < 3:
+            # The edges are cut narrowest patch first, and the plane waits as soon as its
+            # bound (now through an edge's longest piece) falls below the floor.
+            frame = _PlaneFrame(job.a, job.offset, ctx.centroid)
+            missed = False
+            for i in np.argsort(job.widths, kind="stable"):
+                if job.edges[i] is not None:
                     continue
-                job.bound = min(job.bound, min(float((e.segs[:, 1] - e.segs[:, 0]).max()) for e in job.edges))
+                edge = _contact_edge(ctx.exposures[self.mapping[i]], frame, r, float(job.mu_eff[i]))
+                if edge is None:
+                    missed = True  # the plane misses a patch: no candidate
+                    break
+                job.edges[i] = edge
+                job.bound = min(job.bound, float((edge.segs[:, 1] - edge.segs[:, 0]).max()))
                 if not _beats(job.bound, floor):
-                    waiting.append(job)
-                    continue
+                    break
+            if missed:
+                continue
+            if not _beats(job.bound, floor):
+                waiting.append(job)
+                continue
             cand = self._solve(job)
             if cand is not None:
                 new.append(cand)
@@ -433,8 +443,7 @@ class _SetSolution:
         return new
 
     def _solve(self, job: _PlaneJob) -> ContactCandidate | None:
-        ctx, r, N, edges = self.ctx, self.ctx.r, self.N, job.edges
-        assert edges is not None  # advance() cuts them first
+        ctx, r, N, edges = self.ctx, self.ctx.r, self.N, job.edges  # all three cut by advance()
         sol = _solve_plane(edges, self.rank, ctx.cfg, bound=20 * ctx.radius + 1.0)
         if sol is None:
             return None
