@@ -465,6 +465,31 @@ def test_planes_solved_as_the_ranking_needs_them_keep_the_ranking(tmp_path, robo
         assert cuts_lazy < (cuts[0] - cuts_lazy) / 3, (cuts_lazy, cuts[0] - cuts_lazy)
 
 
+def test_the_budget_counts_sets_and_says_when_it_is_spent(tmp_path, robot, monkeypatch):
+    """With a budget of 3 sets on a bumpy sphere, 3 sets are solved (planes of them may be
+    solved in several turns) and the result says sets were left unsolved; with the default
+    budget it does not."""
+    from grasp_nodes.core.stability import synthesizer
+
+    rng = np.random.default_rng(4)
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+    mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
+    path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
+    solved = []
+    real = synthesizer._SetSolution.__init__
+
+    def counting(self, mapping, *args, **kw):
+        solved.append(mapping)
+        real(self, mapping, *args, **kw)
+
+    monkeypatch.setattr(synthesizer._SetSolution, "__init__", counting)
+    small = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=SynthesisConfig(max_solved_sets=3))
+    assert len(solved) == 3 and small.candidates
+    assert small.weeded.get("sets left unsolved after the first 3") == 1
+    full = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    assert len(solved) > 6 and not any(k.startswith("sets left unsolved") for k in full.weeded)
+
+
 @pytest.mark.parametrize("yaw", [0.0, 0.13, 0.4, 0.77])
 def test_a_table_blocks_a_sloping_face_exactly(tmp_path, robot, yaw):
     """A prism on the table whose two long faces slope at 70 degrees: a fingertip sphere

@@ -960,6 +960,8 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
         kept.extend(ok[:need])
         if out_of_time:
             break
+    if budget <= 0 and not out_of_time:
+        result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
     return kept, queue
 
 
