@@ -344,6 +344,7 @@ class _PlaneJob:
     offset: float
     widths: np.ndarray  # (3,) m: each patch's reachable part along its contact edge
     edges: list = field(default_factory=lambda: [None] * 3)  # the contact edges cut so far
+    frame: _PlaneFrame | None = None  # the plane's 2-D coordinates, once an edge is cut
 
 
 def _beats(bound: float, floor: float | None) -> bool:
@@ -417,7 +418,9 @@ class _SetSolution:
                 continue
             # The edges are cut narrowest patch first, and the plane waits as soon as its
             # bound (now through an edge's longest piece) falls below the floor.
-            frame = _PlaneFrame(job.a, job.offset, ctx.centroid)
+            if job.frame is None:
+                job.frame = _PlaneFrame(job.a, job.offset, ctx.centroid)
+            frame = job.frame
             missed = False
             for i in np.argsort(job.widths, kind="stable"):
                 if job.edges[i] is not None:
@@ -448,7 +451,8 @@ class _SetSolution:
         if sol is None:
             return None
         cls, method, f2, g2, intervals, approx_s, exact_s = sol
-        frame = _PlaneFrame(job.a, job.offset, ctx.centroid)
+        frame = job.frame
+        assert frame is not None
         regions = np.array([[frame.to_3d(e.point(lo_)), frame.to_3d(e.point(hi_))]
                             for e, (lo_, hi_) in zip(edges, intervals)])
         sizes = np.linalg.norm(regions[:, 1] - regions[:, 0], axis=1)
@@ -760,14 +764,14 @@ class _SetQueue:
                 tight = self._exposed_bound(patches)
                 if tight < bound - 1e-12:
                     self.pos[preferred] += 1
-                    self._seq += 1
-                    heapq.heappush(heap, (-tight, self._seq, patches, bound))
+                    self.requeue(preferred, patches, tight, bound)
                     continue
             self._top = (preferred, from_list)
             return bound, patches, loose
 
     def requeue(self, preferred: bool, patches: tuple[int, ...], bound: float, loose: float) -> None:
-        """Put a set back by a lower bound: some of its grasp planes wait (see _SetSolution)."""
+        """Put a set back by a lower bound (its reachable parts', or that of the grasp planes
+        still waiting, see _SetSolution), keeping its bound by whole patches ``loose``."""
         self._seq += 1
         heapq.heappush(self.rekeyed[preferred], (-bound, self._seq, tuple(patches), loose))
 
