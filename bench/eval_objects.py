@@ -99,14 +99,15 @@ objects:
 """
 
 
-def make_scene(k: int, mesh_rel: str, data: Path, out: Path, rng) -> Path:
-    """Write scene k for one mesh into ``out`` (the mesh copied beside it)."""
+def make_scene(k: int, mesh_rel: str, data: Path, out: Path, rng, sizes: tuple[float, float] = (0.04, 0.08)) -> Path:
+    """Write scene k for one mesh into ``out`` (the mesh copied beside it), scaled so that
+    its largest side is drawn from ``sizes`` (m)."""
     import trimesh
 
     src = data / mesh_rel
     mesh = trimesh.load(str(src), force="mesh", process=True)
     ext = np.asarray(mesh.extents, float)
-    scale = float(rng.uniform(0.04, 0.08) / ext.max())
+    scale = float(rng.uniform(*sizes) / ext.max())
     yaw = float(rng.uniform(-math.pi, math.pi))
     x, y = float(rng.uniform(0.55, 0.68)), float(rng.uniform(-0.12, 0.12))
     lo = np.asarray(mesh.bounds[0]) * scale
@@ -238,6 +239,9 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="keep the batch's earlier rows (default: plan every object again)")
     ap.add_argument("--out", default=str(REPO / "build" / "eval_objects"))
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
+    ap.add_argument("--sizes", type=float, nargs=2, default=(0.04, 0.08), metavar=("LO", "HI"),
+                    help="largest side of each object drawn from [LO, HI] m (default 0.04 0.08, the issue's set; "
+                         "everyday items are larger: try 0.08 0.16 with another --out)")
     args = ap.parse_args(argv)
     from grasp_nodes.batch import BatchRow, run_batch
     from grasp_nodes.core.cspace.puma_map import load_or_build
@@ -249,7 +253,7 @@ def main(argv=None) -> int:
     load_or_build(RobotModel.cached(), CACHE)  # build the map once, before any worker needs it
     objects, rows = {}, []
     for k, mesh_rel in enumerate(object_set(args.n, args.seed)):
-        path = make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]))
+        path = make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]), tuple(args.sizes))
         if not args.only or k in args.only:
             objects[f"{k:03d}"] = (k, mesh_rel, path)
             rows.append(BatchRow(f"{k:03d}", str(path.resolve()), "obj", None, args.budget))

@@ -227,6 +227,31 @@ def test_closest_points_match_the_analytic_box_distance(rng):
     assert np.array_equal(box.contains(pts), np.all(np.abs(pts) < half, axis=1))
 
 
+def test_closest_points_bounded_by_triangle_spheres_are_those_of_every_triangle(rng, monkeypatch):
+    """closest_points tests exactly only the triangles whose bounding sphere may hold the
+    nearest point: the same points and distances, to the bit, as testing every triangle
+    (the dense path, forced by raising its threshold), on a bumpy 1280-triangle sphere for
+    points near, far and at its vertices (ties between the triangles around a vertex), and
+    on a subset of its triangles."""
+    import trimesh
+
+    import grasp_nodes.core.polyhedron as polyhedron
+
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    mesh.vertices += rng.normal(scale=0.0005, size=mesh.vertices.shape)
+    poly = Polyhedron.from_triangles(mesh.vertices, mesh.faces)
+    T = len(poly.triangle_corners())
+    assert T > polyhedron.DENSE_TRIANGLES
+    pts = np.vstack([rng.normal(scale=0.03, size=(200, 3)), rng.normal(scale=1.0, size=(20, 3)), poly.vertices[:30],
+                     poly.triangle_spheres()[0][:30]])
+    subset = rng.choice(T, size=T // 3, replace=False)
+    bounded = [poly.closest_points(pts), poly.closest_points(pts, subset)]
+    monkeypatch.setattr(polyhedron, "DENSE_TRIANGLES", 10 * T)
+    dense = [poly.closest_points(pts), poly.closest_points(pts, subset)]
+    for (q_b, d_b), (q_d, d_d) in zip(bounded, dense):
+        assert np.array_equal(q_b, q_d) and np.array_equal(d_b, d_d)
+
+
 def test_convexity_against_trimesh_on_dented_spheres(rng):
     """Polyhedron.is_convex tests the face planes a block at a time and stops at the first
     vertex outside one: the same answer as trimesh's on a 1280-face sphere (convex) and on

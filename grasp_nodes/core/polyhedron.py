@@ -98,6 +98,7 @@ PAIRS_PER_BLOCK = 2_000_000
 
 
 PLANES_PER_BLOCK = 256  # face planes is_convex tests at once
+DENSE_TRIANGLES = 32  # closest_points tests this few triangles exactly without bounding them first
 
 
 def _points_per_block(n_triangles: int) -> int:
@@ -345,22 +346,42 @@ class Polyhedron:
         only), vectorised over points and triangles.
         """
         tris = self.triangle_corners()
+        centroids, radii = self.triangle_spheres()
         if triangles is not None:
-            tris = tris[triangles]
+            tris, centroids, radii = tris[triangles], centroids[triangles], radii[triangles]
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         step = _points_per_block(len(tris))
         if len(points) > step:
             parts = [self.closest_points(points[i:i + step], triangles) for i in range(0, len(points), step)]
             return np.concatenate([q for q, _ in parts]), np.concatenate([d for _, d in parts])
-        p = points[:, None, :]  # (N, 1, 3)
-        q = closest_on_triangles(p, tris[None, :, 0], tris[None, :, 1], tris[None, :, 2])  # (N, T, 3)
-        dist = np.linalg.norm(q - p, axis=-1)  # (N, T)
+        if len(tris) <= DENSE_TRIANGLES:
+            p = points[:, None, :]  # (N, 1, 3)
+            q = closest_on_triangles(p, tris[None, :, 0], tris[None, :, 1], tris[None, :, 2])  # (N, T, 3)
+            dist = np.linalg.norm(q - p, axis=-1)  # (N, T)
+            dist = np.where(np.isnan(dist), np.inf, dist)  # a zero-area triangle: see below
+            k = np.argmin(dist, axis=1)
+            return q[np.arange(len(k)), k], dist[np.arange(len(k)), k]
+        # Each triangle lies in its bounding sphere, so its distance from a point is at least
+        # the distance to the centroid less the radius, and at most that plus the radius: the
+        # exact test is needed only for the triangles whose lower bound reaches the least
+        # upper bound (1 nm over it for rounding), every triangle at the nearest distance
+        # among them, so the answer (the first nearest triangle's point) is the same.
+        to_centroid = np.sqrt(((points[:, None, :] - centroids[None]) ** 2).sum(axis=-1))  # (N, T)
+        least_upper = (to_centroid + radii).min(axis=1)
+        rows, cols = np.nonzero(to_centroid - radii <= least_upper[:, None] + 1e-9)  # row-major: cols ascending per row
+        p = points[rows]
+        corners = tris[cols]
+        q = closest_on_triangles(p, corners[:, 0], corners[:, 1], corners[:, 2])  # (K, 3)
+        dist = np.linalg.norm(q - p, axis=-1)  # (K,)
         # A zero-area triangle (a sliver a mesh may carry) gives 0/0 in its interior
         # case; its edges belong to its neighbours too, so it can simply be skipped.
         dist = np.where(np.isnan(dist), np.inf, dist)
-        k = np.argmin(dist, axis=1)
-        rows = np.arange(len(k))
-        return q[rows, k], dist[rows, k]
+        nearest = np.full(len(points), np.inf)
+        np.minimum.at(nearest, rows, dist)
+        at_nearest = np.flatnonzero(dist == nearest[rows])
+        _, first = np.unique(rows[at_nearest], return_index=True)
+        k = at_nearest[first]  # per point, its first triangle at the nearest distance
+        return q[k], dist[k]
 
     @classmethod
     def box(cls, size) -> Polyhedron:

@@ -92,6 +92,10 @@ def _outside_envelope(solid, p: np.ndarray, clearance: float, hull=None) -> floa
         if gap >= clearance:
             return clearance - gap
     _, dist = solid.closest_points(p[None])
+    if dist[0] < clearance:
+        # Within the clearance of the surface, inside the solid or out: inside the envelope
+        # either way, without the winding number (the value is then clearance - dist > 0).
+        return float(clearance - dist[0])
     inside = solid.contains(p[None])[0]
     return float(clearance + dist[0]) if inside else float(clearance - dist[0])
 
