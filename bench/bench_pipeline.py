@@ -1,7 +1,9 @@
 """Requests in flight together (issue 13): 50 concurrent /plan_grasp calls through the graph
 with grasp_planner keeping one request in flight (before: each stage process idles while
 another works) and with several (a pipeline: each stage works on a different request).
-Every answer is checked against the plan of a lone request (the same digest)."""
+Every answer is checked against the plan of a lone request (the same digest).  The five
+client processes start first and find the service; the clock (and the CPU count) starts
+when they all send their calls."""
 
 from __future__ import annotations
 
@@ -48,16 +50,27 @@ def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, 
         subprocess.run([sys.executable, str(CLIENT), "--calls", "1", "--out", str(ref_out), "--wait", "120"], env=env,
                        cwd=ROOT, check=True, timeout=300, capture_output=True)
         reference = json.loads(ref_out.read_text())[0]["digest"]
-        outs, clients = [], []
-        graph_cpu0 = sum(_cpu_seconds(p.pid) for p in procs)
-        t0 = time.monotonic()
+        outs, clients, ready = [], [], []
+        go = tmp / f"go{in_flight}"
         for k in range(5):  # 5 processes x 10 calls, all at once
             out = tmp / f"load{in_flight}_{k}.json"
+            ready.append(tmp / f"ready{in_flight}_{k}")
             clients.append(subprocess.Popen([sys.executable, str(CLIENT), "--calls", "10", "--concurrent", "--out",
-                                             str(out), "--timeout", "600"], env=env, cwd=ROOT,
-                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                                             str(out), "--timeout", "600", "--ready", str(ready[-1]), "--go", str(go)],
+                                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
             outs.append(out)
-        client_cpu = 0.0
+        # The clock starts when every client has started and found the service (their imports
+        # are not the graph's work), and the CPU counted is from then on too.
+        until = time.monotonic() + 120
+        while not all(r.exists() for r in ready):
+            if time.monotonic() > until or any(c.poll() is not None for c in clients):
+                raise RuntimeError("the load clients did not all start")
+            time.sleep(0.02)
+        client_cpu0 = sum(_cpu_seconds(c.pid) for c in clients)
+        graph_cpu0 = sum(_cpu_seconds(p.pid) for p in procs)
+        t0 = time.monotonic()
+        go.touch()
+        client_cpu = -client_cpu0
         for c in clients:
             _, status, usage = os.wait4(c.pid, 0)  # the client's own CPU time, as it ends
             c.returncode = os.waitstatus_to_exitcode(status)

@@ -3,6 +3,9 @@ another), waits for every answer with a timeout, and writes one JSON line per ca
 
     python tests/graph_load_client.py --calls 10 --concurrent --out result.json
 
+With ``--ready R --go G`` it creates R once the service is found and calls only once G
+exists: a load of several client processes then starts together, after they have started.
+
 Each record: latency (s, from the call to its answer), error_code, and a digest of the plan
 (contacts, final state, approach and arm path), so that the test can check every answer
 against a reference plan.
@@ -13,6 +16,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import sys
 import time
 
@@ -41,6 +45,8 @@ def main() -> int:
     ap.add_argument("--timeout", type=float, default=300.0, help="s for all answers")
     ap.add_argument("--wait", type=float, default=90.0, help="s for the service to appear")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--ready", help="once the service is found, create this file and wait for --go before calling")
+    ap.add_argument("--go", help="file whose appearance starts the calls (with --ready)")
     args = ap.parse_args()
 
     import rclpy
@@ -49,7 +55,7 @@ def main() -> int:
     from grasp_nodes import interfaces as ifc
 
     rclpy.init()
-    node = rclpy.create_node(f"load_client_{__import__('os').getpid()}")
+    node = rclpy.create_node(f"load_client_{os.getpid()}")
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     cli = ifc.client(node, ifc.PLAN_GRASP)
@@ -59,6 +65,16 @@ def main() -> int:
         if not ifc.wait_for_server(cli, args.wait):
             print("/plan_grasp never appeared", file=sys.stderr)
             return 2
+        if args.ready:
+            # A load measures the graph serving calls, not this process starting: it says it is
+            # ready and waits for the go, so that every client's calls start together.
+            open(args.ready, "w").close()
+            until = time.monotonic() + args.wait
+            while args.go and not os.path.exists(args.go):
+                if time.monotonic() > until:
+                    print("no go signal", file=sys.stderr)
+                    return 2
+                time.sleep(0.01)
         deadline = time.monotonic() + args.timeout
 
         def wait_all(futures):
