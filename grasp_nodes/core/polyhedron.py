@@ -288,6 +288,11 @@ class Polyhedron:
         if cached is None:
             out = []
             for f, n in zip(self.faces, self.normals):
+                if len(f) == 3:
+                    # A triangle turns one way at every corner (a sliver turns by nothing):
+                    # convex, as the test below finds, without it (most faces of a mesh).
+                    out.append(True)
+                    continue
                 P = self.vertices[f]
                 turn = np.cross(P - np.roll(P, 1, axis=0), np.roll(P, -1, axis=0) - P) @ n  # (k,) m^2
                 scale = float(np.ptp(P, axis=0).max()) ** 2

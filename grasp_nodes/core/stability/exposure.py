@@ -166,11 +166,16 @@ class RimPatch:
 
 
 def _edge_owners(solid: Polyhedron) -> dict[tuple[int, int], int]:
-    """The face of each directed edge (a, b) (vertex indices, counter-clockwise from outside)."""
-    owner: dict[tuple[int, int], int] = {}
-    for fi, f in enumerate(solid.faces):
-        for a, b in zip(f.tolist(), np.roll(f, -1).tolist()):
-            owner[(a, b)] = fi
+    """The face of each directed edge (a, b) (vertex indices, counter-clockwise from outside);
+    made once per solid (the patches and the rims both ask)."""
+    owner: dict[tuple[int, int], int] | None = solid.__dict__.get("_edge_owners")
+    if owner is None:
+        owner = {}
+        for fi, f in enumerate(solid.faces):
+            fl = f.tolist()
+            for a, b in zip(fl, fl[1:] + fl[:1]):
+                owner[(a, b)] = fi
+        solid.__dict__["_edge_owners"] = owner
     return owner
 
 

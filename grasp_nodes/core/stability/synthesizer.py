@@ -596,7 +596,8 @@ def _preferred_sets(N: np.ndarray, cfg: SynthesisConfig) -> np.ndarray:
     g = signed.sum(axis=1)
     g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
     cosines = np.einsum("sik,sk->si", signed, g)
-    return np.degrees(np.arccos(np.clip(cosines, -1, 1))).max(axis=1) <= cfg.nearly_parallel_deg
+    # the largest angle is that of the smallest cosine (arccos falls): one arccos per set
+    return np.degrees(np.arccos(np.clip(cosines.min(axis=1), -1, 1))) <= cfg.nearly_parallel_deg
 
 
 class _SetQueue:
@@ -679,16 +680,24 @@ class _SetQueue:
 
     def _push(self, sets: np.ndarray, mult: np.ndarray) -> None:
         ctx = self.ctx
-        N = ctx.normals[sets]
-        friction_sine = np.sin(np.arctan(ctx.mus[sets].min(axis=1)))
-        opposed = opposition_margins(N) < friction_sine
+        # The cap test needs each set's three pairwise cosines: looked up in the Gram matrix of
+        # the patches the sets use (the same products as per set), not gathered as (S, 3, 3)
+        # normals for a few hundred thousand sets.
+        used, local = np.unique(sets, return_inverse=True)
+        local = local.reshape(sets.shape)
+        N_used = ctx.normals[used]
+        gram = np.einsum("ik,jk->ij", N_used, N_used)
+        a, b, c = local[:, 0], local[:, 1], local[:, 2]
+        sines = np.sin(np.arctan(ctx.mus[used]))  # sin(atan mu) rises with mu: the least of a set's is its least mu's
+        friction_sine = np.minimum(np.minimum(sines[a], sines[b]), sines[c])
+        opposed = opposition_margins_gram(gram[a, b], gram[a, c], gram[b, c]) < friction_sine
         self.n_mult += int(mult.sum())
         n_refused = int(mult[~opposed].sum())
         self._refused = n_refused
         if n_refused:
             self.result.weeded[OPPOSE_KEY] = self.result.weeded.get(OPPOSE_KEY, 0) + n_refused
-        sets, N = sets[opposed], N[opposed]
-        preferred = _preferred_sets(N, self.cfg)
+        sets = sets[opposed]
+        preferred = _preferred_sets(ctx.normals[sets], self.cfg)
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
         order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
