@@ -112,13 +112,14 @@ class FaceExposure:
         normal = np.array([-dq[1], dq[0]])
         params = []
         for ring in self.rings():
-            P, Q = ring, np.roll(ring, -1, axis=0)
-            hp, hq = (P - q0) @ normal, (Q - q0) @ normal
-            cross = (hp >= 0) != (hq >= 0)
-            if not cross.any():
+            h = (ring - q0) @ normal  # each corner's side of the line; the next corner's is the next value
+            h_next = np.concatenate([h[1:], h[:1]])
+            i = np.flatnonzero((h >= 0) != (h_next >= 0))
+            if not len(i):
                 continue
-            t = hp[cross] / (hp[cross] - hq[cross])
-            X = P[cross] + t[:, None] * (Q[cross] - P[cross])
+            j = np.where(i + 1 == len(ring), 0, i + 1)
+            t = h[i] / (h[i] - h_next[i])
+            X = ring[i] + t[:, None] * (ring[j] - ring[i])
             params.extend(((X - q0) @ dq).tolist())
         params.sort()
         return [(params[k], params[k + 1]) for k in range(0, len(params) - 1, 2) if params[k + 1] - params[k] > 1e-6]

@@ -107,17 +107,15 @@ def leeway(mu: float, normals: np.ndarray, a: np.ndarray, n_alpha: int = 180) ->
     axes = np.cos(alphas)[:, None] * e1 + np.sin(alphas)[:, None] * e2  # (A, 3)
     p = np.broadcast_to(N @ a, (n_alpha, len(N)))  # (A, 3)
     q = np.cross(axes, a) @ N.T  # (A, 3)
-    out = np.full(n_alpha, math.pi / 2)
-    for sign in (1.0, -1.0):
-        R = np.hypot(p, sign * q)
-        phi = np.arctan2(sign * q, p)
-        with np.errstate(invalid="ignore"):
-            c1 = np.arccos(np.clip(limit / np.where(R > 0, R, 1), -1, 1))
-            c2 = np.arccos(np.clip(-limit / np.where(R > 0, R, 1), -1, 1))
-        roots = np.stack([phi + c + k * math.pi for c in (c1, -c1, c2, -c2) for k in (-1, 0, 1, 2)], axis=-1)  # (A, 3, 16)
-        roots = np.where((roots > 1e-12) & (roots <= math.pi / 2) & (R[..., None] >= limit), roots, math.pi / 2)
-        first = roots.min(axis=(1, 2))
-        out = np.minimum(out, first)
+    R = np.hypot(p, q)  # the same for either sign of the turn (q or -q)
+    with np.errstate(invalid="ignore"):
+        c1 = np.arccos(np.clip(limit / np.where(R > 0, R, 1), -1, 1))
+        c2 = np.arccos(np.clip(-limit / np.where(R > 0, R, 1), -1, 1))
+    phi = np.arctan2(np.stack([q, -q]), p)  # (2, A, 3): turning either way
+    # the roots phi + c + k pi for c in (c1, -c1, c2, -c2), k in -1..2: (2, A, 3, 4, 4)
+    roots = (phi[..., None] + np.stack([c1, -c1, c2, -c2], axis=-1))[..., None] + np.array([-1, 0, 1, 2]) * math.pi
+    roots = np.where((roots > 1e-12) & (roots <= math.pi / 2) & (R >= limit)[..., None, None], roots, math.pi / 2)
+    out = np.minimum(math.pi / 2, roots.min(axis=(0, 2, 3, 4)))
     out = np.where(np.any(np.abs(p) >= limit, axis=1), 0.0, out)
     return Leeway(alphas, out, e1, e2)
 

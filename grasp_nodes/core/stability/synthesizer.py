@@ -211,6 +211,15 @@ class _Context:
         self.spreads = np.array([e.spread for e in self.exposures])
         self.mus = narrowed_friction(self.mu, self.spreads)
         self.rims = np.array([e.rim for e in self.exposures], dtype=bool)  # (P,) the rim patches
+        self._lifted: dict[int, np.ndarray] = {}
+
+    def lifted_rings(self, f: int) -> np.ndarray:
+        """The corners (K, 3) of patch f's reachable part moved out by the fingertip radius along
+        its normal: where a fingertip centre on it can be; made once per patch."""
+        if f not in self._lifted:
+            e = self.exposures[f]
+            self._lifted[f] = e.to_3d(np.vstack(e.rings())) + self.r * self.normals[f]
+        return self._lifted[f]
 
 
 def narrowed_friction(mu: float, spread) -> np.ndarray:
@@ -369,7 +378,7 @@ class _SetSolution:
 
     def __init__(self, mapping, priority: int, ctx: _Context, planes=None, sides=(1.0, -1.0)):
         self.mapping, self.priority, self.ctx = tuple(mapping), priority, ctx
-        r, cfg = ctx.r, ctx.cfg
+        cfg = ctx.cfg
         idx = list(mapping)
         self.N = N = ctx.normals[idx]
         mu = ctx.mus[idx]  # (3,) friction narrowed by each patch's normal spread
@@ -381,7 +390,7 @@ class _SetSolution:
         self.found: list[ContactCandidate] = []
         self.pending: list[_PlaneJob] = []
         # Where a fingertip centre can be on each patch: its reachable outline moved out by r.
-        lifted = [ctx.exposures[f].to_3d(np.vstack(ctx.exposures[f].rings())) + r * N[i] for i, f in enumerate(mapping)]
+        lifted = [ctx.lifted_rings(f) for f in mapping]
         for a, label in orientations:
             mu_eff = effective_friction(mu, N, a)
             if mu_eff.min() <= 1e-9:
