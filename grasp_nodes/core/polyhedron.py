@@ -36,6 +36,34 @@ def newell_normal(points: np.ndarray) -> np.ndarray:
     ])
 
 
+def _face_planes(V: np.ndarray, faces: list) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For each face (index arrays of at least three valid vertices of V (N, 3)): its unit
+    normal (F, 3) by Newell's area vector, plane offset (F,) (the mean of its vertices'), twice
+    its area (F,) and its vertices' largest distance from that plane (F,), m.
+
+    Faces of one length are done together: the arithmetic of :func:`newell_normal`, the
+    vector norm and the projections face by face, so the values are those of a loop over
+    the faces (a mesh's thousand triangles, validated again whenever the solid is moved)."""
+    F = len(faces)
+    normals, offsets, area2, deviation = np.zeros((F, 3)), np.zeros(F), np.zeros(F), np.zeros(F)
+    lengths = np.array([len(f) for f in faces])
+    for k in np.unique(lengths).tolist():
+        idx = np.flatnonzero(lengths == k)
+        P = V[np.array([faces[i] for i in idx.tolist()])]  # (M, k, 3)
+        nxt = np.roll(P, -1, axis=1)
+        area_vec = np.stack([((P[..., 1] - nxt[..., 1]) * (P[..., 2] + nxt[..., 2])).sum(axis=1),
+                             ((P[..., 2] - nxt[..., 2]) * (P[..., 0] + nxt[..., 0])).sum(axis=1),
+                             ((P[..., 0] - nxt[..., 0]) * (P[..., 1] + nxt[..., 1])).sum(axis=1)], axis=1)
+        a2 = np.sqrt(np.vecdot(area_vec, area_vec))  # vecdot: the dot product np.linalg.norm takes of a vector
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n = area_vec / a2[:, None]
+        d = np.matmul(P, n[:, :, None])[..., 0]  # (M, k)
+        off = d.mean(axis=1)
+        normals[idx], offsets[idx], area2[idx] = n, off, a2
+        deviation[idx] = np.abs(d - off[:, None]).max(axis=1)
+    return normals, offsets, area2, deviation
+
+
 def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (3,) spanning the plane with normal n, with u x v = n."""
     a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -177,33 +205,33 @@ class Polyhedron:
             raise PolyhedronError("all vertices coincide", "vertices")
         tol = 1e-6 * max(extent, 1e-3)
         plane_tol = 10 * tol  # 0.6 um on a 6 cm object: what a merged mesh face may deviate
-        normals, offsets, areas = [], [], []
+        # Each face's checks in turn, the first failure named: its vertex indices first, then
+        # (for the faces before it, all at once) its area and planarity.
+        bad_indices: tuple[int, str] | None = None
         for fi, f in enumerate(self.faces):
+            fl = f.tolist()
             if f.ndim != 1 or len(f) < 3:
-                raise PolyhedronError(f"face {fi} has fewer than three vertices", f"faces[{fi}]")
-            if f.min() < 0 or f.max() >= len(V):
-                raise PolyhedronError(f"face {fi} has a vertex index out of range 0..{len(V) - 1}", f"faces[{fi}]")
-            if len(set(f.tolist())) != len(f):
-                raise PolyhedronError(f"face {fi} repeats a vertex", f"faces[{fi}]")
-            P = V[f]
-            area_vec = newell_normal(P)
-            area2 = float(np.linalg.norm(area_vec))
-            if area2 <= tol * tol:
+                bad_indices = fi, f"face {fi} has fewer than three vertices"
+            elif min(fl) < 0 or max(fl) >= len(V):
+                bad_indices = fi, f"face {fi} has a vertex index out of range 0..{len(V) - 1}"
+            elif len(set(fl)) != len(fl):
+                bad_indices = fi, f"face {fi} repeats a vertex"
+            if bad_indices is not None:
+                break
+        normals, offsets, area2, deviation = _face_planes(V, self.faces[:bad_indices[0]] if bad_indices else self.faces)
+        for fi in np.flatnonzero((area2 <= tol * tol) | (deviation > plane_tol))[:1].tolist():
+            if area2[fi] <= tol * tol:
                 raise PolyhedronError(f"face {fi} has no area", f"faces[{fi}]")
-            n = area_vec / area2
-            d = P @ n
-            off = float(d.mean())
-            if np.abs(d - off).max() > plane_tol:
-                raise PolyhedronError(
-                    f"face {fi} is not planar (a vertex lies {np.abs(d - off).max():.3g} m off its plane)", f"faces[{fi}]")
-            normals.append(n)
-            offsets.append(off)
-            areas.append(0.5 * area2)
+            raise PolyhedronError(f"face {fi} is not planar (a vertex lies {deviation[fi]:.3g} m off its plane)",
+                                  f"faces[{fi}]")
+        if bad_indices is not None:
+            raise PolyhedronError(bad_indices[1], f"faces[{bad_indices[0]}]")
+        areas = 0.5 * area2
         # Closure and orientation: every directed edge once, its reverse once.
         directed: dict[tuple[int, int], int] = {}
         for fi, f in enumerate(self.faces):
-            for a, b in zip(f, np.roll(f, -1)):
-                key = (int(a), int(b))
+            fl = f.tolist()
+            for key in zip(fl, fl[1:] + fl[:1]):
                 if key in directed:
                     raise PolyhedronError(
                         f"edge {key[0]}-{key[1]} runs the same way in faces {directed[key]} and {fi}: inconsistently oriented",

@@ -171,12 +171,15 @@ class Holder:
         """Distance (m) from the shoulder to the nearest point of one contact patch, exact
         (point-triangle distances over the patch's triangles)."""
         if patch not in self._patch_distance:
-            from ..stability.synthesizer import patch_grouping
+            from ..stability.synthesizer import face_patches, patch_grouping
 
             solid = self.scene.object(self.target).solid
             counts = np.array([len(t) for t in solid.face_triangles()])
             starts = np.concatenate([[0], np.cumsum(counts)])
-            faces = patch_grouping(self.scene, self.target).members[patch]
+            grouping = face_patches(self.scene, self.target)  # the same members, rims not needed for a face patch
+            if patch >= grouping.n_faces:
+                grouping = patch_grouping(self.scene, self.target)
+            faces = grouping.members[patch]
             tris = np.concatenate([np.arange(starts[f], starts[f + 1]) for f in faces])
             _, dist = solid.closest_points(self.shoulder[None], triangles=tris)
             self._patch_distance[patch] = float(dist[0])

@@ -237,20 +237,30 @@ def _cone(scene: Scene, object_id: str, cfg: SynthesisConfig) -> float:
     return math.radians(cfg.patch_cone_deg) if scene.object(object_id).shape == "mesh" else 0.0
 
 
+def face_patches(scene: Scene, object_id: str, config: SynthesisConfig | None = None) -> PatchGrouping:
+    """The face patches of an object, once per scene: the first ``n_faces`` patches of
+    :func:`patch_grouping`, numbered the same, without its rim patches (which the search
+    needs only when no grasp on the faces is found)."""
+    cone = _cone(scene, object_id, config or SynthesisConfig())
+    cache = scene.__dict__.setdefault("_grouping_cache", {})
+    if (object_id, cone, "faces") not in cache:
+        cache[(object_id, cone, "faces")] = group_patches(scene.object(object_id).solid, cone)
+    return cache[(object_id, cone, "faces")]
+
+
 def patch_grouping(scene: Scene, object_id: str, config: SynthesisConfig | None = None) -> PatchGrouping:
     """The contact patches of an object (what ``faces`` in a request index), once per scene:
     its face patches, then its rim patches."""
     cone = _cone(scene, object_id, config or SynthesisConfig())
     cache = scene.__dict__.setdefault("_grouping_cache", {})
     if (object_id, cone) not in cache:
-        solid = scene.object(object_id).solid
-        cache[(object_id, cone)] = rim_patches(solid, group_patches(solid, cone))
+        cache[(object_id, cone)] = rim_patches(scene.object(object_id).solid, face_patches(scene, object_id, config))
     return cache[(object_id, cone)]
 
 
 def _names_rims(scene: Scene, object_id: str, cfg: SynthesisConfig, faces) -> bool:
     """Whether the patches a request names (None: it names none) include a rim patch."""
-    return faces is not None and max(faces) >= patch_grouping(scene, object_id, cfg).n_faces
+    return faces is not None and max(faces) >= face_patches(scene, object_id, cfg).n_faces
 
 
 def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: SynthesisConfig, rims: bool = False) -> _Context:
@@ -261,13 +271,13 @@ def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: Synthes
     others = [o.solid for o in scene.objects if o.id != object_id]
     cache = scene.__dict__.setdefault("_patch_cache", {})
     key = (object_id, round(fingertip_radius, 12), round(_cone(scene, object_id, cfg), 12))
-    grouping = patch_grouping(scene, object_id, cfg)
     if key not in cache:
-        cache[key] = patch_exposures(target.solid, others, fingertip_radius, grouping)
+        cache[key] = patch_exposures(target.solid, others, fingertip_radius, face_patches(scene, object_id, cfg))
     exposures = cache[key]
     if rims:
         if key + ("rims",) not in cache:
-            cache[key + ("rims",)] = rim_exposures(target.solid, others, fingertip_radius, grouping)
+            cache[key + ("rims",)] = rim_exposures(target.solid, others, fingertip_radius,
+                                                   patch_grouping(scene, object_id, cfg))
         exposures = exposures + cache[key + ("rims",)]
     return _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others)
 
@@ -1007,12 +1017,11 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     cfg = config or SynthesisConfig()
     if object_id not in scene.object_ids:
         raise InvalidRequestError(f"no object '{object_id}' in scene '{scene.name}' (objects: {', '.join(scene.object_ids)})")
-    grouping = patch_grouping(scene, object_id, cfg)
-    nf = len(grouping.members)
     if faces is not None:
         faces = tuple(int(f) for f in faces)
         if len(faces) != 3:
             raise InvalidRequestError(f"give three face indices (left, right, thumb), got {len(faces)}")
+        nf = len(patch_grouping(scene, object_id, cfg).members)
         bad = [f for f in faces if not 0 <= f < nf]
         if bad:
             raise InvalidRequestError(f"face index {bad[0]} out of range: object '{object_id}' has faces 0..{nf - 1}")
@@ -1043,7 +1052,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     enumerations: dict = scene.__dict__.setdefault("_set_enumerations", {})
     kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False,
                           enumerations=enumerations)
-    if not kept and faces is None and grouping.rims:
+    if not kept and faces is None and patch_grouping(scene, object_id, cfg).rims:
         # No grasp on the faces: press on convex edges too (a thin object's rims).
         ctx = _context(scene, object_id, fingertip_radius, cfg, rims=True)
         result.exposures = ctx.exposures
