@@ -90,6 +90,7 @@ class CollisionChecker:
         self._T_link_prim = np.array([p.T_link_shape for p in prims])  # (P, 4, 4)
         self._prim_radius = np.array([p.bounding_radius() for p in prims])
         self._prim_obj = [fcl.CollisionObject(_fcl_primitive(p.kind, p.dims), fcl.Transform()) for p in prims]
+        self._requests: dict[tuple[bool, int], fcl.CollisionRequest] = {}
         tips = {f"{f}_fingertip" for f in FINGERS}
         self._is_tip = np.array([p.link in tips for p in prims])
         self._tip_prims = np.nonzero(self._is_tip)[0]
@@ -152,12 +153,29 @@ class CollisionChecker:
         near = ((c + r >= self._obj_lo) & (c - r <= self._obj_hi)).all(axis=2)
         return np.argwhere(near)
 
-    def _collide(self, i: int, T_prim: np.ndarray, obj: fcl.CollisionObject, want_contacts: bool, max_contacts: int = 4):
+    def _place(self, i: int, T_prim: np.ndarray, placed: set | None) -> fcl.CollisionObject:
+        """Primitive i's FCL object at the world pose T_prim (4, 4); within one query
+        (``placed``: the primitives put at their poses so far) each is placed once."""
         o = self._prim_obj[i]
-        o.setTransform(fcl_transform(T_prim))
-        req = fcl.CollisionRequest(num_max_contacts=max_contacts if want_contacts else 1, enable_contact=want_contacts)
+        if placed is None or i not in placed:
+            o.setTransform(fcl_transform(T_prim))
+            if placed is not None:
+                placed.add(i)
+        return o
+
+    def _request(self, want_contacts: bool, max_contacts: int) -> fcl.CollisionRequest:
+        """The FCL request of a kind of query, made once (FCL only reads it)."""
+        key = (want_contacts, max_contacts if want_contacts else 1)
+        req = self._requests.get(key)
+        if req is None:
+            req = self._requests[key] = fcl.CollisionRequest(num_max_contacts=key[1], enable_contact=want_contacts)
+        return req
+
+    def _collide(self, i: int, T_prim: np.ndarray, obj: fcl.CollisionObject, want_contacts: bool, max_contacts: int = 4,
+                 placed: set | None = None):
+        o = self._place(i, T_prim, placed)
         res = fcl.CollisionResult()
-        hit = fcl.collide(o, obj, req, res)
+        hit = fcl.collide(o, obj, self._request(want_contacts, max_contacts), res)
         return hit, res
 
     # ------------------------------------------------------------ queries
@@ -171,12 +189,13 @@ class CollisionChecker:
         """
         T_prims = self.primitive_poses(q, T_links)
         out: list[Contact] = []
+        placed: set[int] = set()
         for i, k in self._candidates(T_prims):
             if target is not None and self._is_tip[i] and self.object_ids[k] == target:
                 continue
-            out.extend(self._object_contacts(i, k, T_prims[i]))
+            out.extend(self._object_contacts(i, k, T_prims[i], placed))
         if include_self:
-            out.extend(self._self_contacts(T_prims))
+            out.extend(self._self_contacts(T_prims, placed))
         return out
 
     def fingertip_gaps(self, q: np.ndarray, target: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -203,8 +222,8 @@ class CollisionChecker:
         return [Contact(link, target, nearest[j].copy(), away[j], float(-gaps[j]))
                 for j, link in enumerate(self.tip_links) if gaps[j] < 0]
 
-    def _object_contacts(self, i: int, k: int, T_prim: np.ndarray) -> list[Contact]:
-        hit, res = self._collide(i, T_prim, self._obj[k], True)
+    def _object_contacts(self, i: int, k: int, T_prim: np.ndarray, placed: set | None = None) -> list[Contact]:
+        hit, res = self._collide(i, T_prim, self._obj[k], True, placed=placed)
         link, oid = self.prim_links[i], self.object_ids[k]
         if hit:
             # FCL's normal points from the first object (the link) to the second.
@@ -238,7 +257,7 @@ class CollisionChecker:
         normals, offsets = self._obj_hulls[k]
         return bool(np.all(normals @ centre <= offsets + 1e-9))
 
-    def _self_contacts(self, T_prims: np.ndarray) -> list[Contact]:
+    def _self_contacts(self, T_prims: np.ndarray, placed: set | None = None) -> list[Contact]:
         pairs = self._self_pairs
         if len(pairs) == 0:
             return []
@@ -246,9 +265,10 @@ class CollisionChecker:
         d = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1)
         near = pairs[d <= self._prim_radius[pairs[:, 0]] + self._prim_radius[pairs[:, 1]]]
         out = []
-        for i, j in near:
-            self._prim_obj[j].setTransform(fcl_transform(T_prims[j]))
-            hit, res = self._collide(int(i), T_prims[i], self._prim_obj[j], True, 1)
+        placed = set() if placed is None else placed
+        for i, j in near.tolist():
+            other = self._place(j, T_prims[j], placed)
+            hit, res = self._collide(i, T_prims[i], other, True, 1, placed)
             if hit:
                 cc = res.contacts[0]
                 out.append(Contact(self.prim_links[i], self.prim_links[j], np.array(cc.pos), -np.array(cc.normal),
@@ -262,15 +282,16 @@ class CollisionChecker:
         ``target`` excuses fingertip contacts with that object, as in :meth:`contacts`.
         """
         T_prims = self.primitive_poses(q, T_links)
+        placed: set[int] = set()
         for i, k in self._candidates(T_prims):
             if target is not None and self._is_tip[i] and self.object_ids[k] == target:
                 continue
-            hit, _ = self._collide(int(i), T_prims[i], self._obj[k], False)
+            hit, _ = self._collide(int(i), T_prims[i], self._obj[k], False, placed=placed)
             if hit:
                 return True
             if self._may_swallow(k, T_prims[i][:3, 3]) and self.scene.objects[k].solid.contains(T_prims[i][None, :3, 3])[0]:
                 return True
-        if include_self and self._self_contacts(T_prims):
+        if include_self and self._self_contacts(T_prims, placed):
             return True
         return False
 
