@@ -15,7 +15,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from . import save_figure  # noqa: E402
 from .contacts_plot import FINGER_COLOURS  # noqa: E402
-from .scene_plot import VIEWS, link_colour, robot_polygons  # noqa: E402
+from .scene_plot import VIEWS, link_colour, orient, robot_polygons  # noqa: E402
 
 
 def closeup_view(points: np.ndarray, palm_side: np.ndarray) -> tuple[float, float]:
@@ -91,7 +91,7 @@ def draw_plan(robot, scene, result, png: str | Path) -> Path:
         ax.set_ylim(-0.8, 0.8)
         ax.set_zlim(0.0, 1.6)
         ax.set_box_aspect((1, 1, 1))
-        ax.view_init(elev=elev, azim=azim)
+        orient(ax, elev, azim)
         ax.set_title(name)
         if k == 0:
             ax.legend(fontsize=7, loc="upper left")

@@ -20,6 +20,18 @@ from ..core.world import Scene  # noqa: E402
 from . import save_figure  # noqa: E402
 
 VIEWS = (("perspective", 25, -60), ("top (x right, y up)", 90, -90), ("side (x right, z up)", 0, -90))
+FACING = {90: "z", 0: "y"}  # the axis a straight-on view (by its elevation) looks along
+
+
+def orient(ax, elev: float, azim: float) -> None:
+    """Turn a 3-D axes to a view of VIEWS; a straight-on view (top, side) is drawn orthographic,
+    without the ticks of the axis it looks along (they would all fall on one point)."""
+    ax.view_init(elev=elev, azim=azim)
+    facing = FACING.get(int(elev))
+    if facing is not None:
+        ax.set_proj_type("ortho")
+        getattr(ax, f"set_{facing}ticks")([])
+        getattr(ax, f"set_{facing}label")("")
 
 
 def primitive_polygons(prim: Primitive, T_world_shape: np.ndarray, segments: int = 16) -> list[np.ndarray]:
@@ -87,10 +99,10 @@ def draw_scene(robot: RobotModel, scene: Scene, q: np.ndarray, png: str | Path, 
         ax.set_ylim(centre[1] - half, centre[1] + half)
         ax.set_zlim(centre[2] - half, centre[2] + half)
         ax.set_box_aspect((1, 1, 1))
-        ax.view_init(elev=elev, azim=azim)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_zlabel("z (m)")
+        orient(ax, elev, azim)
         ax.set_title(name)
     fig.suptitle(title or f"scene '{scene.name}'" + (f", target {target}" if target else ""))
     return save_figure(fig, png, dpi=90)
