@@ -134,6 +134,36 @@ def _mesh_scene(tmp_path, mesh: trimesh.Trimesh, z: float, scale=None, name="m.s
 """)
 
 
+def _ranking_scene(tmp_path, shape: str):
+    """The two meshes the ranking tests search, on the table: "stepped", three boxes of planar
+    faces stacked into steps (the exact case), or "bumpy", a 60 mm icosphere of 320 triangles
+    with its vertices jittered by 1 mm (curved patches)."""
+    if shape == "stepped":
+        V, F = _boxes(((0.06, 0.04, 0.03), (0, 0, 0.015)), ((0.03, 0.04, 0.02), (-0.015, 0, 0.04)),
+                      ((0.02, 0.02, 0.015), (0.02, 0.0, 0.0375)))
+        return _mesh_scene(tmp_path, trimesh.Trimesh(V, F, process=False), 0.4005, name="steps.obj")
+    rng = np.random.default_rng(4)
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+    mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
+    return _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
+
+
+def _count_set_solutions(monkeypatch) -> list:
+    """The finger-to-patch sets the synthesizer solves from now on (the list fills as each
+    set's solution is made)."""
+    from grasp_nodes.core.stability import synthesizer
+
+    solved: list = []
+    real = synthesizer._SetSolution.__init__
+
+    def counting(self, mapping, *args, **kw):
+        solved.append(mapping)
+        real(self, mapping, *args, **kw)
+
+    monkeypatch.setattr(synthesizer._SetSolution, "__init__", counting)
+    return solved
+
+
 def test_scale_field_converts_the_file_units(tmp_path, robot):
     mm = trimesh.creation.box((40.0, 40.0, 60.0))  # millimetres, as CAD exports
     scene = load_scene(_mesh_scene(tmp_path, mm, 0.43, scale=0.001), robot.lower, robot.upper)
@@ -382,24 +412,8 @@ def test_bounds_from_reachable_parts_keep_the_ranking(tmp_path, robot, monkeypat
     faces, where the search is exact, and on a bumpy sphere of curved patches."""
     from grasp_nodes.core.stability import synthesizer
 
-    if shape == "stepped":
-        V, F = _boxes(((0.06, 0.04, 0.03), (0, 0, 0.015)), ((0.03, 0.04, 0.02), (-0.015, 0, 0.04)),
-                      ((0.02, 0.02, 0.015), (0.02, 0.0, 0.0375)))
-        mesh = trimesh.Trimesh(V, F, process=False)
-        path = _mesh_scene(tmp_path, mesh, 0.4005, name="steps.obj")
-    else:
-        rng = np.random.default_rng(4)
-        mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
-        mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
-        path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
-    solved = []
-    real = synthesizer._SetSolution.__init__
-
-    def counting(self, mapping, *args, **kw):
-        solved.append(mapping)
-        real(self, mapping, *args, **kw)
-
-    monkeypatch.setattr(synthesizer._SetSolution, "__init__", counting)
+    path = _ranking_scene(tmp_path, shape)
+    solved = _count_set_solutions(monkeypatch)
     tight = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
     n_tight = len(solved)
     solved.clear()
@@ -423,17 +437,9 @@ def test_planes_solved_as_the_ranking_needs_them_keep_the_ranking(tmp_path, robo
     all three of their contact edges are cut."""
     from grasp_nodes.core.stability import synthesizer
 
-    if shape == "stepped":
-        V, F = _boxes(((0.06, 0.04, 0.03), (0, 0, 0.015)), ((0.03, 0.04, 0.02), (-0.015, 0, 0.04)),
-                      ((0.02, 0.02, 0.015), (0.02, 0.0, 0.0375)))
-        path = _mesh_scene(tmp_path, trimesh.Trimesh(V, F, process=False), 0.4005, name="steps.obj")
-        cfg = SynthesisConfig()
-    else:
-        rng = np.random.default_rng(4)
-        mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
-        mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
-        path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
-        cfg = SynthesisConfig(curved_region_slack=0.0)  # the exact search on curved patches too
+    path = _ranking_scene(tmp_path, shape)
+    # on curved patches, the exact search too (no slack)
+    cfg = SynthesisConfig() if shape == "stepped" else SynthesisConfig(curved_region_slack=0.0)
     bounds = []  # (the plane's bound, its candidate's smallest region)
     real_solve = synthesizer._SetSolution._solve
 
@@ -469,20 +475,8 @@ def test_the_budget_counts_sets_and_says_when_it_is_spent(tmp_path, robot, monke
     """With a budget of 3 sets on a bumpy sphere, 3 sets are solved (planes of them may be
     solved in several turns) and the result says sets were left unsolved; with the default
     budget it does not."""
-    from grasp_nodes.core.stability import synthesizer
-
-    rng = np.random.default_rng(4)
-    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
-    mesh.vertices += rng.normal(scale=0.001, size=mesh.vertices.shape)
-    path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="bumpy.obj")
-    solved = []
-    real = synthesizer._SetSolution.__init__
-
-    def counting(self, mapping, *args, **kw):
-        solved.append(mapping)
-        real(self, mapping, *args, **kw)
-
-    monkeypatch.setattr(synthesizer._SetSolution, "__init__", counting)
+    path = _ranking_scene(tmp_path, "bumpy")
+    solved = _count_set_solutions(monkeypatch)
     small = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=SynthesisConfig(max_solved_sets=3))
     assert len(solved) == 3 and small.candidates
     assert small.weeded.get("sets left unsolved after the first 3") == 1
