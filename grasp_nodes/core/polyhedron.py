@@ -26,24 +26,16 @@ class PolyhedronError(GraspError):
         self.field = field
 
 
-def newell_normal(points: np.ndarray) -> np.ndarray:
-    """Newell's area vector (3,) of a planar polygon (N, 3): normal times twice the area."""
-    nxt = np.roll(points, -1, axis=0)
-    return np.array([
-        np.sum((points[:, 1] - nxt[:, 1]) * (points[:, 2] + nxt[:, 2])),
-        np.sum((points[:, 2] - nxt[:, 2]) * (points[:, 0] + nxt[:, 0])),
-        np.sum((points[:, 0] - nxt[:, 0]) * (points[:, 1] + nxt[:, 1])),
-    ])
-
-
 def _face_planes(V: np.ndarray, faces: list) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """For each face (index arrays of at least three valid vertices of V (N, 3)): its unit
-    normal (F, 3) by Newell's area vector, plane offset (F,) (the mean of its vertices'), twice
-    its area (F,) and its vertices' largest distance from that plane (F,), m.
+    normal (F, 3) by Newell's area vector (normal times twice the area: per component, the sum
+    over its edges (p, q) of (p_y - q_y)(p_z + q_z) and its cycles), plane offset (F,) (the
+    mean of its vertices'), twice its area (F,) and its vertices' largest distance from that
+    plane (F,), m.
 
-    Faces of one length are done together: the arithmetic of :func:`newell_normal`, the
-    vector norm and the projections face by face, so the values are those of a loop over
-    the faces (a mesh's thousand triangles, validated again whenever the solid is moved)."""
+    Faces of one length are done together, with the arithmetic of a loop over the faces (each
+    edge sum in order, the vector norm's dot, each projection), so the values are the same
+    (a mesh's thousand triangles, validated again whenever the solid is moved)."""
     F = len(faces)
     normals, offsets, area2, deviation = np.zeros((F, 3)), np.zeros(F), np.zeros(F), np.zeros(F)
     lengths = np.array([len(f) for f in faces])

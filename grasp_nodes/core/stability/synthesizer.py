@@ -646,7 +646,6 @@ class _SetQueue:
         self.deadline, self.timed_out = deadline, False
         self.diameters = diameters
         self.exposed_diameters: dict[int, float] = {}
-        self._lifted: dict[int, np.ndarray] = {}
         self._farthest: dict[tuple[int, int], float] = {}
         self.bounds: dict[bool, np.ndarray] = {True: np.zeros(0), False: np.zeros(0)}
         self.sets: dict[bool, np.ndarray] = {True: np.zeros((0, 3), dtype=int), False: np.zeros((0, 3), dtype=int)}
@@ -724,24 +723,18 @@ class _SetQueue:
             idx = order[preferred[order] == want]
             self.bounds[want], self.sets[want] = bound[idx], sets[idx]
 
-    def _lifted_outline(self, f: int) -> np.ndarray:
-        """Where a fingertip centre on patch f can be at the farthest: the reachable part's
-        outline (K, 3) moved out by the radius along the patch normal."""
-        if f not in self._lifted:
-            e = self.ctx.exposures[f]
-            self._lifted[f] = e.to_3d(_outline_points(e, exposed=True)) + self.ctx.r * e.normal
-        return self._lifted[f]
-
     def _tips_must_overlap(self, patches: tuple[int, ...]) -> bool:
         """Whether two fingers of the set would have their centres closer than two radii
         wherever on their patches they touch (the farthest two centres can be apart is the
-        largest distance between their patches' lifted outlines), so that every candidate
-        of the set would be refused for overlapping fingertips: pruned before solving."""
-        two_r = 2 * self.ctx.r - 1e-9
+        largest distance between their patches' lifted reachable rings: a hole's corners lie
+        within the outline's hull, so they never make it larger), so that every candidate of
+        the set would be refused for overlapping fingertips: pruned before solving."""
+        ctx = self.ctx
+        two_r = 2 * ctx.r - 1e-9
         for i, j in ((0, 1), (0, 2), (1, 2)):
             key = (min(patches[i], patches[j]), max(patches[i], patches[j]))
             if key not in self._farthest:
-                self._farthest[key] = _farthest_apart(self._lifted_outline(key[0]), self._lifted_outline(key[1]))
+                self._farthest[key] = _farthest_apart(ctx.lifted_rings(key[0]), ctx.lifted_rings(key[1]))
             if self._farthest[key] < two_r:
                 return True
         return False
