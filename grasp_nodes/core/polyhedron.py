@@ -232,6 +232,7 @@ class Polyhedron:
         for (a, b), fi in directed.items():
             if (b, a) not in directed:
                 raise PolyhedronError(f"edge {a}-{b} of face {fi} has no neighbouring face: the surface is open", f"faces[{fi}]")
+        self.__dict__["_edge_owners"] = directed  # see edge_owners
         self.normals = np.array(normals)
         self.offsets = np.array(offsets)
         self.areas = np.array(areas)
@@ -299,6 +300,13 @@ class Polyhedron:
             cached = np.repeat(np.arange(len(self.faces)), [len(t) for t in self.face_triangles()])
             self.__dict__["_triangle_faces"] = cached
         return cached
+
+    def edge_owners(self) -> dict[tuple[int, int], int]:
+        """The face of each directed edge (a, b) (vertex indices, counter-clockwise from
+        outside), as :meth:`validate` found them; each edge's reverse is there too."""
+        if "_edge_owners" not in self.__dict__:
+            self.validate()
+        return self.__dict__["_edge_owners"]
 
     def convex_faces(self) -> np.ndarray:
         """Whether each face (F,) is a convex polygon: every corner turns the way of the

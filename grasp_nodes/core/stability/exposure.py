@@ -166,23 +166,9 @@ class RimPatch:
     edges: np.ndarray
 
 
-def _edge_owners(solid: Polyhedron) -> dict[tuple[int, int], int]:
-    """The face of each directed edge (a, b) (vertex indices, counter-clockwise from outside);
-    made once per solid (the patches and the rims both ask)."""
-    owner: dict[tuple[int, int], int] | None = solid.__dict__.get("_edge_owners")
-    if owner is None:
-        owner = {}
-        for fi, f in enumerate(solid.faces):
-            fl = f.tolist()
-            for a, b in zip(fl, fl[1:] + fl[:1]):
-                owner[(a, b)] = fi
-        solid.__dict__["_edge_owners"] = owner
-    return owner
-
-
 def face_adjacency(solid: Polyhedron) -> list[list[int]]:
     """For each face, the faces sharing an edge with it."""
-    owner = _edge_owners(solid)
+    owner = solid.edge_owners()
     adj: list[set[int]] = [set() for _ in solid.faces]
     for (a, b), fi in owner.items():
         other = owner.get((b, a))
@@ -255,7 +241,7 @@ def rim_patches(solid: Polyhedron, grouping: PatchGrouping) -> PatchGrouping:
     patch_of = np.full(len(solid.faces), -1)
     for k, m in enumerate(grouping.members):
         patch_of[m] = k
-    owner = _edge_owners(solid)
+    owner = solid.edge_owners()
     centroids = np.array([solid.vertices[f].mean(axis=0) for f in solid.faces])
     between: dict[tuple[int, int], list[tuple[int, int]]] = {}
     for (a, b), fa in owner.items():
@@ -528,7 +514,7 @@ def _box_edges(solid: Polyhedron) -> np.ndarray | None:
         if len(solid.faces) == 6 and len(solid.vertices) == 8 and all(len(f) == 4 for f in solid.faces):
             dots = np.abs(N @ N.T)
             if np.all((dots < 1e-9) | (dots > 1 - 1e-9)) and np.all((dots > 1 - 1e-9).sum(axis=1) == 2):
-                pairs = {tuple(sorted((int(a), int(b)))) for f in solid.faces for a, b in zip(f, np.roll(f, -1))}
+                pairs = {tuple(sorted(e)) for e in solid.edge_owners()}  # each edge once, either way round
                 edges = solid.vertices[np.array(sorted(pairs))]
         solid.__dict__["_box_edges"] = edges
     return solid.__dict__["_box_edges"]
