@@ -39,6 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 CACHE = REPO / "build" / "cache"
 PYBULLET = "pybullet==3.2.7"
+SIZES = (0.04, 0.08)  # m: the range of each object's largest side in the issue's set
 TABLE_TOP = 0.4  # m, the default scene's table: size [0.6, 1.0, 0.05] centred at z 0.375
 # Closed meshes from the top level of pybullet_data, besides the random blobs.
 NAMED = ["bunny.obj", "duck_vhacd.obj", "teddy2_VHACD_CHs.obj", "objects/mug_col.obj", "cube.obj",
@@ -99,7 +100,7 @@ objects:
 """
 
 
-def make_scene(k: int, mesh_rel: str, data: Path, out: Path, rng, sizes: tuple[float, float] = (0.04, 0.08)) -> Path:
+def make_scene(k: int, mesh_rel: str, data: Path, out: Path, rng, sizes: tuple[float, float] = SIZES) -> Path:
     """Write scene k for one mesh into ``out`` (the mesh copied beside it), scaled so that
     its largest side is drawn from ``sizes`` (m)."""
     import trimesh
@@ -239,7 +240,7 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true", help="keep the batch's earlier rows (default: plan every object again)")
     ap.add_argument("--out", default=str(REPO / "build" / "eval_objects"))
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
-    ap.add_argument("--sizes", type=float, nargs=2, default=(0.04, 0.08), metavar=("LO", "HI"),
+    ap.add_argument("--sizes", type=float, nargs=2, default=SIZES, metavar=("LO", "HI"),
                     help="largest side of each object drawn from [LO, HI] m (default 0.04 0.08, the issue's set; "
                          "everyday items are larger: try 0.08 0.16 with another --out)")
     args = ap.parse_args(argv)
