@@ -405,6 +405,36 @@ def test_asking_again_for_more_candidates_solves_only_new_sets(tmp_path, robot):
 
 
 @pytest.mark.parametrize("shape", ["stepped", "bumpy"])
+def test_passing_refused_sets_in_chunks_keeps_the_search(tmp_path, robot, monkeypatch, shape):
+    """The queue passes over the sets holding a refused patch a chunk at a time; one by one
+    (the queue's own per-set test, with the chunking turned off) gives the same candidates,
+    the same counts of what was weeded, and the same sets solved in the same order."""
+    from grasp_nodes.core.stability import synthesizer
+
+    path = _ranking_scene(tmp_path, shape)
+    solved = _count_set_solutions(monkeypatch)
+    passed = [0]  # sets the chunks passed over
+    real_skip = synthesizer._SetQueue._skip_refused
+
+    def skipping(self, preferred):
+        before = self.pos[preferred]
+        k = real_skip(self, preferred)
+        passed[0] += k - before
+        return k
+
+    monkeypatch.setattr(synthesizer._SetQueue, "_skip_refused", skipping)
+    chunked = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    order_chunked = list(solved)
+    solved.clear()
+    monkeypatch.setattr(synthesizer._SetQueue, "_skip_refused", lambda self, preferred: self.pos[preferred])
+    one_by_one = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    assert passed[0] > 0 and chunked.candidates and order_chunked == solved
+    assert chunked.weeded == one_by_one.weeded
+    assert [(c.faces, c.points.tobytes()) for c in chunked.candidates] == \
+        [(c.faces, c.points.tobytes()) for c in one_by_one.candidates]
+
+
+@pytest.mark.parametrize("shape", ["stepped", "bumpy"])
 def test_bounds_from_reachable_parts_keep_the_ranking(tmp_path, robot, monkeypatch, shape):
     """Once a set's patches are known reachable, its bound comes from their reachable parts
     (every contact region lies in one).  The candidates are those the whole-patch bounds give

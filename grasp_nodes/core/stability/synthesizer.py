@@ -656,6 +656,7 @@ class _SetQueue:
         self.given = faces is not None
         self.n_mult = 0  # ordered mappings of the sets enumerated
         self.refused_patches: set[int] = set()
+        self._refused_mask = np.zeros(len(ctx.exposures), dtype=bool)  # the same patches, for array tests
         self._refused = 0
         if faces is not None:
             self.candidates = np.array(sorted(set(faces)))
@@ -760,10 +761,10 @@ class _SetQueue:
             if self.deadline is not None and time.perf_counter() > self.deadline:
                 self.timed_out = True  # reachability can cost seconds on a big mesh: stop here
                 return None
-            k = self.pos[preferred]
+            k = self._skip_refused(preferred)
             from_list = k < len(bounds) and (not heap or bounds[k] >= -heap[0][0])
             if from_list:
-                bound, patches, checked = float(bounds[k]), tuple(int(x) for x in sets[k]), False
+                bound, patches, checked = float(bounds[k]), tuple(sets[k].tolist()), False
                 loose = bound
             elif heap:
                 bound, patches, checked, loose = -heap[0][0], heap[0][2], True, heap[0][3]
@@ -776,6 +777,7 @@ class _SetQueue:
                 bad = [f for f in sorted(set(patches)) if not self.reachable(f)]
                 if bad:
                     self.refused_patches.update(bad)
+                    self._refused_mask[bad] = True
                     self.pos[preferred] += 1
                     continue
                 if self._tips_must_overlap(patches):
@@ -789,6 +791,27 @@ class _SetQueue:
                     continue
             self._top = (preferred, from_list)
             return bound, patches, loose
+
+    def _skip_refused(self, preferred: bool) -> int:
+        """Move the group's place in its list past the sets holding a patch already refused
+        (index of the next set to look at).  A refused patch stays refused, so these sets
+        would each be passed over in turn; on a stepped mesh most of a list is such sets
+        (a few hundred thousand a request), and one array test per chunk replaces a set
+        intersection per set."""
+        k, sets = self.pos[preferred], self.sets[preferred]
+        if not self.refused_patches:
+            return k
+        step = 64
+        while k < len(sets):
+            bad = self._refused_mask[sets[k:k + step]].any(axis=1)
+            first_ok = int(np.argmin(bad))
+            if not bad[first_ok]:
+                k += first_ok
+                break
+            k += len(bad)
+            step = min(2 * step, 65536)
+        self.pos[preferred] = k
+        return k
 
     def requeue(self, preferred: bool, patches: tuple[int, ...], bound: float, loose: float) -> None:
         """Put a set back by a lower bound (its reachable parts', or that of the grasp planes
