@@ -852,3 +852,95 @@ def test_a_patch_whose_geometry_fails_is_unreachable_and_counted(robot, monkeypa
     assert all(e.exposed.is_empty for e in failed)
     # the block's faces beside the table are blocked by it; those the union never reached stay whole
     assert any(not e.geometry_failed and e.exposed_area > 0 for e in result.exposures if e._exposed is not None)
+
+
+def test_rays_meet_the_surface_where_trimesh_says():
+    """Polyhedron.rays_hit against trimesh's own ray caster (a second implementation) on a
+    bumpy sphere and a cup (its inside walls and floor, rays from inside and out)."""
+    from trimesh.ray.ray_triangle import RayMeshIntersector
+
+    from grasp_nodes.core.polyhedron import Polyhedron
+
+    rng = np.random.default_rng(11)
+    bumpy = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+    bumpy.vertices += rng.normal(scale=0.002, size=bumpy.vertices.shape)
+    for mesh in (bumpy, _cup()):
+        solid = Polyhedron(np.asarray(mesh.vertices), [np.asarray(f) for f in mesh.faces])
+        # bundles of 5 parallel rays starting within 5 mm of each other
+        starts = rng.uniform(-0.06, 0.06, (600, 1, 3)) + rng.uniform(-0.005, 0.005, (600, 5, 3))
+        dirs = rng.normal(size=(600, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        ours = solid.rays_hit(starts, dirs)
+        theirs = RayMeshIntersector(mesh).intersects_any(starts.reshape(-1, 3), np.repeat(dirs, 5, axis=0))
+        assert ours.shape == (600, 5) and 0.1 < ours.mean() < 0.9
+        assert np.array_equal(ours.ravel(), theirs)
+
+
+def _cup(outer=0.04, wall=0.004, height=0.095, sections=48):
+    """A cup: a cylinder of ``outer`` radius with a bore ``wall`` thinner, open at the top,
+    its floor ``wall`` thick (m), centred on the origin."""
+    body = trimesh.creation.cylinder(radius=outer, height=height, sections=sections)
+    bore = trimesh.creation.cylinder(radius=outer - wall, height=height, sections=sections)
+    bore.apply_translation((0, 0, wall))
+    return body.difference(bore)
+
+
+def _cup_scene(tmp_path, handle: bool = False):
+    cup = _cup()
+    if handle:
+        ring = trimesh.creation.torus(0.025, 0.006, major_sections=32, minor_sections=12)
+        ring.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, (1, 0, 0)))
+        ring.apply_translation((0.045, 0, 0))
+        cup = cup.union(ring)
+    return _mesh_scene(tmp_path, cup, 0.4 + 0.095 / 2, scale=1.0, name="cup.stl")
+
+
+def test_the_inside_of_a_cup_is_enclosed_and_its_outside_is_not(tmp_path, robot):
+    """By hand: the patches of the cup's inner wall face its axis, and their lines out meet
+    the wall across; the outer wall, the rim, the bottom and the floor inside (straight up
+    through the open top) open onto the room.  With every set ranked by the same region
+    size (a third of the walls' height), the best candidates hold the cup from outside: the
+    three contacts on its outer wall or rim."""
+    from grasp_nodes.core.stability.synthesizer import _context
+
+    scene = load_scene(_cup_scene(tmp_path), robot.lower, robot.upper)
+    ctx = _context(scene, "m", R, SynthesisConfig())
+    axis = scene.object("m").T_world_object[:3, 3]
+    enclosed = ctx.enclosed(np.arange(len(ctx.exposures)))
+    inner = 0
+    for f, e in enumerate(ctx.exposures):
+        centre = e.to_3d(np.asarray(e.polygon.representative_point().coords))[0] - axis
+        on_inner_wall = abs(math.hypot(centre[0], centre[1]) - 0.036) < 1e-3 and abs(e.normal[2]) < 1e-6
+        assert enclosed[f] == on_inner_wall, (f, centre, e.normal)
+        inner += on_inner_wall
+    assert inner >= 16 and len(ctx.exposures) - inner >= 16
+    result = synthesize(scene, "m", R)
+    assert result.candidates
+    for c in result.candidates[:12]:
+        radial = np.hypot(*(c.points - axis)[:, :2].T)
+        assert np.all((radial > 0.04 - 1.5e-3) | ((c.points - axis)[:, 2] > 0.0475 - 1.5e-3)), radial
+
+
+@pytest.mark.slow  # a whole plan on 1300 triangles, checked by the evaluation's independent checks
+def test_a_mug_at_its_true_size_is_grasped_from_outside(tmp_path, robot):
+    """An 80 mm mug with a handle standing on the table: the plan holds it from outside and
+    passes the object evaluation's independent checks (contacts on the surface with its
+    normals, equilibrium by an LP, fingertips clear, final state, approach and arm path
+    free under dense checks).  Its inside's sets, ranked first by region size before the
+    enclosed patches came last, all failed in the wrist stage until the time ran out."""
+    import yourdfpy
+
+    from bench.eval_objects import CACHE, verify
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.pipeline import plan_grasp, result_to_json
+
+    path = _cup_scene(tmp_path, handle=True)
+    scene = load_scene(path, robot.lower, robot.upper)
+    result = plan_grasp(robot, scene, load_or_build(robot, CACHE), "m", budget=30.0)
+    assert result.ok, result.message
+    plan = json.loads(json.dumps(result_to_json(robot, scene.friction, result)))
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False)
+    assert verify(plan, scene, path, urdf, np.random.default_rng(3)) == []
+    axis = scene.object("m").T_world_object[:3, 3]
+    points = np.asarray(plan["contacts"]["points"]) - axis
+    assert np.all((np.hypot(points[:, 0], points[:, 1]) > 0.04 - 1.5e-3) | (points[:, 2] > 0.0475 - 1.5e-3))

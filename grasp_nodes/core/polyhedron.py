@@ -347,6 +347,49 @@ class Polyhedron:
             self.__dict__["_triangle_spheres"] = cached
         return cached
 
+    def rays_hit(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Whether each ray of a bundle, origins[i, k] + t directions[i], t > 0, meets the
+        surface (N, K) bool; ``origins`` (N, K, 3), unit ``directions`` (N, 3): the K rays of
+        a bundle are parallel and start near its first.
+
+        A bundle keeps the triangles whose bounding sphere comes within its rays' spread of
+        its first ray, in front of it; its rays are tested exactly against those
+        (Moller-Trumbore, the triangle's edges included)."""
+        O = np.asarray(origins, dtype=float).reshape(len(origins), -1, 3)
+        D = np.asarray(directions, dtype=float).reshape(-1, 3)
+        c, rad = self.triangle_spheres()
+        step = max(1, (1 << 20) // max(len(c), 1))  # bundles a block: (N, T) arrays of a million entries
+        if len(O) > step:
+            return np.concatenate([self.rays_hit(O[i:i + step], D[i:i + step]) for i in range(0, len(O), step)])
+        spread = np.linalg.norm(O - O[:, :1], axis=2).max(axis=1)  # (N,)
+        o = O[:, 0]
+        # (c - o) . d and |c - o|^2 as products of the (N, 3) and (T, 3) rows (a pruning test:
+        # the rounding of the expanded square is far below the spheres' radii)
+        along = D @ c.T - np.einsum("nk,nk->n", o, D)[:, None]
+        perp2 = (c * c).sum(axis=1)[None] - 2.0 * (o @ c.T) + (o * o).sum(axis=1)[:, None] - along ** 2
+        reach = spread[:, None] + rad[None]
+        ii, jj = np.nonzero((along > -reach) & (perp2 <= reach ** 2))
+        K = O.shape[1]
+        hit = np.zeros((len(O), K), dtype=bool)
+        if not len(ii):
+            return hit
+        ii, kk, jj = np.repeat(ii, K), np.tile(np.arange(K), len(jj)), np.repeat(jj, K)
+        tris = self.triangle_corners()[jj]
+        e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+        d = D[ii]
+        pvec = np.cross(d, e2)
+        det = np.einsum("nk,nk->n", e1, pvec)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            tvec = O[ii, kk] - tris[:, 0]
+            u = np.einsum("nk,nk->n", tvec, pvec) * inv
+            qvec = np.cross(tvec, e1)
+            v = np.einsum("nk,nk->n", d, qvec) * inv
+            t = np.einsum("nk,nk->n", e2, qvec) * inv
+            ok = (np.abs(det) > 1e-18) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        hit[ii[ok], kk[ok]] = True
+        return hit
+
     def transformed(self, T: np.ndarray) -> Polyhedron:
         """The same solid moved by the rigid transform T (4, 4)."""
         return Polyhedron(self.vertices @ T[:3, :3].T + T[:3, 3], [f.copy() for f in self.faces])

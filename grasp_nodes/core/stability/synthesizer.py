@@ -19,11 +19,12 @@ from dataclasses import dataclass, field
 from itertools import permutations
 
 import numpy as np
+import shapely
 
 from ..errors import InvalidRequestError
 from ..geometry import cross3
 from ..params import param
-from ..polyhedron import _plane_basis
+from ..polyhedron import Polyhedron, _plane_basis
 from ..types import ContactCandidate
 from ..world import Scene
 from .certificate import certify
@@ -196,7 +197,7 @@ class _Context:
     their normals (P, 3), spreads (P,) rad and narrowed friction coefficients (P,),
     the fingertip radius, the scene's friction and the other objects' solids."""
 
-    solid: object
+    solid: Polyhedron
     exposures: list[FaceExposure]
     r: float
     mu: float
@@ -212,6 +213,34 @@ class _Context:
         self.mus = narrowed_friction(self.mu, self.spreads)
         self.rims = np.array([e.rim for e in self.exposures], dtype=bool)  # (P,) the rim patches
         self._lifted: dict[int, np.ndarray] = {}
+        self._enclosed: np.ndarray | None = None
+
+    def enclosed(self, patches: np.ndarray) -> np.ndarray:
+        """Which of ``patches`` (M,) open only onto the target itself, (M,) bool: from each of
+        a few points over the patch (its representative point, and its outline's corners
+        moved halfway to it), the fingertip centre's line out along the normal meets the
+        target again.  The inside of a mug's wall, the floor of a slot: a fingertip sphere
+        fits there, but a finger comes in only past the rest of the object, and the palm
+        beside the grasp plane cannot take it there.  Never on a convex target or a rim
+        patch; worked out once per patch."""
+        patches = np.asarray(patches, dtype=int)
+        if self._enclosed is None:
+            self._enclosed = np.zeros(len(self.exposures), dtype=np.int8)  # 0 unknown, 1 open, 2 enclosed
+            if self.solid.is_convex():
+                self._enclosed[:] = 1
+        todo = [int(f) for f in patches if self._enclosed[f] == 0]
+        if todo:
+            self._enclosed[todo] = 1  # open unless its bundle says otherwise
+            faces = [f for f in todo if not self.exposures[f].rim and not self.exposures[f].polygon.is_empty]
+            if faces:
+                uv, which = _patch_samples([self.exposures[f].polygon for f in faces])
+                shown = np.asarray(faces)[which]
+                if len(shown):
+                    E = [self.exposures[f] for f in shown]
+                    origins = np.stack([e.to_3d(p) + self.r * e.normal for e, p in zip(E, uv)])
+                    hit = self.solid.rays_hit(origins, self.normals[shown])
+                    self._enclosed[shown] = np.where(hit.all(axis=1), 2, 1)
+        return self._enclosed[patches] == 2
 
     def lifted_rings(self, f: int) -> np.ndarray:
         """The corners (K, 3) of patch f's reachable part moved out by the fingertip radius along
@@ -220,6 +249,37 @@ class _Context:
             e = self.exposures[f]
             self._lifted[f] = e.to_3d(np.vstack(e.rings())) + self.r * self.normals[f]
         return self._lifted[f]
+
+
+ENCLOSED_SAMPLES = 4  # outline corners whose lines out decide, besides the representative point
+
+
+def _patch_samples(polygons: list) -> tuple[np.ndarray, np.ndarray]:
+    """Points (M, 1 + ENCLOSED_SAMPLES, 2) over patch polygons: each one's representative
+    point, and corners of its (largest part's) outline spread along it, moved halfway to
+    that point; and which of ``polygons`` they are of (M,), those with area."""
+    geoms = np.array(polygons, dtype=object)
+    parts = shapely.get_parts(geoms, return_index=True)
+    part_geoms, owner = parts
+    is_poly = (shapely.get_type_id(part_geoms) == shapely.GeometryType.POLYGON) & ~shapely.is_empty(part_geoms)
+    part_geoms, owner = part_geoms[is_poly], owner[is_poly]
+    # the largest part of each polygon
+    order = np.lexsort((-shapely.area(part_geoms), owner))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = owner[order][1:] != owner[order][:-1]
+    largest, which = part_geoms[order][first], owner[order][first]
+    inner = shapely.get_coordinates(shapely.point_on_surface(geoms[which]))
+    ring_xy, ring_of = shapely.get_coordinates(shapely.get_exterior_ring(largest), return_index=True)
+    counts = np.bincount(ring_of, minlength=len(largest)) - 1  # the closing corner repeats the first
+    ok = (counts > 0) & (len(inner) == len(largest))
+    if not ok.any():
+        return np.zeros((0, 1 + ENCLOSED_SAMPLES, 2)), np.zeros(0, dtype=int)
+    starts = np.concatenate([[0], np.cumsum(counts + 1)[:-1]])
+    # a fixed count of corners each (a triangle's repeat), so the bundles stack into one array
+    pick = starts[:, None] + np.round(np.linspace(0, 1, ENCLOSED_SAMPLES)[None] * np.maximum(counts - 1, 0)[:, None]).astype(int)
+    corners = ring_xy[pick[ok]]  # (M, S, 2)
+    centre = inner[ok][:, None]
+    return np.concatenate([centre, 0.5 * (corners + centre)], axis=1), which[ok]
 
 
 def narrowed_friction(mu: float, spread) -> np.ndarray:
@@ -716,7 +776,11 @@ class _SetQueue:
         if n_refused:
             self.result.weeded[OPPOSE_KEY] = self.result.weeded.get(OPPOSE_KEY, 0) + n_refused
         sets = sets[opposed]
-        preferred = _preferred_sets(ctx.normals[sets], self.cfg)
+        # A preferred configuration (6.2.1) on a patch enclosed by the target itself ranks
+        # with the rest: a hand reaches the outside of a mug before the inside of its wall.
+        enclosed = np.zeros(len(ctx.exposures), dtype=bool)
+        enclosed[used] = ctx.enclosed(used)
+        preferred = _preferred_sets(ctx.normals[sets], self.cfg) & ~enclosed[sets].any(axis=1)
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
         order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
