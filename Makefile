@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 DEPS := $(VENV)/.deps.stamp
 MSGS := $(VENV)/.grasp_msgs.stamp
 
-.PHONY: setup demo test test-slow bench eval-objects lint clean
+.PHONY: setup demo test test-slow bench eval-objects eval-everyday lint clean
 
 setup: $(MSGS)
 
@@ -40,6 +40,11 @@ bench: setup
 EVAL_JOBS ?= 2
 eval-objects: setup
 	$(BIN)/python -m bench.eval_objects --jobs $(EVAL_JOBS)
+
+# The same on 16 everyday items at their true sizes (a mug, a glass, a bowl, cans, boxes,
+# balls, ...), made with trimesh; the table goes to build/eval_everyday/RESULTS.md.
+eval-everyday: setup
+	$(BIN)/python -m bench.eval_objects --everyday --jobs $(EVAL_JOBS)
 
 # ruff over everything, mypy over the pure core (grasp_nodes/core, see [tool.mypy]).
 lint: setup

@@ -107,8 +107,16 @@ def make_scene(k: int, mesh_rel: str, data: Path, out: Path, rng, sizes: tuple[f
 
     src = data / mesh_rel
     mesh = trimesh.load(str(src), force="mesh", process=True)
-    ext = np.asarray(mesh.extents, float)
-    scale = float(rng.uniform(*sizes) / ext.max())
+    scale = float(rng.uniform(*sizes) / np.asarray(mesh.extents, float).max())
+    folder = out / f"{k:03d}"
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, folder / f"{k:03d}.obj")
+    return place_scene(k, mesh_rel, mesh, scale, folder / f"{k:03d}.obj", rng)
+
+
+def place_scene(k: int, label: str, mesh, scale: float, mesh_file: Path, rng) -> Path:
+    """Write scene k beside ``mesh_file`` (the file of ``mesh``, trimesh, at ``scale``): the
+    object on the default table at a random place and yaw, the 5 x 5 x 10 cm box beside it."""
     yaw = float(rng.uniform(-math.pi, math.pi))
     x, y = float(rng.uniform(0.55, 0.68)), float(rng.uniform(-0.12, 0.12))
     lo = np.asarray(mesh.bounds[0]) * scale
@@ -120,14 +128,69 @@ def make_scene(k: int, mesh_rel: str, data: Path, out: Path, rng, sizes: tuple[f
     side = float(rng.uniform(-math.pi, math.pi))
     dist = radius + 0.0354 + float(rng.uniform(0.01, 0.04))
     bx, by = x + dist * math.cos(side), y + dist * math.sin(side)
-    folder = out / f"{k:03d}"
-    folder.mkdir(parents=True, exist_ok=True)
-    fname = f"{k:03d}.obj"
-    shutil.copyfile(src, folder / fname)
-    path = folder / "scene.yaml"
-    path.write_text(SCENE.format(k=k, mesh=mesh_rel, file=fname, scale=scale, x=x, y=y, z=z, yaw=yaw, bx=bx, by=by,
+    path = mesh_file.parent / "scene.yaml"
+    path.write_text(SCENE.format(k=k, mesh=label, file=mesh_file.name, scale=scale, x=x, y=y, z=z, yaw=yaw, bx=bx, by=by,
                                  byaw=float(rng.uniform(0, math.pi))))
     return path
+
+
+def everyday_objects() -> dict:
+    """Everyday items at their true sizes (m), made with trimesh (no download): name ->
+    a function giving the closed mesh, standing or lying as such an item rests."""
+    import trimesh
+    from trimesh.creation import box, capsule, cone, cylinder, icosphere, torus
+
+    def turned(mesh, axis, angle=math.pi / 2):
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(angle, axis))
+        return mesh
+
+    def cup(outer, height, wall=0.004, handle=False):
+        body = cylinder(radius=outer, height=height, sections=48)
+        bore = cylinder(radius=outer - wall, height=height, sections=48)
+        bore.apply_translation((0, 0, wall))
+        mesh = body.difference(bore)
+        if handle:
+            ring = turned(torus(0.025, 0.006, major_sections=32, minor_sections=12), (1, 0, 0))
+            ring.apply_translation((outer + 0.005, 0, 0))
+            mesh = mesh.union(ring)
+        return mesh
+
+    def bowl():
+        shell = icosphere(subdivisions=3, radius=0.08).difference(icosphere(subdivisions=3, radius=0.074))
+        top = box(extents=(0.3, 0.3, 0.3))
+        top.apply_translation((0, 0, 0.13))
+        return shell.difference(top)
+
+    return {
+        "mug (80 mm, handle)": lambda: cup(0.04, 0.095, handle=True),
+        "glass (70 x 120 mm)": lambda: cup(0.035, 0.12, wall=0.003),
+        "bowl (155 mm)": bowl,
+        "bottle (70 x 220 mm)": lambda: cylinder(radius=0.035, height=0.22, sections=64),
+        "can standing (66 x 120 mm)": lambda: cylinder(radius=0.033, height=0.12, sections=48),
+        "can lying": lambda: turned(cylinder(radius=0.033, height=0.12, sections=48), (1, 0, 0)),
+        "cereal box (190 x 70 x 270 mm)": lambda: box(extents=(0.19, 0.07, 0.27)),
+        "brick (200 x 100 x 60 mm)": lambda: box(extents=(0.2, 0.1, 0.06)),
+        "book lying flat (150 x 220 x 30 mm)": lambda: box(extents=(0.15, 0.22, 0.03)),
+        "apple (80 mm)": lambda: icosphere(subdivisions=3, radius=0.04),
+        "tennis ball (66 mm)": lambda: icosphere(subdivisions=3, radius=0.033),
+        "marker lying (18 x 130 mm)": lambda: turned(cylinder(radius=0.009, height=0.13, sections=24), (0, 1, 0)),
+        "banana-like capsule (36 x 176 mm)": lambda: turned(capsule(height=0.14, radius=0.018, count=[24, 24]), (0, 1, 0)),
+        "donut (116 mm)": lambda: torus(0.04, 0.018, major_sections=48, minor_sections=16),
+        "cone (80 x 150 mm)": lambda: cone(radius=0.04, height=0.15, sections=48),
+        "box of tissues (240 x 120 x 90 mm)": lambda: box(extents=(0.24, 0.12, 0.09)),
+    }
+
+
+def everyday_scenes(out: Path, seed: int) -> list[tuple[str, Path]]:
+    """(name, scene) of each everyday item, its STL written beside its scene."""
+    scenes = []
+    for k, (name, make) in enumerate(everyday_objects().items()):
+        folder = out / f"{k:03d}"
+        folder.mkdir(parents=True, exist_ok=True)
+        mesh = make()
+        mesh.export(str(folder / f"{k:03d}.stl"))
+        scenes.append((name, place_scene(k, name, mesh, 1.0, folder / f"{k:03d}.stl", np.random.default_rng([seed, k]))))
+    return scenes
 
 
 def verify(plan: dict, scene, scene_path: Path, urdf, rng) -> list[str]:
@@ -238,7 +301,11 @@ def main(argv=None) -> int:
                                                          "are one core's)")
     ap.add_argument("--address", help="plan on this Ray cluster (auto, host:port, ray://host:port) instead of locally")
     ap.add_argument("--resume", action="store_true", help="keep the batch's earlier rows (default: plan every object again)")
-    ap.add_argument("--out", default=str(REPO / "build" / "eval_objects"))
+    ap.add_argument("--out", help="where the scenes, plans and table go (default build/eval_objects, or "
+                                  "build/eval_everyday with --everyday)")
+    ap.add_argument("--everyday", action="store_true",
+                    help="plan instead on 16 everyday items at their true sizes made with trimesh (a mug, a glass, a "
+                         "bowl, a bottle, cans, boxes, balls, ...), placed as the meshes are")
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
     ap.add_argument("--sizes", type=float, nargs=2, default=SIZES, metavar=("LO", "HI"),
                     help="largest side of each object drawn from [LO, HI] m (default 0.04 0.08, the issue's set; "
@@ -248,13 +315,18 @@ def main(argv=None) -> int:
     from grasp_nodes.core.cspace.puma_map import load_or_build
     from grasp_nodes.core.robot import RobotModel
 
-    data = pybullet_data()
-    out = Path(args.out)
+    out = Path(args.out if args.out else REPO / "build" / ("eval_everyday" if args.everyday else "eval_objects"))
     out.mkdir(parents=True, exist_ok=True)
     load_or_build(RobotModel.cached(), CACHE)  # build the map once, before any worker needs it
     objects, rows = {}, []
-    for k, mesh_rel in enumerate(object_set(args.n, args.seed)):
-        path = make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]), tuple(args.sizes))
+    if args.everyday:
+        scenes = everyday_scenes(out / "scenes", args.seed)
+    else:
+        data = pybullet_data()
+        scenes = [(mesh_rel, make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]),
+                                        tuple(args.sizes)))
+                  for k, mesh_rel in enumerate(object_set(args.n, args.seed))]
+    for k, (mesh_rel, path) in enumerate(scenes):
         if not args.only or k in args.only:
             objects[f"{k:03d}"] = (k, mesh_rel, path)
             rows.append(BatchRow(f"{k:03d}", str(path.resolve()), "obj", None, args.budget))
@@ -280,7 +352,7 @@ def main(argv=None) -> int:
     with (out / "summary.jsonl").open("w") as summary:
         for row in checked:
             summary.write(json.dumps(row) + "\n")
-            print(f"[{row['k']:3d}] {row['mesh']:34s} {row['outcome']:12s} {row['seconds']:6.2f} s  "
+            print(f"[{row['k']:3d}] {row['mesh']:36s} {row['outcome']:12s} {row['seconds']:6.2f} s  "
                   f"{row.get('stage', '')} {row.get('message', '')[:90]} {'; '.join(row.get('checks', []))}",
                   file=sys.stderr, flush=True)
     table = results_table(checked)
