@@ -245,3 +245,57 @@ def test_cancel_stops_the_walk_at_the_end_of_the_step_it_came_in(robot, cmap):
     told = [(e.last_rejection.stage, e.last_rejection.code, e.last_rejection.reason) for _, e in seen if e.last_rejection]
     assert told and all(t in listed for t in told)
     assert [listed.index(t) for t in told] == sorted(listed.index(t) for t in told)
+
+
+BLOCKED_SIDE_COS = float(np.cos(np.radians(80)))
+
+
+class _BlockedFromOneSide(InProcessStages):
+    """The in-process stages with an obstacle in the hand's way from one side: every
+    approach whose hand comes from within 80 degrees of the first one asked for is refused
+    with NO_DIRECTION (what the approach planner says when the hand cylinder meets an
+    object in every direction it searches); the others are planned for real."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.asked: list[np.ndarray] = []
+        self.blocked_side: np.ndarray | None = None
+
+    def approach(self, target, grasp, deadline):
+        side = np.asarray(grasp.candidate.approach_from, float)
+        side = side / np.linalg.norm(side)
+        self.asked.append(side)
+        if self.blocked_side is None:
+            self.blocked_side = side
+        if side @ self.blocked_side >= BLOCKED_SIDE_COS:
+            return Rejection("approach", ResultCode.NO_DIRECTION, "injected by the test: the hand cylinder meets an object")
+        return super().approach(target, grasp, deadline)
+
+
+def test_a_blocked_approach_moves_back_every_way_in_from_that_side(robot, cmap, default_scene, rng, monkeypatch):
+    """Once an approach is refused for an obstacle in the hand's way, the ways of any
+    candidate whose hand comes in within 15 degrees of it move back: the walk asks the
+    blocked side fewer times before it plans from another side than it does when only the
+    failing candidate's own ways move back (W_BLOCKED 0)."""
+    from grasp_nodes.core import walk as walk_module
+    from grasp_nodes.core.cspace.planner import ArmPlanner
+
+    checker = CollisionChecker(robot, default_scene)
+    planner = ArmPlanner(robot, default_scene, cmap, checker)
+    cone = BLOCKED_SIDE_COS
+
+    def run():
+        stages = _BlockedFromOneSide(robot, default_scene, checker, planner)
+        result = walk(stages, robot, default_scene, checker, "block_a", budget=60.0)
+        refused = sum(bool(a @ stages.blocked_side >= cone) for a in stages.asked)
+        return refused, result, stages.blocked_side
+
+    learned, result, blocked_side = run()
+    assert result.code == ResultCode.SUCCESS, result.message
+    side = np.asarray(result.candidate.approach_from, float)
+    assert side @ blocked_side < cone * np.linalg.norm(side)  # planned from another side
+    _check_plan(robot, default_scene, result, rng)
+    monkeypatch.setattr(walk_module, "W_BLOCKED", 0.0)
+    unlearned, result_0, _ = run()
+    assert result_0.code == ResultCode.SUCCESS
+    assert 1 <= learned < unlearned, (learned, unlearned)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import itertools
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -206,6 +207,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             reject(far)
             return _finish(result, t0)
         failures: dict[int, int] = {}
+        blocked: list[np.ndarray] = []  # the hand's directions (3,) of the approaches refused for an obstacle
         floor: float | None = None  # the least margin penalty of the ways made so far
         pool: list[ContactCandidate] = []
         asked, exhausted = 0, False
@@ -252,12 +254,15 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             if kind == "realisation":
                 # The ways to hold one candidate fail together (the same faces, the same
                 # neighbours): each expensive rejection of a candidate moves its other ways back.
-                k, real, seen = item
+                # So do the ways of any candidate whose hand comes in where an approach was
+                # blocked (an obstacle in the hand's way, not the target's faces).
+                k, real, seen, seen_blocked = item
                 if failures.get(k, 0) >= lim.tries:
                     continue
-                if failures.get(k, 0) > seen:
-                    later = score + W_FAILED * (failures[k] - seen)
-                    heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures[k])))
+                n_blocked = _blocked_nearby(blocked, real.candidate.approach_from)
+                if failures.get(k, 0) > seen or n_blocked > seen_blocked:
+                    later = score + W_FAILED * (failures.get(k, 0) - seen) + W_BLOCKED * (n_blocked - seen_blocked)
+                    heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0), n_blocked)))
                     continue
             if kind == "candidate":
                 k = item
@@ -288,8 +293,9 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     least = min(r.score - base for r in made)
                     floor = least if floor is None else min(floor, least)
                     for real in made:
-                        later = real.score + W_FAILED * failures.get(k, 0)
-                        heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0))))
+                        n_blocked = _blocked_nearby(blocked, real.candidate.approach_from)
+                        later = real.score + W_FAILED * failures.get(k, 0) + W_BLOCKED * n_blocked
+                        heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0), n_blocked)))
                 continue
             result.tried += 1
             current["candidate"] = k
@@ -307,6 +313,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 approach = timed("approach", stages.approach, target, grasp, deadline)
                 if isinstance(approach, Rejection):
                     reject(approach, k, real.label, True)
+                    if approach.code in BLOCKED_APPROACH:
+                        blocked.append(np.asarray(real.candidate.approach_from, float))
                     continue
                 stage = "path"
                 path = timed("path", stages.path, q_start, approach.q[0], deadline)
@@ -344,6 +352,21 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
     result.code, result.stage = ResultCode.SUCCESS, ""
     result.message = f"grasp of '{target}' with candidate {result.index} ({result.realisation})"
     return _finish(result, t0)
+
+
+# Approach refusals that say the hand's way in is blocked, whatever the candidate: no clear
+# direction for the hand cylinder, no IK along the way in, a step colliding on the way.
+BLOCKED_APPROACH = frozenset({ResultCode.NO_DIRECTION})
+W_BLOCKED = 0.3  # added to a way for each blocked approach whose direction lies within BLOCKED_CONE of its own
+BLOCKED_CONE_COS = math.cos(math.radians(15.0))
+
+
+def _blocked_nearby(blocked: list[np.ndarray], approach_from: np.ndarray) -> int:
+    """How many of the blocked approach directions lie within 15 degrees of ``approach_from`` (3,)."""
+    if not blocked:
+        return 0
+    d = np.asarray(approach_from, float)
+    return int(np.count_nonzero(np.stack(blocked) @ d >= BLOCKED_CONE_COS * np.linalg.norm(d)))
 
 
 def _finish(result: PlanResult, t0: float) -> PlanResult:

@@ -23,6 +23,8 @@ the palm against the other objects (the table).  What passes gets a score, lower
           + W_REACH * max(0, 1 - reach margin / 5 cm)      wrist centre near the workspace's edge
           + W_TOUCH * contacts of the ideal configuration  what eq. 3.12 will have to push out
           + W_FAILED * the candidate's failures so far     its other ways failed the expensive stages
+          + W_BLOCKED * approaches blocked nearby          (walk.py) refused for an obstacle in the
+                                                           hand's way within 15 deg of this way's
 
 All the terms but the first are >= 0, so a best-first walk can leave candidates it has not
 reached unexpanded: none of their ways can score below their rank term.
