@@ -944,3 +944,62 @@ def test_a_mug_at_its_true_size_is_grasped_from_outside(tmp_path, robot):
     axis = scene.object("m").T_world_object[:3, 3]
     points = np.asarray(plan["contacts"]["points"]) - axis
     assert np.all((np.hypot(points[:, 0], points[:, 1]) > 0.04 - 1.5e-3) | (points[:, 2] > 0.0475 - 1.5e-3))
+
+
+def test_patches_facing_each_other_beyond_the_span_are_not_paired(tmp_path, robot):
+    """The span test's facing gaps are lower bounds on the distance between two patches
+    (checked against the nearest points of their triangles, by trimesh, on a bumpy sphere),
+    and exact for a box's opposite sides: 150 mm for a book's long sides, by hand."""
+    from grasp_nodes.core.stability.synthesizer import _context, _facing_gaps
+
+    rng = np.random.default_rng(5)
+    bumpy = trimesh.creation.icosphere(subdivisions=2, radius=0.04)
+    bumpy.vertices += rng.normal(scale=0.001, size=bumpy.vertices.shape)
+    scene = load_scene(_mesh_scene(tmp_path, bumpy, 0.4 - bumpy.bounds[0][2] + 0.0005, name="b.stl"),
+                       robot.lower, robot.upper)
+    ctx = _context(scene, "m", R, SynthesisConfig())
+    patches = np.arange(len(ctx.exposures))
+    gaps = _facing_gaps(ctx, patches)
+    solid = ctx.solid
+    tris = [trimesh.Trimesh(solid.vertices, np.vstack([solid.face_triangles()[f] for f in e.faces])) for e in ctx.exposures]
+    pairs = rng.choice(len(patches), size=(60, 2))
+    for i, j in pairs:
+        if i == j:
+            continue
+        # the least distance from patch j's triangles to patch i's, sampled densely on j
+        samples = trimesh.sample.sample_surface(tris[j], 400, seed=1)[0]
+        true = float(np.abs(trimesh.proximity.closest_point(tris[i], samples)[1]).min())
+        assert gaps[i, j] <= true + 1e-9, (i, j, gaps[i, j], true)
+    assert gaps.max() > 0.05  # far patches of an 80 mm sphere are told apart
+    book = trimesh.creation.box((0.15, 0.22, 0.03))
+    scene = load_scene(_mesh_scene(tmp_path, book, 0.415, name="book.stl"), robot.lower, robot.upper)
+    ctx = _context(scene, "m", R, SynthesisConfig())
+    sides = [f for f, e in enumerate(ctx.exposures) if abs(abs(e.normal @ scene.object("m").T_world_object[:3, 0]) - 1) < 1e-9]
+    assert len(sides) == 2
+    assert _facing_gaps(ctx, np.array(sides))[0, 1] == pytest.approx(0.15, abs=1e-6)  # STL stores float32
+
+
+@pytest.mark.slow  # a whole plan, checked by the evaluation's independent checks
+def test_a_book_wider_than_the_span_is_held_at_its_top_edges(tmp_path, robot):
+    """A 150 x 220 x 30 mm book lying flat: its long sides are 150 mm apart, beyond the
+    synthesizer's 120 mm span, and its top and bottom cannot oppose (the table under it).
+    No face set is left, so the rims are searched: the fingers press on its top edges from
+    above. The plan passes the evaluation's independent checks.  (The bounding circles of
+    the long sides overlap, so before the facing gaps 144 face candidates across 150 mm went
+    to the wrist stage and were all refused there, and the rims were never tried.)"""
+    import yourdfpy
+
+    from bench.eval_objects import CACHE, verify
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.pipeline import plan_grasp, result_to_json
+    from grasp_nodes.core.stability.synthesizer import patch_grouping
+
+    book = trimesh.creation.box((0.15, 0.22, 0.03))
+    path = _mesh_scene(tmp_path, book, 0.415, scale=1.0, name="book.stl")
+    scene = load_scene(path, robot.lower, robot.upper)
+    result = plan_grasp(robot, scene, load_or_build(robot, CACHE), "m", budget=30.0)
+    assert result.ok, result.message
+    assert min(result.candidate.faces) >= patch_grouping(scene, "m").n_faces  # every contact on a rim patch
+    plan = json.loads(json.dumps(result_to_json(robot, scene.friction, result)))
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False)
+    assert verify(plan, scene, path, urdf, np.random.default_rng(3)) == []

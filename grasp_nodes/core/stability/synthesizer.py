@@ -387,6 +387,24 @@ def sphere_clearance(solid, others: list, centres: np.ndarray, r: float) -> np.n
     return gap
 
 
+def _facing_gaps(ctx: _Context, patches: np.ndarray) -> np.ndarray:
+    """Lower bounds (U, U), m, on the distance between any point of patch i and any point of
+    patch j of ``patches`` (U,): how far apart their surfaces lie along the normal of either
+    (a projection onto a unit vector shortens every distance).  Exact over the patches'
+    own triangles (a linear function's extremes over them are at their corners).  Two long
+    sides of a book 150 mm apart: their bounding circles overlap, these gaps do not."""
+    solid = ctx.solid
+    corners = [np.unique(np.concatenate([solid.faces[f] for f in ctx.exposures[p].faces])) for p in patches]
+    V = solid.vertices[np.concatenate(corners)]  # (K, 3), grouped by patch
+    starts = np.concatenate([[0], np.cumsum([len(c) for c in corners])[:-1]])
+    along = ctx.normals[patches] @ V.T  # (U, K): every patch's corners along every patch normal
+    lo = np.minimum.reduceat(along, starts, axis=1)  # (U, U): lo[i, j] patch j's least along n_i
+    hi = np.maximum.reduceat(along, starts, axis=1)
+    own_lo, own_hi = np.diag(lo), np.diag(hi)
+    along_i = np.maximum(lo - own_hi[:, None], own_lo[:, None] - hi)  # separation along n_i
+    return np.maximum(np.maximum(along_i, along_i.T), 0.0)
+
+
 def _outline_points(face: FaceExposure, exposed: bool = False) -> np.ndarray:
     """Boundary points (K, 2) of the whole patch (reachable or not), or of its reachable part."""
     geom = face.exposed if exposed else face.polygon
@@ -644,7 +662,7 @@ def _patch_sets(ctx: _Context, usable: np.ndarray, span: float, triples_of: np.n
     centre = np.array([p.mean(axis=0) for p in pts])
     rad = np.array([np.linalg.norm(p - c, axis=1).max() for p, c in zip(pts, centre)])
     gap = np.linalg.norm(centre[:, None] - centre[None], axis=2) - rad[:, None] - rad[None]
-    near = gap <= span
+    near = (gap <= span) & (_facing_gaps(ctx, usable) <= span)
     np.fill_diagonal(near, False)
     out = []
     ii, jj = np.nonzero(np.triu(near, 1))
