@@ -355,14 +355,16 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
 
 
 # Approach refusals that say the hand's way in is blocked, whatever the candidate: no clear
-# direction for the hand cylinder, no IK along the way in, a step colliding on the way.
+# direction for the hand cylinder.  (No IK along the way in and a colliding step were tried
+# too: they moved back the ways between two obstacles, README "How the walk orders the ways".)
 BLOCKED_APPROACH = frozenset({ResultCode.NO_DIRECTION})
-W_BLOCKED = 0.3  # added to a way for each blocked approach whose direction lies within BLOCKED_CONE of its own
-BLOCKED_CONE_COS = math.cos(math.radians(15.0))
+W_BLOCKED = 0.3  # added to a way for each blocked approach within BLOCKED_CONE_DEG of its hand's direction
+BLOCKED_CONE_DEG = 15.0
+BLOCKED_CONE_COS = math.cos(math.radians(BLOCKED_CONE_DEG))
 
 
 def _blocked_nearby(blocked: list[np.ndarray], approach_from: np.ndarray) -> int:
-    """How many of the blocked approach directions lie within 15 degrees of ``approach_from`` (3,)."""
+    """How many of the blocked approach directions lie within BLOCKED_CONE_DEG of ``approach_from`` (3,)."""
     if not blocked:
         return 0
     d = np.asarray(approach_from, float)
