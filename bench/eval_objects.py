@@ -134,6 +134,25 @@ def place_scene(k: int, label: str, mesh, scale: float, mesh_file: Path, rng) ->
     return path
 
 
+def cup_mesh(outer: float, height: float, wall: float = 0.004, handle: bool = False, sections: int = 48):
+    """A cup (trimesh), centred on the origin: a cylinder of ``outer`` radius and ``height``
+    with a bore ``wall`` thinner, open at the top, its floor ``wall`` thick (m); with
+    ``handle``, a 25 mm ring of 6 mm section on its +x side."""
+    import trimesh
+    from trimesh.creation import cylinder, torus
+
+    body = cylinder(radius=outer, height=height, sections=sections)
+    bore = cylinder(radius=outer - wall, height=height, sections=sections)
+    bore.apply_translation((0, 0, wall))
+    mesh = body.difference(bore)
+    if handle:
+        ring = torus(0.025, 0.006, major_sections=32, minor_sections=12)
+        ring.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, (1, 0, 0)))
+        ring.apply_translation((outer + 0.005, 0, 0))
+        mesh = mesh.union(ring)
+    return mesh
+
+
 def everyday_objects() -> dict:
     """Everyday items at their true sizes (m), made with trimesh (no download): name ->
     a function giving the closed mesh, standing or lying as such an item rests."""
@@ -144,17 +163,6 @@ def everyday_objects() -> dict:
         mesh.apply_transform(trimesh.transformations.rotation_matrix(angle, axis))
         return mesh
 
-    def cup(outer, height, wall=0.004, handle=False):
-        body = cylinder(radius=outer, height=height, sections=48)
-        bore = cylinder(radius=outer - wall, height=height, sections=48)
-        bore.apply_translation((0, 0, wall))
-        mesh = body.difference(bore)
-        if handle:
-            ring = turned(torus(0.025, 0.006, major_sections=32, minor_sections=12), (1, 0, 0))
-            ring.apply_translation((outer + 0.005, 0, 0))
-            mesh = mesh.union(ring)
-        return mesh
-
     def bowl():
         shell = icosphere(subdivisions=3, radius=0.08).difference(icosphere(subdivisions=3, radius=0.074))
         top = box(extents=(0.3, 0.3, 0.3))
@@ -162,8 +170,8 @@ def everyday_objects() -> dict:
         return shell.difference(top)
 
     return {
-        "mug (80 mm, handle)": lambda: cup(0.04, 0.095, handle=True),
-        "glass (70 x 120 mm)": lambda: cup(0.035, 0.12, wall=0.003),
+        "mug (80 mm, handle)": lambda: cup_mesh(0.04, 0.095, handle=True),
+        "glass (70 x 120 mm)": lambda: cup_mesh(0.035, 0.12, wall=0.003),
         "bowl (155 mm)": bowl,
         "bottle (70 x 220 mm)": lambda: cylinder(radius=0.035, height=0.22, sections=64),
         "can standing (66 x 120 mm)": lambda: cylinder(radius=0.033, height=0.12, sections=48),

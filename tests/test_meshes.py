@@ -876,23 +876,16 @@ def test_rays_meet_the_surface_where_trimesh_says():
         assert np.array_equal(ours.ravel(), theirs)
 
 
-def _cup(outer=0.04, wall=0.004, height=0.095, sections=48):
-    """A cup: a cylinder of ``outer`` radius with a bore ``wall`` thinner, open at the top,
-    its floor ``wall`` thick (m), centred on the origin."""
-    body = trimesh.creation.cylinder(radius=outer, height=height, sections=sections)
-    bore = trimesh.creation.cylinder(radius=outer - wall, height=height, sections=sections)
-    bore.apply_translation((0, 0, wall))
-    return body.difference(bore)
+def _cup(handle: bool = False):
+    """The evaluation's 80 mm mug (bench.eval_objects.cup_mesh): a 95 mm tall cup with 4 mm
+    walls and floor, with or without its handle."""
+    from bench.eval_objects import cup_mesh
+
+    return cup_mesh(0.04, 0.095, handle=handle)
 
 
 def _cup_scene(tmp_path, handle: bool = False):
-    cup = _cup()
-    if handle:
-        ring = trimesh.creation.torus(0.025, 0.006, major_sections=32, minor_sections=12)
-        ring.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, (1, 0, 0)))
-        ring.apply_translation((0.045, 0, 0))
-        cup = cup.union(ring)
-    return _mesh_scene(tmp_path, cup, 0.4 + 0.095 / 2, scale=1.0, name="cup.stl")
+    return _mesh_scene(tmp_path, _cup(handle), 0.4 + 0.095 / 2, scale=1.0, name="cup.stl")
 
 
 def test_the_inside_of_a_cup_is_enclosed_and_its_outside_is_not(tmp_path, robot):
