@@ -914,6 +914,53 @@ def test_the_inside_of_a_cup_is_enclosed_and_its_outside_is_not(tmp_path, robot)
         assert np.all((radial > 0.04 - 1.5e-3) | ((c.points - axis)[:, 2] > 0.0475 - 1.5e-3)), radial
 
 
+def test_the_inside_of_a_cup_upside_down_on_the_table_is_sealed_off(tmp_path, robot):
+    """By hand: a cup standing upside down with its rim on the table closes its inside, so
+    its inner wall and the underside of its floor are sealed (no line out of a fingertip
+    centre there misses the cup or the table) and every other patch is not; standing up, no
+    patch is sealed (the inside opens through the top).  Three inner-wall patches a third of
+    a turn apart hold the cup from inside when it stands up, and are refused as sealed when
+    it stands upside down."""
+    from grasp_nodes.core.stability.synthesizer import SEALED_KEY, _context
+
+    def inner_wall_at_thirds(ctx, centre):
+        """Three inner-wall patches whose normals point nearest 0, 120 and 240 degrees."""
+        wall = [f for f, e in enumerate(ctx.exposures) if abs(e.normal[2]) < 1e-6 and abs(math.hypot(
+            *(e.to_3d(np.asarray(e.polygon.representative_point().coords))[0] - centre)[:2]) - 0.036) < 1e-3]
+        azimuth = np.array([math.atan2(-ctx.exposures[f].normal[1], -ctx.exposures[f].normal[0]) for f in wall])
+        return tuple(wall[int(np.argmin(np.abs(np.angle(np.exp(1j * (azimuth - t))))))]
+                     for t in (0.0, 2 * math.pi / 3, -2 * math.pi / 3))
+
+    cup = _cup()
+    upright = load_scene(_cup_scene(tmp_path), robot.lower, robot.upper)
+    ctx = _context(upright, "m", R, SynthesisConfig())
+    assert not any(ctx.sealed(f) for f in range(len(ctx.exposures)))
+    held = synthesize(upright, "m", R, inner_wall_at_thirds(ctx, upright.object("m").T_world_object[:3, 3]))
+    assert held.candidates, held.reason
+
+    cup.apply_transform(trimesh.transformations.rotation_matrix(math.pi, (1, 0, 0)))
+    (tmp_path / "down").mkdir()
+    scene = load_scene(_mesh_scene(tmp_path / "down", cup, 0.4 + 0.095 / 2, scale=1.0, name="cup.stl"),
+                       robot.lower, robot.upper)
+    ctx = _context(scene, "m", R, SynthesisConfig())
+    centre = scene.object("m").T_world_object[:3, 3]
+    inside = set()
+    for f, e in enumerate(ctx.exposures):
+        p = e.to_3d(np.asarray(e.polygon.representative_point().coords))[0] - centre
+        on_inner_wall = abs(math.hypot(p[0], p[1]) - 0.036) < 1e-3 and abs(e.normal[2]) < 1e-6
+        under_floor = abs(p[2] - (0.0475 - 0.004)) < 1e-4 and e.normal[2] < -0.999  # the floor's inner side, facing down
+        assert ctx.sealed(f) == (on_inner_wall or under_floor), (f, p, e.normal)
+        if on_inner_wall or under_floor:
+            inside.add(f)
+    assert len(inside) >= 17
+    faces = inner_wall_at_thirds(ctx, centre)
+    refused = synthesize(scene, "m", R, faces)
+    assert not refused.candidates and len(refused.sealed) == 1 and refused.sealed[0] in faces and "closed all round" in refused.reason
+    whole = synthesize(scene, "m", R)  # the search: no candidate inside, those it met counted as sealed
+    assert whole.candidates and not any(set(c.faces) & inside for c in whole.candidates)
+    assert set(whole.sealed) <= inside and whole.weeded.get(SEALED_KEY, 0) == len(whole.sealed)
+
+
 @pytest.mark.slow  # a whole plan on 1300 triangles, checked by the evaluation's independent checks
 def test_a_mug_at_its_true_size_is_grasped_from_outside(tmp_path, robot):
     """An 80 mm mug with a handle standing on the table: the plan holds it from outside and

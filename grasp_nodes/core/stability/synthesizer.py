@@ -78,6 +78,7 @@ class SynthesisResult:
     dropped_by_certificate: int = 0
     reason: str = ""
     seconds: float = 0.0
+    sealed: list[int] = field(default_factory=list)  # patches found in a pocket closed all round (of those examined)
 
     def weed(self, why: str) -> None:
         self.weeded[why] = self.weeded.get(why, 0) + 1
@@ -213,34 +214,107 @@ class _Context:
         self.mus = narrowed_friction(self.mu, self.spreads)
         self.rims = np.array([e.rim for e in self.exposures], dtype=bool)  # (P,) the rim patches
         self._lifted: dict[int, np.ndarray] = {}
-        self._enclosed: np.ndarray | None = None
+        self._lines: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}  # see _normal_lines
+        self._sealed: dict[int, bool] = {}
 
-    def enclosed(self, patches: np.ndarray) -> np.ndarray:
-        """Which of ``patches`` (M,) open only onto the target itself, (M,) bool: from each of
-        a few points over the patch (its representative point, and its outline's corners
-        moved halfway to it), the fingertip centre's line out along the normal meets the
-        target again.  The inside of a mug's wall, the floor of a slot: a fingertip sphere
-        fits there, but a finger comes in only past the rest of the object, and the palm
-        beside the grasp plane cannot take it there.  Never on a convex target or a rim
-        patch; worked out once per patch."""
-        patches = np.asarray(patches, dtype=int)
-        if self._enclosed is None:
-            self._enclosed = np.zeros(len(self.exposures), dtype=np.int8)  # 0 unknown, 1 open, 2 enclosed
-            if self.solid.is_convex():
-                self._enclosed[:] = 1
-        todo = [int(f) for f in patches if self._enclosed[f] == 0]
+    def _normal_lines(self, patches: list[int]) -> dict[int, tuple[np.ndarray, np.ndarray] | None]:
+        """For each of ``patches``, a few fingertip centres over it (S, 3) (those over its
+        representative point and its outline's corners moved halfway to it) and whether
+        each one's line out along the normal meets the target again (S,); None for a rim
+        patch or one without area, and on a convex target (no line out of it meets it
+        again).  Worked out in one batch per call, once per patch; ``enclosed`` and
+        ``sealed`` both read them."""
+        todo = [f for f in patches if f not in self._lines]
         if todo:
-            self._enclosed[todo] = 1  # open unless its bundle says otherwise
-            faces = [f for f in todo if not self.exposures[f].rim and not self.exposures[f].polygon.is_empty]
+            convex = self.solid.is_convex()
+            for f in todo:
+                self._lines[f] = None
+            faces = [] if convex else [f for f in todo if not self.exposures[f].rim and not self.exposures[f].polygon.is_empty]
             if faces:
                 uv, which = _patch_samples([self.exposures[f].polygon for f in faces])
                 shown = np.asarray(faces)[which]
                 if len(shown):
                     E = [self.exposures[f] for f in shown]
-                    origins = np.stack([e.to_3d(p) + self.r * e.normal for e, p in zip(E, uv)])
-                    hit = self.solid.rays_hit(origins, self.normals[shown])
-                    self._enclosed[shown] = np.where(hit.all(axis=1), 2, 1)
-        return self._enclosed[patches] == 2
+                    centres = np.stack([e.to_3d(p) + self.r * e.normal for e, p in zip(E, uv)])
+                    hit = self.solid.rays_hit(centres, self.normals[shown])
+                    for k, f in enumerate(shown.tolist()):
+                        self._lines[f] = (centres[k], hit[k])
+        return {f: self._lines[f] for f in patches}
+
+    def enclosed(self, patches: np.ndarray) -> np.ndarray:
+        """Which of ``patches`` (M,) open only onto the target itself, (M,) bool: from each of
+        a few fingertip centres over the patch (``_normal_lines``), the line out along the
+        normal meets the target again.  The inside of a mug's wall, the floor of a slot: a
+        fingertip sphere fits there, but a finger comes in only past the rest of the object,
+        and the palm beside the grasp plane cannot take it there.  Never on a convex target
+        or a rim patch."""
+        patches = np.asarray(patches, dtype=int)
+        lines = self._normal_lines(patches.tolist())
+        return np.array([line is not None and bool(line[1].all()) for line in (lines[f] for f in patches.tolist())],
+                        dtype=bool)
+
+    def sealed(self, f: int) -> bool:
+        """Whether patch ``f`` lies in a pocket closed all round: from each of its fingertip
+        centres (``_normal_lines``), every line out into the half-space it faces
+        (SEALED_DIRECTIONS) meets the target, the table or another object, and some meet the
+        target.  The inside of a bowl or a cup standing upside down on the table: a fingertip
+        sphere fits there and touches nothing, but no finger can come in.  Never on a convex
+        target; worked out once per patch."""
+        if f not in self._sealed:
+            self.settle_sealed(np.array([f]), whole=True)
+        return self._sealed[f]
+
+    def settle_sealed(self, patches: np.ndarray, whole: bool = False) -> None:
+        """Work out ``sealed`` for many patches at once, as far as the lines along their
+        normals go (on most patches one of them meets nothing, and that settles it) or, with
+        ``whole``, to the end.  The search settles the patches of its sets this way, a few
+        hundred on a stepped mesh, before it asks of them one at a time; the other
+        directions are asked per patch, as few come to that."""
+        todo = [int(f) for f in patches if int(f) not in self._sealed]
+        lines = self._normal_lines(todo)
+        for f in todo:
+            if lines[f] is None:
+                self._sealed[f] = False
+        known = [(f, line) for f, line in lines.items() if line is not None]
+        if not known:
+            return
+        shown = np.array([f for f, _ in known], dtype=int)
+        centres = np.stack([line[0] for _, line in known])  # (M, S, 3)
+        normal_hits = np.stack([line[1] for _, line in known])  # (M, S)
+        tilt, turn = np.array(SEALED_DIRECTIONS).T  # (D,) each
+        undecided = np.ones(len(shown), dtype=bool)
+        meets_target = np.zeros(len(shown), dtype=bool)
+        for chosen in (slice(0, 1), slice(1, None)) if whole else (slice(0, 1),):  # the normal first
+            rows = np.flatnonzero(undecided)
+            if not len(rows):
+                break
+            n = self.normals[shown[rows]]  # (m, 3)
+            if chosen.start == 0:
+                D = n[:, None, :]
+            else:
+                u, v = (np.array(b) for b in zip(*(_plane_basis(x) for x in n)))
+                t, a = tilt[chosen][None, :, None], turn[chosen][None, :, None]
+                D = np.cos(t) * n[:, None] + np.sin(t) * (np.cos(a) * u[:, None] + np.sin(a) * v[:, None])  # (m, d, 3)
+            m, d = D.shape[:2]
+            origins = np.repeat(centres[rows], d, axis=0)  # a bundle per (patch, direction)
+            flat = D.reshape(-1, 3)
+            if chosen.start == 0:  # SEALED_DIRECTIONS[0] is the normal: its lines are known
+                blocked = normal_hits[rows]  # a copy: fancy indexing
+            else:
+                blocked = self.solid.rays_hit(origins, flat)  # (m d, S)
+            meets_target[rows] |= blocked.reshape(m, -1).any(axis=1)
+            for solid in self.others:
+                open_rays = ~blocked.all(axis=1)
+                if not open_rays.any():
+                    break
+                blocked[open_rays] |= solid.rays_hit(origins[open_rays], flat[open_rays])
+            closed = blocked.reshape(m, -1).all(axis=1)
+            for f in shown[rows[~closed]]:
+                self._sealed[int(f)] = False
+            undecided[rows[~closed]] = False
+        if whole:
+            for f, meets in zip(shown[undecided], meets_target[undecided]):
+                self._sealed[int(f)] = bool(meets)
 
     def lifted_rings(self, f: int) -> np.ndarray:
         """The corners (K, 3) of patch f's reachable part moved out by the fingertip radius along
@@ -252,6 +326,10 @@ class _Context:
 
 
 ENCLOSED_SAMPLES = 4  # outline corners whose lines out decide, besides the representative point
+# Lines out of a fingertip centre that decide whether its patch is sealed off, as (angle from
+# the normal, azimuth) rad: the normal, and eight azimuths at 45, 70 and 90 degrees (the last
+# along the patch, which finds a deep glass's mouth from the foot of its wall).
+SEALED_DIRECTIONS = [(0.0, 0.0)] + [(math.radians(t), 2 * math.pi * k / 8) for t in (45, 70, 90) for k in range(8)]
 
 
 def _patch_samples(polygons: list) -> tuple[np.ndarray, np.ndarray]:
@@ -573,6 +651,8 @@ NO_PLANE_CUTS = "no grasp plane cuts all three faces with contact segments"
 PATCH_BULGES = "the patch bulges too far from its plane at a contact"
 SETTLED_SINKS = "a settled fingertip sphere sinks into the target or touches another object"
 NO_SURFACE = "a fingertip found no surface to settle on"
+SEALED_KEY = ("patches in a pocket closed all round (no line out of a fingertip centre there misses the target, "
+              "the table and the other objects)")
 GEOMETRY_FAILED = "patches whose blocked set the 2-D geometry could not work out (taken as unreachable)"
 SOLVE_REFUSALS = (TIPS_OVERLAP, NO_PLANE_CUTS, PATCH_BULGES, SETTLED_SINKS, NO_SURFACE)
 
@@ -798,6 +878,7 @@ class _SetQueue:
         # with the rest: a hand reaches the outside of a mug before the inside of its wall.
         enclosed = np.zeros(len(ctx.exposures), dtype=bool)
         enclosed[used] = ctx.enclosed(used)
+        ctx.settle_sealed(used)  # at once, before the search asks of them one at a time
         preferred = _preferred_sets(ctx.normals[sets], self.cfg) & ~enclosed[sets].any(axis=1)
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
@@ -919,11 +1000,16 @@ class _SetQueue:
         failed = sum(e.geometry_failed for e in self.ctx.exposures)
         if failed:
             w[GEOMETRY_FAILED] = failed
+        sealed = sum(self.ctx._sealed.get(f, False) for f in self.refused_patches)  # those refused as sealed
+        unreachable = (0 if self.given else self.small) + len(self.refused_patches) - sealed
+        if unreachable or not self.given:
+            w["patch no fingertip sphere can touch clear of everything"] = unreachable
+        if sealed:
+            w[SEALED_KEY] = sealed
         if self.given:
             self.result.mappings_considered += self.n_mult
             return
         examined = sum(e._exposed is not None for e in self.ctx.exposures)
-        w["patch no fingertip sphere can touch clear of everything"] = self.small + len(self.refused_patches)
         P, T = self.k_pairs, self.k_triples
         n_all = P * (P - 1) * 3 + T * (T - 1) * (T - 2)
         n_far = n_all - self.n_mult
@@ -971,7 +1057,7 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
     min_area = cfg.min_reachable_area
 
     def reachable(f: int) -> bool:
-        return exposures[f].exposed_area >= min_area
+        return exposures[f].exposed_area >= min_area and not ctx.sealed(f)
 
     diameters = np.array([_diameter(e) for e in exposures])
     queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only,
@@ -1139,6 +1225,12 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
                                  f"fingertip sphere touches it clear of everything (needs {min_area * 1e4:.2f} cm^2)")
                 result.seconds = time.perf_counter() - t0
                 return result
+            if ctx.sealed(f):
+                result.reason = (f"face {f} of '{object_id}' lies in a pocket closed all round: every line out of a "
+                                 f"fingertip centre on it meets '{object_id}', the table or another object")
+                result.sealed = [f]
+                result.seconds = time.perf_counter() - t0
+                return result
     # The walk asks again for more candidates (24, 48, ...): each set of patches is solved
     # once per scene, object, fingertip and the tunables the solution depends on.
     solved: dict = scene.__dict__.setdefault("_solved_sets", {}).setdefault(
@@ -1161,6 +1253,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     if queue.timed_out and "sets left unsolved when the time budget ran out" not in result.weeded:
         result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
     result.candidates = sorted(kept, key=ContactCandidate.rank_key)
+    result.sealed = sorted(f for f, closed in ctx._sealed.items() if closed)
     if not result.candidates and not result.reason:
         if faces is not None and result.weeded:
             result.reason = next(iter(result.weeded))
