@@ -163,11 +163,22 @@ def everyday_objects() -> dict:
         mesh.apply_transform(trimesh.transformations.rotation_matrix(angle, axis))
         return mesh
 
+    def scaled(mesh, factors):
+        mesh.apply_scale(factors)
+        return mesh
+
+    def moved(mesh, offset):
+        mesh.apply_translation(offset)
+        return mesh
+
     def bowl():
         shell = icosphere(subdivisions=3, radius=0.08).difference(icosphere(subdivisions=3, radius=0.074))
         top = box(extents=(0.3, 0.3, 0.3))
         top.apply_translation((0, 0, 0.13))
         return shell.difference(top)
+
+    def ring(major, minor):  # a ring standing up in the x-z plane
+        return turned(torus(major, minor, major_sections=32, minor_sections=10), (1, 0, 0))
 
     return {
         "mug (80 mm, handle)": lambda: cup_mesh(0.04, 0.095, handle=True),
@@ -186,6 +197,42 @@ def everyday_objects() -> dict:
         "donut (116 mm)": lambda: torus(0.04, 0.018, major_sections=48, minor_sections=16),
         "cone (80 x 150 mm)": lambda: cone(radius=0.04, height=0.15, sections=48),
         "box of tissues (240 x 120 x 90 mm)": lambda: box(extents=(0.24, 0.12, 0.09)),
+        # After the YCB object set's kinds and sizes: boxes, cans, bottles, fruit, balls,
+        # tools, cups lying and upside down (a bowl upside down seals its inside off).
+        "cracker box (160 x 60 x 210 mm)": lambda: box(extents=(0.16, 0.06, 0.21)),
+        "sugar box (90 x 40 x 175 mm)": lambda: box(extents=(0.09, 0.04, 0.175)),
+        "tuna can (85 x 33 mm)": lambda: cylinder(radius=0.0425, height=0.033, sections=48),
+        "pudding box lying (110 x 90 x 35 mm)": lambda: box(extents=(0.11, 0.09, 0.035)),
+        "gelatin box lying (85 x 73 x 28 mm)": lambda: box(extents=(0.085, 0.073, 0.028)),
+        "mustard bottle (elliptic, 95 x 58 x 190 mm)": lambda: scaled(cylinder(radius=0.5, height=1.0, sections=48),
+                                                                      (0.095, 0.058, 0.19)),
+        "pitcher (140 x 240 mm, handle)": lambda: cup_mesh(0.07, 0.24, handle=True),
+        "wood block (85 x 85 x 200 mm)": lambda: box(extents=(0.085, 0.085, 0.2)),
+        "foam brick (50 x 75 x 50 mm)": lambda: box(extents=(0.05, 0.075, 0.05)),
+        "golf ball (43 mm)": lambda: icosphere(subdivisions=3, radius=0.0215),
+        "baseball (73 mm)": lambda: icosphere(subdivisions=3, radius=0.0365),
+        "softball (96 mm)": lambda: icosphere(subdivisions=3, radius=0.048),
+        "pear (66 x 95 mm)": lambda: icosphere(subdivisions=3, radius=0.033).union(
+            moved(icosphere(subdivisions=3, radius=0.022), (0, 0, 0.04))),
+        "lemon lying (68 x 50 x 50 mm)": lambda: scaled(icosphere(subdivisions=3, radius=0.5), (0.068, 0.05, 0.05)),
+        "puzzle cube (57 mm)": lambda: box(extents=(0.057, 0.057, 0.057)),
+        "bleach bottle (100 x 65 x 250 mm)": lambda: box(extents=(0.1, 0.065, 0.25)),
+        "plate (260 x 20 mm)": lambda: cylinder(radius=0.13, height=0.02, sections=64),
+        "bowl upside down (155 mm)": lambda: turned(bowl(), (1, 0, 0), math.pi),
+        "mug lying": lambda: turned(cup_mesh(0.04, 0.095, handle=True), (1, 0, 0)),
+        "mug upside down": lambda: turned(cup_mesh(0.04, 0.095, handle=True), (1, 0, 0), math.pi),
+        "spatula-like bar (300 x 25 x 15 mm)": lambda: box(extents=(0.3, 0.025, 0.015)),
+        "hammer (250 mm handle, 100 mm head)": lambda: box(extents=(0.25, 0.025, 0.02)).union(
+            moved(box(extents=(0.03, 0.1, 0.03)), (0.11, 0, 0.005))),
+        "drill-like (body 180 mm, grip 130 mm)": lambda: box(extents=(0.18, 0.06, 0.07)).union(
+            moved(box(extents=(0.05, 0.05, 0.13)), (-0.04, 0, -0.09))),
+        "espresso cup (60 x 60 mm)": lambda: cup_mesh(0.03, 0.06),
+        "die (16 mm)": lambda: box(extents=(0.016, 0.016, 0.016)),
+        "padlock (50 x 25 x 40 mm, shackle)": lambda: box(extents=(0.05, 0.025, 0.04)).union(
+            moved(ring(0.016, 0.004), (0, 0, 0.024))),
+        "egg lying (45 x 60 mm)": lambda: turned(scaled(icosphere(subdivisions=3, radius=0.5), (0.045, 0.045, 0.06)),
+                                                 (0, 1, 0)),
+        "wine bottle (76 x 300 mm)": lambda: cylinder(radius=0.038, height=0.3, sections=64),
     }
 
 
@@ -312,8 +359,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="where the scenes, plans and table go (default build/eval_objects, or "
                                   "build/eval_everyday with --everyday)")
     ap.add_argument("--everyday", action="store_true",
-                    help="plan instead on 16 everyday items at their true sizes made with trimesh (a mug, a glass, a "
-                         "bowl, a bottle, cans, boxes, balls, ...), placed as the meshes are")
+                    help="plan instead on 44 everyday items at their true sizes made with trimesh (mugs, a glass, "
+                         "bowls, bottles, cans, boxes, fruit, balls, tools, ...), placed as the meshes are")
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
     ap.add_argument("--sizes", type=float, nargs=2, default=SIZES, metavar=("LO", "HI"),
                     help="largest side of each object drawn from [LO, HI] m (default 0.04 0.08, the issue's set; "
