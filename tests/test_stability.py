@@ -263,6 +263,35 @@ def test_leeway_is_ninety_degrees_about_parallel_normals():
     assert math.isclose(lw.values[k], math.atan(0.5), abs_tol=0.02)
 
 
+def test_leeway_is_the_first_turn_at_which_a_normal_reaches_the_friction_limit():
+    """The closed form against a scan: for random normal triples and planes (a third of
+    them nearly parallel pairs), turning the plane about each of 12 axes in steps of 0.0005
+    rad either way, the first step at which some |n_i . a(beta)| reaches sin(atan mu)."""
+    rng = np.random.default_rng(23)
+    betas = np.arange(0.0, math.pi / 2 + 1e-12, 5e-4)
+    for trial in range(60):
+        N = rng.normal(size=(3, 3))
+        N /= np.linalg.norm(N, axis=1, keepdims=True)
+        a = rng.normal(size=3)
+        if trial % 3 == 0:
+            N[1] = -N[0] + rng.normal(scale=0.05, size=3)
+            N[1] /= np.linalg.norm(N[1])
+            a = np.cross(N[0], a)
+        a /= np.linalg.norm(a)
+        mu = rng.uniform(0.2, 1.0)
+        limit = mu / math.sqrt(1 + mu * mu)
+        lw = leeway(mu, N, a, n_alpha=12)
+        for alpha, value in zip(lw.alphas, lw.values):
+            u = lw.axis(alpha)
+            first = math.pi / 2
+            for sign in (1, -1):
+                turned = np.outer(np.cos(betas), a) + np.outer(np.sin(betas), sign * np.cross(u, a))  # (B, 3)
+                reached = np.flatnonzero(np.abs(turned @ N.T).max(axis=1) >= limit)
+                if len(reached):
+                    first = min(first, betas[reached[0]])
+            assert value <= first + 1e-9 and first - value <= 5e-4 + 1e-9, (trial, alpha, value, first)
+
+
 def test_bad_requests(default_scene):
     with pytest.raises(InvalidRequestError, match="no object 'nope'"):
         synthesize(default_scene, "nope", R)

@@ -98,25 +98,26 @@ def leeway(mu: float, normals: np.ndarray, a: np.ndarray, n_alpha: int = 180) ->
 
     Turning by beta about the in-plane axis u gives a(beta) = a cos beta + (u x a) sin beta,
     so n_i . a(beta) = p cos beta + q sin beta = R cos(beta - phi); the leeway is the
-    smallest |beta| at which some |n_i . a(beta)| reaches sin(atan mu).
+    smallest |beta| at which some |n_i . a(beta)| reaches sin(atan mu).  With theta = beta
+    - phi, |cos theta| >= sin(atan mu) / R on the bands of half-width w = arccos(sin(atan
+    mu) / R) about k pi; starting inside a gap (at beta = 0 every |n_i . a| is below the
+    limit), the turn meets the next band at k pi - w, k the least with k pi - w > -phi.
     """
     e1, e2 = _plane_basis(a)
     alphas = np.linspace(0.0, math.pi, n_alpha, endpoint=False)
     limit = mu / math.sqrt(1.0 + mu * mu)
     N = np.asarray(normals, dtype=float)
     axes = np.cos(alphas)[:, None] * e1 + np.sin(alphas)[:, None] * e2  # (A, 3)
-    p = np.broadcast_to(N @ a, (n_alpha, len(N)))  # (A, 3)
+    p = N @ a  # (3,) the same at every axis
     q = np.cross(axes, a) @ N.T  # (A, 3)
     R = np.hypot(p, q)  # the same for either sign of the turn (q or -q)
-    with np.errstate(invalid="ignore"):
-        c1 = np.arccos(np.clip(limit / np.where(R > 0, R, 1), -1, 1))
-        c2 = np.arccos(np.clip(-limit / np.where(R > 0, R, 1), -1, 1))
-    phi = np.arctan2(np.stack([q, -q]), p)  # (2, A, 3): turning either way
-    # the roots phi + c + k pi for c in (c1, -c1, c2, -c2), k in -1..2: (2, A, 3, 4, 4)
-    roots = (phi[..., None] + np.stack([c1, -c1, c2, -c2], axis=-1))[..., None] + np.array([-1, 0, 1, 2]) * math.pi
-    roots = np.where((roots > 1e-12) & (roots <= math.pi / 2) & (R >= limit)[..., None, None], roots, math.pi / 2)
-    out = np.minimum(math.pi / 2, roots.min(axis=(0, 2, 3, 4)))
-    out = np.where(np.any(np.abs(p) >= limit, axis=1), 0.0, out)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.arccos(np.clip(limit / R, -1, 1))
+    phi = np.arctan2(np.stack([q, -q]), np.broadcast_to(p, q.shape))  # (2, A, 3): turning either way
+    beta = (np.floor((w - phi) / math.pi) + 1) * math.pi - w + phi  # the next band's start
+    beta = np.where((R >= limit) & (beta > 1e-12), beta, math.pi / 2)
+    out = np.minimum(math.pi / 2, beta.min(axis=(0, 2)))
+    out = np.where(np.any(np.abs(p) >= limit), 0.0, out)
     return Leeway(alphas, out, e1, e2)
 
 

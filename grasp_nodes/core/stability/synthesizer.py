@@ -443,13 +443,13 @@ def settle_on_surface(solid, centres: np.ndarray, axes: np.ndarray, r: float, it
     # A settled centre moves at most a quarter radius (more is refused by the caller), so
     # the triangles within 2 r of the centres hold every nearest point that matters.
     closest = _near(solid, c, 2 * r)
+    p, d = closest(c)
     for _ in range(iterations):
-        p, d = closest(c)
         err = d - r
         if np.all(np.abs(err) < 1e-9):
-            break
+            break  # p and d are those of c
         c = c - err[:, None] * axes
-    p, d = closest(c)
+        p, d = closest(c)
     return c, p, (c - p) / np.maximum(d, 1e-15)[:, None]
 
 
