@@ -152,7 +152,8 @@ def test_swapped_fingers_swap_in_a_turned_plane_too(robot, default_scene):
     for s in specs:
         if s.order == (0, 1, 2) or (s.side > 0 and s.tilt == 0.0):
             continue
-        same_plane = next(t for t in specs if t.order == (0, 1, 2) and t.side == s.side and t.tilt == s.tilt)
+        same_plane = next(t for t in specs if t.order == (0, 1, 2) and t.side == s.side and t.tilt == s.tilt
+                          and t.drawn == s.drawn)
         swapped, plain = holder.held(cand, s), holder.held(cand, same_plane)
         if plain is None:
             assert swapped is None
@@ -299,3 +300,70 @@ def test_a_blocked_approach_moves_back_every_way_in_from_that_side(robot, cmap, 
     unlearned, result_0, _ = run()
     assert result_0.code == ResultCode.SUCCESS
     assert 1 <= learned < unlearned, (learned, unlearned)
+
+
+def _bar_scene(tmp_path):
+    """A 300 x 25 x 15 mm bar lying across the front of the table (as the everyday items'
+    evaluation placed it at seed 7), a box beside it."""
+    path = tmp_path / "bar.yaml"
+    path.write_text("""name: bar
+friction: 0.5
+robot:
+  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: table
+    shape: box
+    size: [0.6, 1.0, 0.05]
+    pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}
+  - id: bar
+    shape: box
+    size: [0.3, 0.025, 0.015]
+    pose: {xyz: [0.57361, 0.04708, 0.4075], rpy: [0, 0, -1.690854]}
+  - id: box
+    shape: box
+    size: [0.05, 0.05, 0.1]
+    pose: {xyz: [0.363895, -0.024913, 0.45], rpy: [0, 0, 0.12716]}
+""")
+    return path
+
+
+def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_path, rng, monkeypatch):
+    """Two fingers on one long side of a 300 mm bar and the thumb on the other: the report
+    takes the middles of the regions, the outer thirds' at 200 mm apart (by hand: a sixth and
+    five sixths of the chord), beyond the fingers' reach from any palm pose.  Drawn in along
+    their regions they lie at the regions' inner ends, 100 mm apart, still on their regions
+    and in equilibrium (by an LP that shares no code with the planner); the plan holds the
+    bar so and passes the independent checks.  Without drawing in, no way survives."""
+    from independent import equilibrium_by_linprog
+
+    from grasp_nodes.core.feasibility import realise
+    from grasp_nodes.core.stability.synthesizer import contacts_drawn_in
+
+    scene = load_scene(_bar_scene(tmp_path), robot.lower, robot.upper)
+    best = synthesize(scene, "bar", robot.fingertip_radius).candidates[0]
+
+    def spread(c):
+        return max(np.linalg.norm(c.centres[i] - c.centres[j]) for i in range(3) for j in range(3))
+
+    assert abs(spread(best) - 0.2) < 1e-6
+    drawn = contacts_drawn_in(scene, "bar", robot.fingertip_radius, best)
+    assert abs(spread(drawn) - 0.1) < 1e-6
+    for i in range(3):  # each centre on its region's segment
+        a, b = best.regions[i]
+        t = np.clip((drawn.centres[i] - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+        assert np.linalg.norm(a + t * (b - a) - drawn.centres[i]) < 1e-9
+    assert np.allclose(drawn.points, drawn.centres + robot.fingertip_radius * drawn.normals)
+    assert equilibrium_by_linprog(drawn.points, drawn.normals, scene.friction, margin=0.9)
+
+    result = plan_grasp(robot, scene, cmap, "bar")
+    assert result.code == ResultCode.SUCCESS, result.message
+    assert "contacts drawn in" in result.realisation
+    assert equilibrium_by_linprog(result.candidate.points, result.candidate.normals, scene.friction, margin=0.9)
+    _check_plan(robot, scene, result, rng)
+    reached = [r for r in result.rejections if r.code == ResultCode.NO_HAND_IK]
+    assert reached, "the report's contacts were refused for a finger that cannot reach them"
+
+    monkeypatch.setattr(realise, "DRAWN_MIN_REGION", np.inf)
+    scene = load_scene(_bar_scene(tmp_path), robot.lower, robot.upper)
+    assert plan_grasp(robot, scene, cmap, "bar").code != ResultCode.SUCCESS

@@ -6,6 +6,9 @@ held in other ways, and when the first is blocked another often is not:
 - fingers that share a face may swap: stability does not care which finger is which;
 - the palm may come from either side of the grasp plane;
 - the grasp plane may turn within its leeway (3.4) before the candidate is given up;
+- the fingertips may move along their contact regions towards one another (every point of
+  a region holds the grasp; the report takes their middles, which on a long object lie
+  beyond the fingers' reach);
 - the palm may turn about its axis, the knuckles elsewhere on their circle (the thumb
   opposite another point of the contact circle);
 - the Puma reaches most wrist poses in several IK branches (shoulder, elbow, wrist flips).
@@ -17,6 +20,7 @@ the palm against the other objects (the table).  What passes gets a score, lower
     score = W_RANK * rank                                  the synthesizer's order
           + W_REGION * (1 - region / best region)          contact quality
           + W_ORDER * finger order + W_SIDE * [other side] + W_TILT * |tilt| / leeway
+          + W_DRAWN * [contacts drawn in along their regions]
           + W_TURN * |palm turn| / 25 deg                  how far from the report's ideal
           + W_TRAVEL * |q_arm - q_start|                   rad, the IK branch's distance
           + W_LIMIT * max(0, 1 - limit margin / 0.2 rad)   joints near their limits
@@ -32,6 +36,7 @@ reached unexpanded: none of their ways can score below their rank term.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from itertools import product
@@ -42,7 +47,7 @@ from ..collision import CollisionChecker
 from ..errors import NoIKSolutionError, ResultCode
 from ..geometry import invert_transform, rotate_about
 from ..robot import FINGERS, RobotModel
-from ..stability.synthesizer import contacts_in_plane
+from ..stability.synthesizer import contacts_drawn_in, contacts_in_plane
 from ..types import ContactCandidate, Rejection
 from ..world import Scene
 from .ideal import HandGeometry, finger_orders, hold_palm_pose, prune_reason, reordered, starting_palm_pose
@@ -51,6 +56,8 @@ from .ideal import HandGeometry, finger_orders, hold_palm_pose, prune_reason, re
 W_RANK, W_REGION = 0.1, 0.5
 W_ORDER, W_SIDE, W_TILT, W_TURN = 0.15, 0.6, 0.4, 0.15
 W_TRAVEL, W_LIMIT, W_REACH, W_TOUCH = 0.1, 0.5, 0.5, 0.1
+W_DRAWN = 0.6  # after the report's contacts of the same way, before those of the next candidates
+DRAWN_MIN_REGION = 0.01  # m: a candidate whose regions are all shorter gains little from drawing in
 W_FAILED = 0.3  # added to a candidate's other ways each time one of them fails an expensive stage
 TURNS_RAD = tuple(math.radians(t) for t in (0.0, 25.0, -25.0, 50.0, -50.0))
 TILT_FRACTIONS = (0.0, 0.6, -0.6)  # of the plane's leeway, when it has real leeway
@@ -89,10 +96,16 @@ class HoldSpec:
     order_rank: int = 0
     leeway: float = 1.0
     turns: tuple[float, ...] = (0.0,)  # palm turns (rad) made together
+    drawn: bool = False  # the contacts drawn in along their regions (contacts_drawn_in)
+
+    @property
+    def key(self) -> tuple:
+        """What decides the contacts held (the palm turns share them)."""
+        return (self.order, self.side, round(self.tilt, 9), self.drawn)
 
     @property
     def prior(self) -> float:
-        return (W_ORDER * self.order_rank + W_SIDE * (self.side < 0)
+        return (W_ORDER * self.order_rank + W_SIDE * (self.side < 0) + W_DRAWN * self.drawn
                 + (W_TILT * abs(self.tilt) / self.leeway if self.tilt else 0.0)
                 + W_TURN * min(abs(t) for t in self.turns) / math.radians(25))
 
@@ -104,6 +117,8 @@ class HoldSpec:
             parts.append("palm on the other side")
         if self.tilt:
             parts.append(f"plane turned {math.degrees(self.tilt):+.0f} deg")
+        if self.drawn:
+            parts.append("contacts drawn in")
         if turn:
             parts.append(f"palm turned {math.degrees(turn):+.0f} deg")
         if branch:
@@ -150,6 +165,7 @@ class Holder:
         self._held: dict = {}
         self._in_plane: dict = {}  # (candidate, side, tilt) -> the turned plane's contacts, in the faces' order
         self._dead: set = set()
+        self._out_of_finger_reach: set = set()  # keys of ways whose last test was a finger's IK
         shoulder, self.arm_reach, self.hand_reach = reach_bounds(robot)
         self.shoulder = scene.T_world_base[:3, :3] @ shoulder + scene.T_world_base[:3, 3]
         self._patch_distance: dict[int, float] = {}
@@ -194,9 +210,10 @@ class Holder:
         if cand.leeway >= MIN_TILT_LEEWAY:
             tilts = [f * cand.leeway for f in TILT_FRACTIONS]
         # The palm turns of a way come as a second, later spec: made only if the walk needs them.
-        out = [HoldSpec(order, side, tilt, k, max(cand.leeway, 1e-9), turns)
-               for (k, order), side, tilt, turns in product(enumerate(finger_orders(cand, self.hand)), (1, -1), tilts,
-                                                             ((0.0,), TURNS_RAD[1:]))]
+        draws = (False, True) if cand.region_sizes.max() >= DRAWN_MIN_REGION else (False,)
+        out = [HoldSpec(order, side, tilt, k, max(cand.leeway, 1e-9), turns, drawn)
+               for (k, order), side, tilt, turns, drawn in product(enumerate(finger_orders(cand, self.hand)), (1, -1),
+                                                                    tilts, ((0.0,), TURNS_RAD[1:]), draws)]
         return sorted(out, key=lambda s: s.prior)
 
     def held(self, cand: ContactCandidate, spec: HoldSpec) -> ContactCandidate | None:
@@ -206,9 +223,13 @@ class Holder:
         A finger order only swaps fingers over shared faces, so every order asks for the same
         faces in the same turned plane: the plane's contacts are found once and each order
         takes them in its own order, as in the unturned plane."""
-        key = (id(cand), spec.order, spec.side, round(spec.tilt, 9))
+        key = (id(cand),) + spec.key
         if key not in self._held:
-            if spec.side > 0 and spec.tilt == 0.0:
+            if spec.drawn:
+                undrawn = self.held(cand, dataclasses.replace(spec, drawn=False))
+                self._held[key] = None if undrawn is None else contacts_drawn_in(
+                    self.scene, self.target, self.robot.fingertip_radius, undrawn)
+            elif spec.side > 0 and spec.tilt == 0.0:
                 self._held[key] = reordered(cand, spec.order)
             else:
                 plane_key = (id(cand), spec.side, round(spec.tilt, 9))
@@ -230,9 +251,14 @@ class Holder:
     def realise(self, cand: ContactCandidate, spec: HoldSpec, base_score: float) -> list[Realisation] | Rejection | None:
         """The palm turns and IK branches of one way to hold ``cand`` that pass the cheap
         tests, scored, or the rejection of the test that stopped the last of them; None when
-        another spec with the same contacts already failed a test no palm turn can change."""
-        key = (id(cand), spec.order, spec.side, round(spec.tilt, 9))
+        another spec with the same contacts already failed a test no palm turn can change, and
+        for contacts drawn in unless a finger could not reach the same way's undrawn contacts
+        (the way the specs' priors order it, that way comes first): drawing in is for fingers
+        spread too wide, and elsewhere it would only repeat the same way's tests."""
+        key = (id(cand),) + spec.key
         if key in self._dead:
+            return None
+        if spec.drawn and key[:-1] + (False,) not in self._out_of_finger_reach:
             return None
         out = self._realise(cand, spec, base_score)
         if isinstance(out, Rejection) and out.code in TURN_INDEPENDENT:
@@ -243,7 +269,9 @@ class Holder:
         held = self.held(cand, spec)
         label = spec.label()
         if held is None:
-            return Rejection("wrist", ResultCode.NO_CONTACTS, "the turned grasp plane has no certified contacts", realisation=label)
+            none = ("drawn in along their regions, the contacts move less than a millimetre or are not certified"
+                    if spec.drawn else "the turned grasp plane has no certified contacts")
+            return Rejection("wrist", ResultCode.NO_CONTACTS, none, realisation=label)
         why = prune_reason(self.scene.object(self.target), held, self.hand, self.robot.fingertip_radius)
         if why:
             return Rejection("wrist", ResultCode.PRUNED, why, realisation=label)
@@ -264,6 +292,8 @@ class Holder:
                 made = self._branches(held, spec, frac, turn, T_palm, reach, base)
                 if isinstance(made, Rejection):
                     last = made
+                    if made.code == ResultCode.NO_HAND_IK:
+                        self._out_of_finger_reach.add((id(cand),) + spec.key)
                 else:
                     out.extend(made)
             if out:  # lower first-joint planes only when the fingers cannot reach from this one

@@ -730,6 +730,49 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     return None
 
 
+def _nearest_on_segments(segments: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The point (K, 3) of each segment (K, 2, 3) nearest x (3,)."""
+    a, b = segments[:, 0], segments[:, 1]
+    ab = b - a
+    t = np.clip(np.einsum("kj,kj->k", x - a, ab) / np.maximum(np.einsum("kj,kj->k", ab, ab), 1e-30), 0.0, 1.0)
+    return a + t[:, None] * ab
+
+
+DRAWN_IN_FRACTIONS = (1.0, 0.5)  # of the way to the drawn-in centres: all of it, else half
+
+
+def contacts_drawn_in(scene: Scene, object_id: str, fingertip_radius: float, cand: ContactCandidate,
+                      config: SynthesisConfig | None = None) -> ContactCandidate | None:
+    """The candidate with its fingertip centres moved along their contact regions towards
+    one another, or None when that moves none of them by a millimetre or leaves no certified
+    contacts.  Every point of a region holds the grasp (chapter 2: the regions are chosen so),
+    and the report takes their middles; on a long object the middles of the outer thirds lie
+    two thirds of its length apart, beyond the fingers' reach, while the regions' inner ends
+    are a third apart.  Each centre goes to the point of its region nearest the centres'
+    mean, three times over; the fingertips are then settled onto the real surface and the
+    contacts certified again (and, if the spheres would overlap or the certificate fails, the
+    same half way)."""
+    cfg = config or SynthesisConfig()
+    ctx = _context(scene, object_id, fingertip_radius, cfg, rims=_names_rims(scene, object_id, cfg, cand.faces))
+    drawn = cand.centres.copy()
+    for _ in range(3):
+        drawn = _nearest_on_segments(cand.regions, drawn.mean(axis=0))
+    if np.linalg.norm(drawn - cand.centres, axis=1).max() < 1e-3:
+        return None
+    curved = bool(ctx.spreads[list(cand.faces)].max() > 0)
+    for fraction in DRAWN_IN_FRACTIONS:
+        centres = cand.centres + fraction * (drawn - cand.centres)
+        moved = dataclasses.replace(cand, centres=centres, points=centres + fingertip_radius * cand.normals,
+                                    on_surface=not curved, certificate=None, residual=float("nan"), certified=False)
+        if settled(moved, ctx):
+            continue
+        cert = certify(moved.points, moved.normals, scene.friction, ctx.centroid, ctx.radius, cfg.certificate_margin)
+        if cert.equilibrium:
+            moved.certificate, moved.residual, moved.certified = cert, cert.residual, True
+            return moved
+    return None
+
+
 def _patch_sets(ctx: _Context, usable: np.ndarray, span: float, triples_of: np.ndarray | None = None) -> np.ndarray:
     """Canonical (sorted) finger-to-patch sets (S, 3) over the usable patches: (a, a, b),
     (a, b, b) and (a, b, c), a < b < c, whose reachable regions all lie within ``span``
