@@ -34,6 +34,21 @@ def rng():
     return np.random.default_rng(20261213)
 
 
+# The head of a scene on the default table (friction, the arm at its start, the table):
+# tests add their objects below it.
+TABLE_SCENE = """
+friction: 0.5
+robot:
+  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: table
+    shape: box
+    size: [0.6, 1.0, 0.05]
+    pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}
+"""
+
+
 def write_scene(tmp_path: Path, text: str, name: str = "scene.yaml") -> Path:
     path = tmp_path / name
     path.write_text(text)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from conftest import write_scene
+from conftest import TABLE_SCENE, write_scene
 from independent import equilibrium_by_linprog, normal_cone_error_deg
 
 from grasp_nodes.core.errors import SceneError
@@ -24,17 +24,7 @@ from grasp_nodes.core.world import load_scene
 
 R = 0.01
 
-HEAD = """
-friction: 0.5
-robot:
-  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-  - id: table
-    shape: box
-    size: [0.6, 1.0, 0.05]
-    pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}
-"""
+HEAD = TABLE_SCENE
 
 
 def _boxes(*specs):

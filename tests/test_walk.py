@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import yourdfpy
-from conftest import REPO
+from conftest import REPO, TABLE_SCENE, write_scene
 from independent import links_inside_objects
 
 from grasp_nodes.core.collision import CollisionChecker
@@ -305,18 +305,7 @@ def test_a_blocked_approach_moves_back_every_way_in_from_that_side(robot, cmap, 
 def _bar_scene(tmp_path):
     """A 300 x 25 x 15 mm bar lying across the front of the table (as the everyday items'
     evaluation placed it at seed 7), a box beside it."""
-    path = tmp_path / "bar.yaml"
-    path.write_text("""name: bar
-friction: 0.5
-robot:
-  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-  - id: table
-    shape: box
-    size: [0.6, 1.0, 0.05]
-    pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}
-  - id: bar
+    return write_scene(tmp_path, "name: bar" + TABLE_SCENE + """  - id: bar
     shape: box
     size: [0.3, 0.025, 0.015]
     pose: {xyz: [0.57361, 0.04708, 0.4075], rpy: [0, 0, -1.690854]}
@@ -324,8 +313,7 @@ objects:
     shape: box
     size: [0.05, 0.05, 0.1]
     pose: {xyz: [0.363895, -0.024913, 0.45], rpy: [0, 0, 0.12716]}
-""")
-    return path
+""", "bar.yaml")
 
 
 def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_path, rng, monkeypatch):

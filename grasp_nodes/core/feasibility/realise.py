@@ -56,7 +56,7 @@ from .ideal import HandGeometry, finger_orders, hold_palm_pose, prune_reason, re
 W_RANK, W_REGION = 0.1, 0.5
 W_ORDER, W_SIDE, W_TILT, W_TURN = 0.15, 0.6, 0.4, 0.15
 W_TRAVEL, W_LIMIT, W_REACH, W_TOUCH = 0.1, 0.5, 0.5, 0.1
-W_DRAWN = 0.6  # after the report's contacts of the same way, before those of the next candidates
+W_DRAWN = 0.6  # as the other side of the palm (made only after a finger could not reach the same way)
 DRAWN_MIN_REGION = 0.01  # m: a candidate whose regions are all shorter gains little from drawing in
 W_FAILED = 0.3  # added to a candidate's other ways each time one of them fails an expensive stage
 TURNS_RAD = tuple(math.radians(t) for t in (0.0, 25.0, -25.0, 50.0, -50.0))
