@@ -180,7 +180,7 @@ def cmd_contacts(args) -> int:
         others = [o.solid for o in scene.objects if o.id != target]
         draw_candidate(scene.object(target).solid, best, scene.friction, args.png,
                        f"'{target}': best of {len(result.candidates)} candidates, patches {best.faces}", others,
-                       exposures=result.exposures)
+                       exposures=result.exposures, sealed=result.sealed)
         print(f"wrote {args.png}")
     return EXIT_OK if result.candidates else EXIT_NO_PLAN
 

@@ -61,13 +61,14 @@ def _patch_colours(poly: Polyhedron, exposures, used: set[int]) -> list:
     return colours
 
 
-def _reachable_polygons(exposures, lift: float) -> list[np.ndarray]:
-    """The reachable part of every patch (where a fingertip sphere touching it is clear), as
-    3-D polygons on the patch's plane, lifted by ``lift`` m so they show above the faces."""
+def _reachable_polygons(exposures, lift: float, patches=None) -> list[np.ndarray]:
+    """The reachable part of every patch (where a fingertip sphere touching it is clear), or
+    of ``patches`` only, as 3-D polygons on the patch's plane, lifted by ``lift`` m so they
+    show above the faces."""
     out = []
     for e in exposures:
-        if e._exposed is None:  # never computed: the ranking did not need this patch
-            continue
+        if e._exposed is None or (patches is not None and e.index not in patches):
+            continue  # never computed (the ranking did not need this patch), or not asked for
         for g in getattr(e.exposed, "geoms", [e.exposed]):
             if g.geom_type == "Polygon" and not g.is_empty:
                 out.append(e.to_3d(np.asarray(g.exterior.coords)[:-1]) + lift * e.normal)
@@ -75,9 +76,10 @@ def _reachable_polygons(exposures, lift: float) -> list[np.ndarray]:
 
 
 def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | Path, title: str = "",
-                   others: list[Polyhedron] | None = None, exposures=None) -> Path:
+                   others: list[Polyhedron] | None = None, exposures=None, sealed=()) -> Path:
     """Three panes: the object with its contact patches (coloured, the candidate's in full
-    colour), the reachable regions (green), the grasp plane, contact regions and focus (3-D);
+    colour), the reachable regions (green; those of ``sealed`` patches, in a pocket closed all
+    round, dark grey), the grasp plane, contact regions and focus (3-D);
     the grasp plane seen face-on with the friction cones projected from the focus; the leeway plot.
     ``exposures`` are the synthesizer's patches (without them every face is its own patch)."""
     fig = plt.figure(figsize=(16, 5.4))
@@ -96,12 +98,17 @@ def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | 
         edge = 0.6
     ax.add_collection3d(Poly3DCollection([poly.vertices[f] for f in poly.faces], facecolor=colours,
                                          edgecolor="#6b5b45", linewidths=edge, alpha=0.55))
-    reach_legend = False
+    reach_legend = sealed_legend = False
     if exposures is not None:
-        reach = _reachable_polygons(exposures, 0.002 * size)
+        shut = set(sealed)
+        reach = _reachable_polygons(exposures, 0.002 * size, {e.index for e in exposures} - shut)
         if reach:
             ax.add_collection3d(Poly3DCollection(reach, facecolor="#3cb44b", edgecolor="none", alpha=0.35))
             reach_legend = True
+        closed = _reachable_polygons(exposures, 0.002 * size, shut) if shut else []
+        if closed:
+            ax.add_collection3d(Poly3DCollection(closed, facecolor="#404040", edgecolor="none", alpha=0.45))
+            sealed_legend = True
     patch, (o, e1, e2) = _plane_patch(c, centre, 0.8 * size)
     ax.add_collection3d(Poly3DCollection([patch], facecolor="#7fb3d5", alpha=0.25, edgecolor="#2e86c1"))
     for i, finger in enumerate(FINGER_ORDER):
@@ -125,6 +132,11 @@ def draw_candidate(poly: Polyhedron, c: ContactCandidate, mu: float, png: str | 
 
         handles.append(Patch(facecolor="#3cb44b", alpha=0.5))
         labels.append("reachable (patches examined)")
+    if sealed_legend:
+        from matplotlib.patches import Patch
+
+        handles.append(Patch(facecolor="#404040", alpha=0.6))
+        labels.append("sealed off: no way in")
     ax.legend(handles, labels, loc="upper left", fontsize=7)
 
     # Face-on view of the grasp plane.
