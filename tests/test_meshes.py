@@ -6,6 +6,7 @@ watertightness, volume and proximity code; an LP (HiGHS) for equilibrium.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -946,6 +947,7 @@ def test_the_inside_of_a_cup_upside_down_on_the_table_is_sealed_off(tmp_path, ro
     faces = inner_wall_at_thirds(ctx, centre)
     refused = synthesize(scene, "m", R, faces)
     assert not refused.candidates and len(refused.sealed) == 1 and refused.sealed[0] in faces and "closed all round" in refused.reason
+    scene = load_scene(scene.path, robot.lower, robot.upper)  # fresh: no patch known sealed yet
     whole = synthesize(scene, "m", R)  # the search: no candidate inside, those it met counted as sealed
     assert whole.candidates and not any(set(c.faces) & inside for c in whole.candidates)
     assert set(whole.sealed) <= inside and whole.weeded.get(SEALED_KEY, 0) == len(whole.sealed)
@@ -1033,3 +1035,52 @@ def test_a_book_wider_than_the_span_is_held_at_its_top_edges(tmp_path, robot):
     plan = json.loads(json.dumps(result_to_json(robot, scene.friction, result)))
     urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False)
     assert verify(plan, scene, path, urdf, np.random.default_rng(3)) == []
+
+
+def test_the_orderings_of_a_set_share_one_settling(tmp_path, robot):
+    """Settling works row by row, so each relabelled copy of a canonical candidate takes the
+    canonical one's settling in its own row order: the same numbers, to the bit, as settling
+    the copy on its own (on the bumpy sphere's curved patches), and the canonical candidate
+    is settled once for all its orderings."""
+    from itertools import permutations
+
+    from grasp_nodes.core.stability import synthesizer as sy
+
+    scene = load_scene(_ranking_scene(tmp_path, "bumpy"), robot.lower, robot.upper)
+    ctx = sy._context(scene, "m", R, SynthesisConfig())
+    found = synthesize(scene, "m", R).candidates[:6]
+    calls = []
+    real = sy._settle
+
+    def counting(cand, c):
+        calls.append(id(cand))
+        return real(cand, c)
+
+    compared = 0
+    for best in found:
+        canonical_faces = tuple(sorted(best.faces))
+        unsettled = [c for c in sy._SetSolution(canonical_faces, 1, ctx).advance(None) if not c.on_surface]
+        for c in unsettled[:2]:
+            copies = []
+            for mapping in sorted(set(permutations(canonical_faces))):
+                sy._relabelled([c], mapping, copies)
+            calls.clear()
+            sy._settle = counting
+            try:
+                shared = [sy.settled(k, ctx) for k in copies]
+            finally:
+                sy._settle = real
+            if all(why == sy.TIPS_OVERLAP for why in shared):
+                continue  # refused before settling: fingertips that would overlap
+            assert len(calls) == 1  # one settling for every ordering
+            for k, why in zip(copies, shared):
+                alone = dataclasses.replace(k.__dict__["_canonical"][0])  # the canonical candidate, unsettled
+                slot = k.__dict__["_canonical"][1]
+                alone = dataclasses.replace(alone, points=alone.points[slot], centres=alone.centres[slot],
+                                            normals=alone.normals[slot], regions=alone.regions[slot])
+                assert sy.settled(alone, ctx) == why
+                if not why:
+                    for name in ("centres", "points", "normals", "regions"):
+                        assert np.array_equal(getattr(alone, name), getattr(k, name)), name
+                    compared += 1
+    assert compared >= 6

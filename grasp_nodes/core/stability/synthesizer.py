@@ -206,6 +206,10 @@ class _Context:
     centroid: np.ndarray
     object_id: str = ""
     others: list = field(default_factory=list)
+    # Per-patch answers of _normal_lines and sealed, kept with the scene's patches so that the
+    # walk's later requests (and the rim patches' context) do not ask again.
+    lines_of: dict = field(default_factory=dict, repr=False)
+    sealed_of: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         self.radius = float(np.linalg.norm(self.solid.vertices - self.centroid, axis=1).max())
@@ -214,8 +218,8 @@ class _Context:
         self.mus = narrowed_friction(self.mu, self.spreads)
         self.rims = np.array([e.rim for e in self.exposures], dtype=bool)  # (P,) the rim patches
         self._lifted: dict[int, np.ndarray] = {}
-        self._lines: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}  # see _normal_lines
-        self._sealed: dict[int, bool] = {}
+        self._lines: dict[int, tuple[np.ndarray, np.ndarray] | None] = self.lines_of  # see _normal_lines
+        self._sealed: dict[int, bool] = self.sealed_of
 
     def _normal_lines(self, patches: list[int]) -> dict[int, tuple[np.ndarray, np.ndarray] | None]:
         """For each of ``patches``, a few fingertip centres over it (S, 3) (those over its
@@ -417,7 +421,8 @@ def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: Synthes
             cache[key + ("rims",)] = rim_exposures(target.solid, others, fingertip_radius,
                                                    patch_grouping(scene, object_id, cfg))
         exposures = exposures + cache[key + ("rims",)]
-    return _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others)
+    return _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others,
+                    cache.setdefault(key + ("lines",), {}), cache.setdefault(key + ("sealed",), {}))
 
 
 def _near(solid, centres: np.ndarray, reach: float):
@@ -681,6 +686,26 @@ def settled(cand: ContactCandidate, ctx: _Context) -> str:
         return TIPS_OVERLAP
     if cand.on_surface:
         return ""
+    # A relabelled copy of a canonical candidate takes the canonical one's settling in its own
+    # row order: settling works row by row, so those are the copy's own numbers; the orderings
+    # of a set, and the walk's later requests for more, settle it once.
+    canonical, slot = cand.__dict__.get("_canonical", (cand, [0, 1, 2]))
+    if "_settled" not in canonical.__dict__:
+        canonical.__dict__["_settled"] = _settle(canonical, ctx)
+    done = canonical.__dict__["_settled"]
+    if isinstance(done, str):
+        return done
+    new_centres, points, outward = (x[slot] for x in done)
+    cand.regions = cand.regions + (new_centres - cand.centres)[:, None, :]
+    cand.centres, cand.points, cand.normals = new_centres, points, -outward
+    cand.on_surface = True
+    return ""
+
+
+def _settle(cand: ContactCandidate, ctx: _Context) -> str | tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The settled fingertip centres, surface points and outward normals (3, 3) each of a
+    candidate (which it leaves as it is), or the reason it cannot be settled."""
+    r = ctx.r
     new_centres, points, outward = settle_on_surface(ctx.solid, cand.centres, -cand.normals, r)
     if not (np.all(np.isfinite(new_centres)) and np.all(np.isfinite(points))):
         return NO_SURFACE
@@ -688,10 +713,7 @@ def settled(cand: ContactCandidate, ctx: _Context) -> str:
         return PATCH_BULGES
     if sphere_clearance(ctx.solid, ctx.others, new_centres, r).min() < -1e-3 * r:
         return SETTLED_SINKS
-    cand.regions = cand.regions + (new_centres - cand.centres)[:, None, :]
-    cand.centres, cand.points, cand.normals = new_centres, points, -outward
-    cand.on_surface = True
-    return ""
+    return new_centres, points, outward
 
 
 def _relabelled(cands: list[ContactCandidate], mapping, out: list) -> None:
@@ -707,9 +729,11 @@ def _relabelled(cands: list[ContactCandidate], mapping, out: list) -> None:
     for k, i in enumerate(order):
         slot[i] = k
     for c in cands:
-        out.append(dataclasses.replace(
+        copy = dataclasses.replace(
             c, faces=tuple(mapping), points=c.points[slot], centres=c.centres[slot], normals=c.normals[slot],
-            regions=c.regions[slot], region_sizes=c.region_sizes[slot], effective_friction=c.effective_friction[slot]))
+            regions=c.regions[slot], region_sizes=c.region_sizes[slot], effective_friction=c.effective_friction[slot])
+        copy.__dict__["_canonical"] = (c, slot)  # settled() settles the canonical candidate once for all its copies
+        out.append(copy)
 
 
 def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, faces, plane_normal: np.ndarray,
