@@ -128,6 +128,15 @@ def test_graph_and_process_agree_where_the_best_candidate_is_rejected(graph, tmp
                                       for r in prism["rejections"])
 
 
+def test_graph_and_process_agree_on_contacts_drawn_in(graph, tmp_path, ros_env):
+    """A way whose contacts the walk moved along their regions (tests/scenes/bar.yaml) crosses
+    the graph as the contacts held: the same plan through /plan_grasp as in one process."""
+    scene = REPO / "tests" / "scenes" / "bar.yaml"
+    start_graph(graph, tmp_path, scene, bag_dir=str(tmp_path / "bags"))
+    bar = _same_plans(tmp_path, ros_env, scene, "bar", 1)
+    assert bar["code"] == 1 and "contacts drawn in" in bar["message"]
+
+
 class Serve:
     """`grasp serve` in the background, its output collected line by line."""
 

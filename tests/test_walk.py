@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import yourdfpy
-from conftest import REPO, TABLE_SCENE, write_scene
+from conftest import REPO
 from independent import links_inside_objects
 
 from grasp_nodes.core.collision import CollisionChecker
@@ -302,18 +302,7 @@ def test_a_blocked_approach_moves_back_every_way_in_from_that_side(robot, cmap, 
     assert 1 <= learned < unlearned, (learned, unlearned)
 
 
-def _bar_scene(tmp_path):
-    """A 300 x 25 x 15 mm bar lying across the front of the table (as the everyday items'
-    evaluation placed it at seed 7), a box beside it."""
-    return write_scene(tmp_path, "name: bar" + TABLE_SCENE + """  - id: bar
-    shape: box
-    size: [0.3, 0.025, 0.015]
-    pose: {xyz: [0.57361, 0.04708, 0.4075], rpy: [0, 0, -1.690854]}
-  - id: box
-    shape: box
-    size: [0.05, 0.05, 0.1]
-    pose: {xyz: [0.363895, -0.024913, 0.45], rpy: [0, 0, 0.12716]}
-""", "bar.yaml")
+BAR = REPO / "tests" / "scenes" / "bar.yaml"
 
 
 def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_path, rng, monkeypatch):
@@ -328,7 +317,7 @@ def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_
     from grasp_nodes.core.feasibility import realise
     from grasp_nodes.core.stability.synthesizer import contacts_drawn_in
 
-    scene = load_scene(_bar_scene(tmp_path), robot.lower, robot.upper)
+    scene = load_scene(BAR, robot.lower, robot.upper)
     best = synthesize(scene, "bar", robot.fingertip_radius).candidates[0]
 
     def spread(c):
@@ -353,5 +342,5 @@ def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_
     assert reached, "the report's contacts were refused for a finger that cannot reach them"
 
     monkeypatch.setattr(realise, "DRAWN_MIN_REGION", np.inf)
-    scene = load_scene(_bar_scene(tmp_path), robot.lower, robot.upper)
+    scene = load_scene(BAR, robot.lower, robot.upper)
     assert plan_grasp(robot, scene, cmap, "bar").code != ResultCode.SUCCESS
