@@ -34,15 +34,16 @@ def rng():
     return np.random.default_rng(20261213)
 
 
-# The head of a scene on the default table (friction, the arm at its start, the table):
+# The head of a scene (friction, the arm at its start) and of one on the default table:
 # tests add their objects below it.
-TABLE_SCENE = """
+SCENE_HEAD = """
 friction: 0.5
 robot:
   base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
   start: [0, 1.5708, -1.5708, 0, 0, 0]
 objects:
-  - id: table
+"""
+TABLE_SCENE = SCENE_HEAD + """  - id: table
     shape: box
     size: [0.6, 1.0, 0.05]
     pose: {xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}

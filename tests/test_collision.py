@@ -6,19 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from conftest import write_scene
+from conftest import SCENE_HEAD, write_scene
 
 from grasp_nodes.core.collision import CollisionChecker
 from grasp_nodes.core.geometry import rot_x, transform
 from grasp_nodes.core.world import load_scene
 
-HEADER = """
-friction: 0.5
-robot:
-  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-"""
+HEADER = SCENE_HEAD
 
 
 def _box(oid, size, xyz, rpy=(0, 0, 0)):

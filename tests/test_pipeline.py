@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import REPO, write_scene
+from conftest import REPO, SCENE_HEAD, write_scene
 
 from grasp_nodes.core.approach import plan_approach
 from grasp_nodes.core.collision import CollisionChecker
@@ -15,13 +15,7 @@ from grasp_nodes.core.stability import synthesize
 from grasp_nodes.core.types import Rejection
 from grasp_nodes.core.world import load_scene
 
-FAR = """
-friction: 0.5
-robot:
-  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-  - id: target
+FAR = SCENE_HEAD + """  - id: target
     shape: box
     size: [0.04, 0.04, 0.05]
     pose: {xyz: [0.8, 0.0, 0.5], rpy: [0, 0, 0]}

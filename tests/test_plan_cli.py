@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from conftest import REPO, grasp_cmd, write_scene
+from conftest import REPO, SCENE_HEAD, grasp_cmd, write_scene
 
 KEYS = {"scene", "object", "code", "message", "stage", "timings", "friction", "fingertip_radius", "joint_names",
         "contacts", "final_state", "approach", "arm_path", "rejections"}
@@ -56,13 +56,7 @@ def test_plan_default_scene_json_and_bag(tmp_path, robot, default_scene):
 
 
 def test_no_plan_exits_1_with_bag_and_reason(tmp_path):
-    scene = write_scene(tmp_path, """
-friction: 0.5
-robot:
-  base: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-  - id: far
+    scene = write_scene(tmp_path, SCENE_HEAD + """  - id: far
     shape: box
     size: [0.04, 0.04, 0.05]
     pose: {xyz: [2.0, 0, 0.5], rpy: [0, 0, 0]}

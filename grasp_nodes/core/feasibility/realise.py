@@ -258,7 +258,7 @@ class Holder:
         key = (id(cand),) + spec.key
         if key in self._dead:
             return None
-        if spec.drawn and key[:-1] + (False,) not in self._out_of_finger_reach:
+        if spec.drawn and (id(cand),) + dataclasses.replace(spec, drawn=False).key not in self._out_of_finger_reach:
             return None
         out = self._realise(cand, spec, base_score)
         if isinstance(out, Rejection) and out.code in TURN_INDEPENDENT:

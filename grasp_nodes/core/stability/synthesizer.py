@@ -78,7 +78,7 @@ class SynthesisResult:
     dropped_by_certificate: int = 0
     reason: str = ""
     seconds: float = 0.0
-    sealed: list[int] = field(default_factory=list)  # patches found in a pocket closed all round (of those examined)
+    sealed: list[int] = field(default_factory=list)  # patches known to lie in a pocket closed all round (this scene's so far)
 
     def weed(self, why: str) -> None:
         self.weeded[why] = self.weeded.get(why, 0) + 1
@@ -208,8 +208,8 @@ class _Context:
     others: list = field(default_factory=list)
     # Per-patch answers of _normal_lines and sealed, kept with the scene's patches so that the
     # walk's later requests (and the rim patches' context) do not ask again.
-    lines_of: dict = field(default_factory=dict, repr=False)
-    sealed_of: dict = field(default_factory=dict, repr=False)
+    lines_of: dict[int, tuple[np.ndarray, np.ndarray] | None] = field(default_factory=dict, repr=False)
+    sealed_of: dict[int, bool] = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         self.radius = float(np.linalg.norm(self.solid.vertices - self.centroid, axis=1).max())
@@ -218,8 +218,6 @@ class _Context:
         self.mus = narrowed_friction(self.mu, self.spreads)
         self.rims = np.array([e.rim for e in self.exposures], dtype=bool)  # (P,) the rim patches
         self._lifted: dict[int, np.ndarray] = {}
-        self._lines: dict[int, tuple[np.ndarray, np.ndarray] | None] = self.lines_of  # see _normal_lines
-        self._sealed: dict[int, bool] = self.sealed_of
 
     def _normal_lines(self, patches: list[int]) -> dict[int, tuple[np.ndarray, np.ndarray] | None]:
         """For each of ``patches``, a few fingertip centres over it (S, 3) (those over its
@@ -228,11 +226,11 @@ class _Context:
         patch or one without area, and on a convex target (no line out of it meets it
         again).  Worked out in one batch per call, once per patch; ``enclosed`` and
         ``sealed`` both read them."""
-        todo = [f for f in patches if f not in self._lines]
+        todo = [f for f in patches if f not in self.lines_of]
         if todo:
             convex = self.solid.is_convex()
             for f in todo:
-                self._lines[f] = None
+                self.lines_of[f] = None
             faces = [] if convex else [f for f in todo if not self.exposures[f].rim and not self.exposures[f].polygon.is_empty]
             if faces:
                 uv, which = _patch_samples([self.exposures[f].polygon for f in faces])
@@ -242,8 +240,8 @@ class _Context:
                     centres = np.stack([e.to_3d(p) + self.r * e.normal for e, p in zip(E, uv)])
                     hit = self.solid.rays_hit(centres, self.normals[shown])
                     for k, f in enumerate(shown.tolist()):
-                        self._lines[f] = (centres[k], hit[k])
-        return {f: self._lines[f] for f in patches}
+                        self.lines_of[f] = (centres[k], hit[k])
+        return {f: self.lines_of[f] for f in patches}
 
     def enclosed(self, patches: np.ndarray) -> np.ndarray:
         """Which of ``patches`` (M,) open only onto the target itself, (M,) bool: from each of
@@ -264,9 +262,9 @@ class _Context:
         target.  The inside of a bowl or a cup standing upside down on the table: a fingertip
         sphere fits there and touches nothing, but no finger can come in.  Never on a convex
         target; worked out once per patch."""
-        if f not in self._sealed:
+        if f not in self.sealed_of:
             self.settle_sealed(np.array([f]), whole=True)
-        return self._sealed[f]
+        return self.sealed_of[f]
 
     def settle_sealed(self, patches: np.ndarray, whole: bool = False) -> None:
         """Work out ``sealed`` for many patches at once, as far as the lines along their
@@ -274,11 +272,11 @@ class _Context:
         ``whole``, to the end.  The search settles the patches of its sets this way, a few
         hundred on a stepped mesh, before it asks of them one at a time; the other
         directions are asked per patch, as few come to that."""
-        todo = [int(f) for f in patches if int(f) not in self._sealed]
+        todo = [int(f) for f in patches if int(f) not in self.sealed_of]
         lines = self._normal_lines(todo)
         for f in todo:
             if lines[f] is None:
-                self._sealed[f] = False
+                self.sealed_of[f] = False
         known = [(f, line) for f, line in lines.items() if line is not None]
         if not known:
             return
@@ -293,18 +291,18 @@ class _Context:
             if not len(rows):
                 break
             n = self.normals[shown[rows]]  # (m, 3)
-            if chosen.start == 0:
+            if chosen.start == 0:  # SEALED_DIRECTIONS[0] is the normal: its lines are known
                 D = n[:, None, :]
+                blocked = normal_hits[rows]  # a copy: fancy indexing
             else:
                 u, v = (np.array(b) for b in zip(*(_plane_basis(x) for x in n)))
                 t, a = tilt[chosen][None, :, None], turn[chosen][None, :, None]
                 D = np.cos(t) * n[:, None] + np.sin(t) * (np.cos(a) * u[:, None] + np.sin(a) * v[:, None])  # (m, d, 3)
+                blocked = None
             m, d = D.shape[:2]
             origins = np.repeat(centres[rows], d, axis=0)  # a bundle per (patch, direction)
             flat = D.reshape(-1, 3)
-            if chosen.start == 0:  # SEALED_DIRECTIONS[0] is the normal: its lines are known
-                blocked = normal_hits[rows]  # a copy: fancy indexing
-            else:
+            if blocked is None:
                 blocked = self.solid.rays_hit(origins, flat)  # (m d, S)
             meets_target[rows] |= blocked.reshape(m, -1).any(axis=1)
             for solid in self.others:
@@ -314,11 +312,11 @@ class _Context:
                 blocked[open_rays] |= solid.rays_hit(origins[open_rays], flat[open_rays])
             closed = blocked.reshape(m, -1).all(axis=1)
             for f in shown[rows[~closed]]:
-                self._sealed[int(f)] = False
+                self.sealed_of[int(f)] = False
             undecided[rows[~closed]] = False
         if whole:
             for f, meets in zip(shown[undecided], meets_target[undecided]):
-                self._sealed[int(f)] = bool(meets)
+                self.sealed_of[int(f)] = bool(meets)
 
     def lifted_rings(self, f: int) -> np.ndarray:
         """The corners (K, 3) of patch f's reachable part moved out by the fingertip radius along
@@ -1067,7 +1065,7 @@ class _SetQueue:
         failed = sum(e.geometry_failed for e in self.ctx.exposures)
         if failed:
             w[GEOMETRY_FAILED] = failed
-        sealed = sum(self.ctx._sealed.get(f, False) for f in self.refused_patches)  # those refused as sealed
+        sealed = sum(self.ctx.sealed_of.get(f, False) for f in self.refused_patches)  # those refused as sealed
         unreachable = (0 if self.given else self.small) + len(self.refused_patches) - sealed
         if unreachable or not self.given:
             w["patch no fingertip sphere can touch clear of everything"] = unreachable
@@ -1320,7 +1318,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     if queue.timed_out and "sets left unsolved when the time budget ran out" not in result.weeded:
         result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
     result.candidates = sorted(kept, key=ContactCandidate.rank_key)
-    result.sealed = sorted(f for f, closed in ctx._sealed.items() if closed)
+    result.sealed = sorted(f for f, closed in ctx.sealed_of.items() if closed)
     if not result.candidates and not result.reason:
         if faces is not None and result.weeded:
             result.reason = next(iter(result.weeded))
