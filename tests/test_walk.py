@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from grasp_nodes.core.feasibility import feasible_grasp
 from grasp_nodes.core.feasibility.ideal import HandGeometry
 from grasp_nodes.core.feasibility.realise import Holder, finger_orders
 from grasp_nodes.core.pipeline import plan_grasp
-from grasp_nodes.core.stability import synthesize
+from grasp_nodes.core.stability import SynthesisConfig, synthesize
 from grasp_nodes.core.types import Rejection
 from grasp_nodes.core.walk import InProcessStages, walk
 from grasp_nodes.core.world import load_scene
@@ -344,3 +345,98 @@ def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_
     monkeypatch.setattr(realise, "DRAWN_MIN_REGION", np.inf)
     scene = load_scene(BAR, robot.lower, robot.upper)
     assert plan_grasp(robot, scene, cmap, "bar").code != ResultCode.SUCCESS
+
+
+def _turned_about_vertical(cand, angle: float, pivot: np.ndarray, order=(0, 1, 2), lift: float = 0.0):
+    """A copy of ``cand`` turned by ``angle`` about the vertical line through ``pivot`` (3,),
+    its fingers taken in ``order`` and lifted by ``lift`` m: the same grasp of a body of
+    revolution turned about its axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    idx = list(order)
+    up = np.array([0.0, 0.0, lift])
+    return dataclasses.replace(cand, points=((cand.points - pivot) @ R.T + pivot + up)[idx],
+                               centres=((cand.centres - pivot) @ R.T + pivot + up)[idx],
+                               normals=(cand.normals @ R.T)[idx], approach_from=R @ cand.approach_from)
+
+
+def test_candidates_held_alike_are_one_grasp_turned_about_the_vertical(default_scene, robot):
+    """The walk's contact shape is the same for a candidate turned about any vertical line,
+    with its fingers in any order (to 1e-12), and tells apart the same grasp 5 mm higher; the
+    distances are the contacts' (by hand from the points)."""
+    from grasp_nodes.core.walk import ALIKE_TOL, _AlikeClasses, contact_shape
+
+    cand = synthesize(default_scene, "block_a", robot.fingertip_radius).candidates[0]
+    shape = contact_shape(cand)
+    P = cand.points
+    by_hand = sorted([np.linalg.norm(P[0] - P[1]), np.linalg.norm(P[0] - P[2]), np.linalg.norm(P[1] - P[2])])
+    assert np.allclose(shape[:3], by_hand, atol=1e-15) and np.allclose(shape[3:6], np.sort(P[:, 2]))
+    pivot = np.array([0.3, -0.2, 0.0])
+    turned = [_turned_about_vertical(cand, a, pivot, order) for a, order in
+              ((0.7, (0, 1, 2)), (2.9, (2, 0, 1)), (-1.3, (1, 0, 2)))]
+    for t in turned:
+        assert np.abs(contact_shape(t) - shape).max() < 1e-12
+    higher = _turned_about_vertical(cand, 0.7, pivot, lift=0.005)
+    assert np.abs(contact_shape(higher) - shape)[3:6] == pytest.approx([0.005] * 3, abs=1e-12)
+    assert (np.abs(contact_shape(higher) - shape) > ALIKE_TOL).any()
+    classes = _AlikeClasses()
+    assert [classes.class_of(k, c) for k, c in enumerate([cand, *turned, higher])] == [0, 0, 0, 0, 1]
+    assert classes.first == [0, 4]
+
+
+@pytest.mark.slow  # two walks on a 900-triangle jar, one of them until its 30 s budget
+def test_a_jar_is_held_once_its_grasps_turned_about_its_axis_have_failed(tmp_path, robot, cmap):
+    """A 90 x 115 mm jar with a lid 2 mm wider, standing on the table.  Its best candidates by
+    region size (two fingers on one side facet, the thumb on the opposite one, the grasp
+    plane through the axis) are one grasp turned about the axis: the first 192, the walk's
+    whole pool before, are each candidate 0 turned about a vertical line or mirrored
+    (checked by fitting the turn: the points within 3 mm in some finger order), and every way of holding them fails in the
+    wrist stage.  The walk leaves the rest of them untried once such ways have failed
+    ``alike_tries`` times, asks for more candidates past them, and holds the jar another
+    way; the plan passes the object evaluation's independent checks."""
+    import itertools
+    import json
+
+    import trimesh
+    import yourdfpy
+    from conftest import TABLE_SCENE, write_scene
+
+    from bench.eval_objects import verify
+    from grasp_nodes.core.pipeline import result_to_json
+
+    jar = trimesh.creation.cylinder(radius=0.045, height=0.1, sections=48).union(
+        trimesh.creation.cylinder(radius=0.047, height=0.015, sections=48).apply_translation((0, 0, 0.0575)))
+    jar.export(str(tmp_path / "jar.stl"))
+    path = write_scene(tmp_path, "name: jar\n" + TABLE_SCENE + f"""  - id: jar
+    shape: mesh
+    file: jar.stl
+    scale: 1
+    pose: {{xyz: [0.6, 0.0, {0.4 - jar.bounds[0][2]:.6f}], rpy: [0, 0, 0.4]}}
+""")
+    scene = load_scene(path, robot.lower, robot.upper)
+    ranked = synthesize(scene, "jar", robot.fingertip_radius, None,
+                        dataclasses.replace(SynthesisConfig(), max_candidates=192)).candidates
+    assert len(ranked) == 192
+    P0 = ranked[0].points[:, :2] - ranked[0].points[:, :2].mean(axis=0)
+    for cand in ranked:
+        best = math.inf
+        # The turn about a vertical line (or the mirror) that best maps candidate 0 onto it,
+        # fitted for each finger order: 2-D Procrustes on the centred points.
+        for order, mirror in itertools.product(itertools.permutations(range(3)), (1.0, -1.0)):
+            Q = cand.points[list(order), :2] * [mirror, 1.0]
+            Q = Q - Q.mean(axis=0)
+            angle = math.atan2((P0[:, 0] * Q[:, 1] - P0[:, 1] * Q[:, 0]).sum(), np.einsum("ij,ij->", P0, Q))
+            c, s = math.cos(angle), math.sin(angle)
+            fit = np.abs(P0 @ np.array([[c, s], [-s, c]]) - Q).max()
+            heights = np.abs(ranked[0].points[:, 2] - cand.points[list(order), 2]).max()
+            best = min(best, max(fit, heights))
+        assert best < 3e-3
+
+    result = plan_grasp(robot, scene, cmap, "jar", budget=30.0)
+    assert result.code == ResultCode.SUCCESS, result.message
+    left = [r for r in result.rejections if r.code == ResultCode.HELD_LIKE_FAILED]
+    assert len(left) > 100 and all(r.stage == "wrist" and 0 < r.candidate for r in left)
+    assert result.index >= 192  # beyond the pool the walk used to stop at
+    plan = json.loads(json.dumps(result_to_json(robot, scene.friction, result)))
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False)
+    assert verify(plan, scene, path, urdf, np.random.default_rng(3)) == []

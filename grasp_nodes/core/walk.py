@@ -79,13 +79,18 @@ class PlannerConfig:
 
 @dataclass
 class WalkLimits:
-    """How the walk asks for candidates: ``first`` at once, doubling up to ``most``; a
-    candidate whose ways have failed the expensive stages ``tries`` times is given up (its
-    ways fail together: the same faces among the same neighbours)."""
+    """How the walk asks for candidates: ``first`` at once, doubling until it has ``most``
+    that it walks (or ``deepest`` in all); a candidate whose ways have failed the expensive
+    stages ``tries`` times is given up (its ways fail together: the same faces among the
+    same neighbours); once candidates held alike (:func:`contact_shape`) have failed
+    ``alike_tries`` times between them, the rest of them are left untried, and do not count
+    towards ``most``."""
 
     first: int = 24
     most: int = 192
+    deepest: int = 1536
     tries: int = 6
+    alike_tries: int = 18
 
 
 class Stages(Protocol):
@@ -156,6 +161,62 @@ def out_of_reach(robot: RobotModel, scene: Scene, target: str) -> Rejection | No
 
 INTERNAL_ERRORS = (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgError)
 
+# Two candidates are held alike when every entry of their contact shapes lies within these
+# of each other: 3 mm for the distances and heights, 0.1 for the vertical components of the
+# normals and of the palm's direction (about 6 degrees at the horizontal).
+ALIKE_TOL = np.array([3e-3] * 6 + [0.1] * 4)
+
+
+def contact_shape(cand: ContactCandidate) -> np.ndarray:
+    """What the hand meets when it holds ``cand``, up to a turn about the vertical and the
+    fingers' order, (10,): the contacts' three distances apart and their three heights (m),
+    each sorted, the vertical components of the three inward normals, sorted, and the
+    vertical component of the line from the grasp plane to the palm, unsigned.
+
+    A body of revolution standing on the table (a jar, a bottle, a can), a cube's sides and
+    a sphere give hundreds of candidates that are one grasp turned about the vertical: the
+    same contact triangle, heights and attitude to the table, so the same fingers meet the
+    same surface and the same table, and their ways fail alike.  The finger orders and palm
+    sides of one candidate are among its own ways (realise.py), so the shape leaves them
+    out.  Obstacles and the arm's reach differ between the turned copies, which is why
+    several of them are tried before the rest are left (WalkLimits.alike_tries)."""
+    P, N = cand.points, cand.normals
+    d = np.linalg.norm(P[[0, 0, 1]] - P[[1, 2, 2]], axis=1)
+    return np.r_[np.sort(d), np.sort(P[:, 2]), np.sort(N[:, 2]), abs(float(cand.approach_from[2]))]
+
+
+class _AlikeClasses:
+    """Candidates grouped by :func:`contact_shape` (each joins the first class within
+    ALIKE_TOL of its first member), with the expensive failures of each class."""
+
+    def __init__(self) -> None:
+        self.shapes: list[np.ndarray] = []
+        self.first: list[int] = []
+        self.failures: list[int] = []
+        self.of: dict[int, int] = {}
+
+    def class_of(self, k: int, cand: ContactCandidate) -> int:
+        if k not in self.of:
+            shape = contact_shape(cand)
+            hit = (np.flatnonzero((np.abs(np.stack(self.shapes) - shape) <= ALIKE_TOL).all(axis=1)) if self.shapes
+                   else np.zeros(0, dtype=int))
+            if len(hit):
+                self.of[k] = int(hit[0])
+            else:
+                self.of[k] = len(self.shapes)
+                self.shapes.append(shape)
+                self.first.append(k)
+                self.failures.append(0)
+        return self.of[k]
+
+
+# Expensive refusals that belong to the target's shape and the table, so that a candidate
+# held alike meets them too; a blocked approach (an obstacle in the hand's way) and the arm
+# path (the rest of the workcell) are left out.
+ALIKE_FAILURES = frozenset({ResultCode.STILL_COLLIDING, ResultCode.TIPS_OFF, ResultCode.FINAL_COLLISION,
+                            ResultCode.JOINT_LIMITS, ResultCode.APPROACH_TOUCHES, ResultCode.FINGER_CANNOT_OPEN,
+                            ResultCode.APPROACH_COLLIDES, ResultCode.APPROACH_NO_IK})
+
 
 def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChecker, target: str, faces=None,
          budget: float = 30.0, candidates: list[ContactCandidate] | None = None, through: str = "path",
@@ -200,6 +261,26 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
         result.stage, result.message = r.stage, r.reason
         if expensive:
             failures[k] = failures.get(k, 0) + 1
+            if r.code in ALIKE_FAILURES:
+                alike.failures[alike.class_of(k, pool[k])] += 1
+
+    def left_as_alike(k: int) -> bool:
+        """Whether candidate k, not tried yet, is held like candidates that failed
+        ``alike_tries`` times between them (then it is rejected so, once)."""
+        if k in skipped:
+            return True
+        if failures.get(k, 0):
+            return False
+        c = alike.class_of(k, pool[k])
+        if alike.failures[c] < lim.alike_tries:
+            return False
+        skipped.add(k)
+        # Listed, but not the walk's last word: that stays the refusal of a way that was tried.
+        result.rejections.append(Rejection(
+            "wrist", ResultCode.HELD_LIKE_FAILED, f"held like candidate {alike.first[c]} (the same contact distances, "
+            f"heights and attitude to the table, turned about the vertical), whose like ways failed {alike.failures[c]} "
+            "times: not tried", candidate=k))
+        return True
 
     try:
         far = out_of_reach(robot, scene, target)
@@ -207,6 +288,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             reject(far)
             return _finish(result, t0)
         failures: dict[int, int] = {}
+        alike, skipped = _AlikeClasses(), set[int]()
         blocked: list[np.ndarray] = []  # the hand's directions (3,) of the approaches refused for an obstacle
         floor: float | None = None  # the least margin penalty of the ways made so far
         pool: list[ContactCandidate] = []
@@ -227,7 +309,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 return
             # The ranking is deterministic: a longer list starts with the shorter one.
             pool[:] = got if len(got) >= len(pool) else pool
-            exhausted = len(got) < n or n >= lim.most
+            exhausted = len(got) < n or n >= lim.deepest
 
         fetch(lim.first)
         current["pool"] = len(pool)
@@ -257,7 +339,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 # So do the ways of any candidate whose hand comes in where an approach was
                 # blocked (an obstacle in the hand's way, not the target's faces).
                 k, real, seen, seen_blocked = item
-                if failures.get(k, 0) >= lim.tries:
+                if failures.get(k, 0) >= lim.tries or left_as_alike(k):
                     continue
                 n_blocked = _blocked_nearby(blocked, real.candidate.approach_from)
                 if failures.get(k, 0) > seen or n_blocked > seen_blocked:
@@ -266,12 +348,14 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     continue
             if kind == "candidate":
                 k = item
-                if k >= len(pool) and not exhausted:
-                    fetch(min(2 * asked, lim.most))
+                if k >= len(pool) and not exhausted and len(pool) - len(skipped) < lim.most:
+                    fetch(min(2 * asked, lim.deepest))
                     current["pool"] = len(pool)
                 if k >= len(pool):
                     continue
                 heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
+                if left_as_alike(k):
+                    continue
                 far = holder.candidate_out_of_reach(pool[k])
                 if far is not None:
                     reject(far, k, far.realisation)
@@ -281,6 +365,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 continue
             if kind == "spec":
                 k, spec, _ = item
+                if left_as_alike(k):
+                    continue
                 current["candidate"] = k
                 try:
                     made = timed("wrist", holder.realise, pool[k], spec, W_RANK * k)

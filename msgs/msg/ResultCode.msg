@@ -13,6 +13,7 @@ int32 TIMED_OUT=-6  # the request's time budget ran out
 int32 STAGE_UNAVAILABLE=-7  # a stage of the graph did not answer or is not there
 int32 CANCELED=-8  # the goal was cancelled
 int32 NO_CONTACTS=-20  # contacts: no stable fingertip contacts
+int32 HELD_LIKE_FAILED=-30  # wrist: held like candidates whose ways kept failing (not tried)
 int32 NO_IK=-31  # wrist: the arm cannot put the wrist there within its joint limits
 int32 OUT_OF_REACH=-32  # wrist: the wrist centre lies outside the arm's workspace
 int32 NO_HAND_IK=-33  # wrist: a finger cannot reach its contact from this palm pose
