@@ -41,7 +41,7 @@ EVAL_JOBS ?= 2
 eval-objects: setup
 	$(BIN)/python -m bench.eval_objects --jobs $(EVAL_JOBS)
 
-# The same on 44 everyday items at their true sizes (mugs, a glass, bowls, cans, boxes, fruit,
+# The same on 66 everyday items at their true sizes (mugs, a glass, jars, bowls, cans, boxes, fruit,
 # balls, tools, ...), made with trimesh; the table goes to build/eval_everyday/RESULTS.md.
 eval-everyday: setup
 	$(BIN)/python -m bench.eval_objects --everyday --jobs $(EVAL_JOBS)

@@ -157,7 +157,7 @@ def everyday_objects() -> dict:
     """Everyday items at their true sizes (m), made with trimesh (no download): name ->
     a function giving the closed mesh, standing or lying as such an item rests."""
     import trimesh
-    from trimesh.creation import box, capsule, cone, cylinder, icosphere, torus
+    from trimesh.creation import annulus, box, capsule, cone, cylinder, icosphere, revolve, torus
 
     def turned(mesh, axis, angle=math.pi / 2):
         mesh.apply_transform(trimesh.transformations.rotation_matrix(angle, axis))
@@ -179,6 +179,17 @@ def everyday_objects() -> dict:
 
     def ring(major, minor):  # a ring standing up in the x-z plane
         return turned(torus(major, minor, major_sections=32, minor_sections=10), (1, 0, 0))
+
+    def lidded(radius, height, lid_radius, lid_height, sections=48):  # a jar, a thermos: a lid a little wider
+        return cylinder(radius=radius, height=height, sections=sections).union(
+            moved(cylinder(radius=lid_radius, height=lid_height, sections=sections), (0, 0, (height + lid_height) / 2)))
+
+    def turned_profile(rz):  # a body of revolution from its (radius, height) profile, bottom to top
+        return revolve(np.array(rz, dtype=float), sections=48)
+
+    def prism_on_base(width, height, length):  # a triangular prism along x, lying on its rectangular base
+        return trimesh.convex.convex_hull([(x, y, 0.0) for x in (-length / 2, length / 2) for y in (-width / 2, width / 2)]
+                                          + [(x, 0.0, height) for x in (-length / 2, length / 2)])
 
     return {
         "mug (80 mm, handle)": lambda: cup_mesh(0.04, 0.095, handle=True),
@@ -233,6 +244,48 @@ def everyday_objects() -> dict:
         "egg lying (45 x 60 mm)": lambda: turned(scaled(icosphere(subdivisions=3, radius=0.5), (0.045, 0.045, 0.06)),
                                                  (0, 1, 0)),
         "wine bottle (76 x 300 mm)": lambda: cylinder(radius=0.038, height=0.3, sections=64),
+        # Held out while the walk learned to leave candidates held alike (2026-12-17): lids
+        # a little wider than their bodies, bodies of revolution, small tools and toys, and
+        # two that no fingertip grasp holds at mu 0.5 (a pyramid, a pencil lying flat).
+        "jar with lid (90 x 100, lid 94 x 15 mm)": lambda: lidded(0.045, 0.1, 0.047, 0.015),
+        "jar with lid (100 x 120, lid 104 x 20 mm)": lambda: lidded(0.05, 0.12, 0.052, 0.02, sections=64),
+        "thermos (70 x 200, cap 74 x 50 mm)": lambda: lidded(0.035, 0.2, 0.037, 0.05),
+        "pill bottle (35 x 60, cap 38 x 20 mm)": lambda: lidded(0.0175, 0.06, 0.019, 0.02, sections=32),
+        "bottle with a cap (70 x 200, cap 28 x 30 mm)": lambda: lidded(0.035, 0.2, 0.014, 0.03),
+        "soup can with rims (66 x 100 mm)": lambda: cylinder(radius=0.033, height=0.1, sections=48).union(
+            moved(cylinder(radius=0.034, height=0.004, sections=48), (0, 0, 0.048))).union(
+            moved(cylinder(radius=0.034, height=0.004, sections=48), (0, 0, -0.048))),
+        "vase (110 x 200, neck 50 mm)": lambda: turned_profile(
+            [[0, 0], [0.04, 0], [0.055, 0.06], [0.045, 0.13], [0.025, 0.17], [0.03, 0.2], [0, 0.2]]),
+        "wine glass (80 x 200 mm, stem)": lambda: turned_profile(
+            [[0, 0], [0.035, 0], [0.035, 0.004], [0.005, 0.008], [0.005, 0.09], [0.04, 0.13], [0.04, 0.2],
+             [0.037, 0.2], [0.037, 0.135], [0, 0.1]]),
+        "bowl upright (120 mm)": lambda: turned_profile(
+            [[0, 0], [0.03, 0], [0.06, 0.05], [0.056, 0.05], [0.027, 0.004], [0, 0.004]]),
+        "mug (90 mm, handle)": lambda: cup_mesh(0.045, 0.1, handle=True),
+        "salt shaker (40 x 90 mm, dome)": lambda: cylinder(radius=0.02, height=0.07, sections=32).union(
+            moved(icosphere(subdivisions=3, radius=0.02), (0, 0, 0.035))),
+        "teapot (140 mm, spout, handle)": lambda: scaled(icosphere(subdivisions=3, radius=0.5), (0.14, 0.14, 0.11)).union(
+            moved(turned(cylinder(radius=0.008, height=0.07, sections=16), (0, 1, 0), 1.0), (0.09, 0, 0.02))).union(
+            moved(ring(0.03, 0.006), (-0.075, 0, 0.0))),
+        "tape roll lying (100 x 50 mm, 70 mm bore)": lambda: annulus(r_min=0.035, r_max=0.05, height=0.05, sections=48),
+        "smartphone lying (150 x 72 x 8 mm)": lambda: box(extents=(0.15, 0.072, 0.008)),
+        "screwdriver lying (25 x 100 handle, 6 x 100 shaft)": lambda: turned(
+            cylinder(radius=0.0125, height=0.1, sections=24), (0, 1, 0)).union(
+            moved(turned(cylinder(radius=0.003, height=0.1, sections=12), (0, 1, 0)), (0.1, 0, 0))),
+        "dumbbell lying (70 mm plates)": lambda: turned(cylinder(radius=0.015, height=0.12, sections=24), (0, 1, 0)).union(
+            moved(turned(cylinder(radius=0.035, height=0.04, sections=32), (0, 1, 0)), (0.08, 0, 0))).union(
+            moved(turned(cylinder(radius=0.035, height=0.04, sections=32), (0, 1, 0)), (-0.08, 0, 0))),
+        "rubber duck (90 mm body, 44 mm head)": lambda: scaled(icosphere(subdivisions=3, radius=0.5),
+                                                              (0.09, 0.07, 0.06)).union(
+            moved(icosphere(subdivisions=2, radius=0.022), (0.03, 0, 0.04))),
+        "toy car (100 x 45 x 40 mm)": lambda: box(extents=(0.1, 0.045, 0.02)).union(
+            moved(box(extents=(0.05, 0.04, 0.02)), (-0.01, 0, 0.02))),
+        "two-tier cake (200 / 120 mm)": lambda: cylinder(radius=0.1, height=0.06, sections=64).union(
+            moved(cylinder(radius=0.06, height=0.06, sections=64), (0, 0, 0.06))),
+        "wedge lying on its base (150 x 40 x 30 mm)": lambda: prism_on_base(0.04, 0.03, 0.15),
+        "pyramid (80 mm base, 60 mm high)": lambda: cone(radius=0.057, height=0.06, sections=4),
+        "pencil lying (8 x 180 mm, hexagonal)": lambda: turned(cylinder(radius=0.004, height=0.18, sections=6), (0, 1, 0)),
     }
 
 
@@ -359,7 +412,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="where the scenes, plans and table go (default build/eval_objects, or "
                                   "build/eval_everyday with --everyday)")
     ap.add_argument("--everyday", action="store_true",
-                    help="plan instead on 44 everyday items at their true sizes made with trimesh (mugs, a glass, "
+                    help="plan instead on 66 everyday items at their true sizes made with trimesh (mugs, a glass, jars, "
                          "bowls, bottles, cans, boxes, fruit, balls, tools, ...), placed as the meshes are")
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
     ap.add_argument("--sizes", type=float, nargs=2, default=SIZES, metavar=("LO", "HI"),
