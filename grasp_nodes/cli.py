@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.errors import EXIT_CANCELED, EXIT_NO_PLAN, EXIT_OK, GraspError, InvalidRequestError, exit_status
+from .core.errors import EXIT_CANCELED, EXIT_NO_PLAN, EXIT_OK, GraspError, InvalidRequestError, ResultCode, exit_status
 from .core.files import DEFAULT_SCENE
 
 
@@ -65,8 +65,10 @@ def cmd_plan(args) -> int:
         print(f"no plan  ({result.stage}): {result.message}")
     if result.ok:
         print(f"held    candidate {result.index} ({result.realisation})")
+    alike = sum(r.code == ResultCode.HELD_LIKE_FAILED for r in result.rejections)
     print(f"rejected {len(result.rejections)} ways to hold {len({r.candidate for r in result.rejections if r.candidate >= 0})} "
-          f"candidates on the way ({result.tried} reached the wrist stage)")
+          f"candidates on the way ({result.tried} reached the wrist stage"
+          + (f"; {alike} candidates left untried as held like ones that kept failing" if alike else "") + ")")
     print("times    " + ", ".join(f"{k} {v * 1000:.0f} ms" for k, v in result.timings.items()))
     print(f"bag      {bag}")
     if args.json:
@@ -343,7 +345,6 @@ def cmd_call(args) -> int:
 
     from . import interfaces as ifc
     from .client import GraspClient, Interrupted, ProgressLine
-    from .core.errors import ResultCode
 
     request = dict(object_id=args.object or "", faces=_parse_faces(args.faces) or [], budget=float(args.budget),
                    bag_name=args.bag_name or "")

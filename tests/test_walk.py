@@ -432,8 +432,10 @@ def test_a_jar_is_held_once_its_grasps_turned_about_its_axis_have_failed(tmp_pat
             best = min(best, max(fit, heights))
         assert best < 3e-3
 
-    result = plan_grasp(robot, scene, cmap, "jar", budget=30.0)
+    said: list[str] = []
+    result = plan_grasp(robot, scene, cmap, "jar", budget=30.0, progress=said.append)
     assert result.code == ResultCode.SUCCESS, result.message
+    assert any("held like candidate 0 failed" in line for line in said), said  # the user is told, once a class
     left = [r for r in result.rejections if r.code == ResultCode.HELD_LIKE_FAILED]
     assert len(left) > 100 and all(r.stage == "wrist" and 0 < r.candidate for r in left)
     assert result.index >= 192  # beyond the pool the walk used to stop at

@@ -194,6 +194,7 @@ class _AlikeClasses:
         self.first: list[int] = []
         self.failures: list[int] = []
         self.of: dict[int, int] = {}
+        self.left: set[int] = set()  # the classes whose untried members are left
 
     def class_of(self, k: int, cand: ContactCandidate) -> int:
         if k not in self.of:
@@ -274,6 +275,10 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
         c = alike.class_of(k, pool[k])
         if alike.failures[c] < lim.alike_tries:
             return False
+        if c not in alike.left:
+            alike.left.add(c)
+            say(f"candidates held like candidate {alike.first[c]} failed {alike.failures[c]} times between them: "
+                "the rest of them are left untried")
         skipped.add(k)
         # Listed, but not the walk's last word: that stays the refusal of a way that was tried.
         result.rejections.append(Rejection(
@@ -351,6 +356,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 if k >= len(pool) and not exhausted and len(pool) - len(skipped) < lim.most:
                     fetch(min(2 * asked, lim.deepest))
                     current["pool"] = len(pool)
+                    say(f"contacts: {len(pool)} candidates ({len(skipped)} left untried as held alike), "
+                        f"{timings['contacts'] * 1000:.0f} ms in all")
                 if k >= len(pool):
                     continue
                 heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
