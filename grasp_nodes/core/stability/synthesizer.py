@@ -743,13 +743,21 @@ def contacts_in_plane(scene: Scene, object_id: str, fingertip_radius: float, fac
     a = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
     side = 1.0 if a @ approach_from >= 0 else -1.0
     for cand in _SetSolution(tuple(faces), 1, ctx, planes=[(a, "adjusted")], sides=(side,)).advance(None):
-        if settled(cand, ctx):
-            continue
-        cert = certify(cand.points, cand.normals, scene.friction, ctx.centroid, ctx.radius, cfg.certificate_margin)
-        cand.certificate, cand.residual, cand.certified = cert, cert.residual, cert.equilibrium
-        if cert.equilibrium:
+        if _settled_and_certified(cand, ctx, cfg):
             return cand
     return None
+
+
+def _settled_and_certified(cand: ContactCandidate, ctx: _Context, cfg: SynthesisConfig) -> bool:
+    """Whether ``cand``, settled onto the real surface (:func:`settled`), passes the
+    equilibrium certificate; its certificate, residual and ``certified`` are set from it.
+    The search's own test (in ``_search``) also shares certificates between relabelled
+    candidates and counts what it drops."""
+    if settled(cand, ctx):
+        return False
+    cert = certify(cand.points, cand.normals, ctx.mu, ctx.centroid, ctx.radius, cfg.certificate_margin)
+    cand.certificate, cand.residual, cand.certified = cert, cert.residual, cert.equilibrium
+    return cert.equilibrium
 
 
 def _nearest_on_segments(segments: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -786,11 +794,7 @@ def contacts_drawn_in(scene: Scene, object_id: str, fingertip_radius: float, can
         centres = cand.centres + fraction * (drawn - cand.centres)
         moved = dataclasses.replace(cand, centres=centres, points=centres + fingertip_radius * cand.normals,
                                     on_surface=not curved, certificate=None, residual=float("nan"), certified=False)
-        if settled(moved, ctx):
-            continue
-        cert = certify(moved.points, moved.normals, scene.friction, ctx.centroid, ctx.radius, cfg.certificate_margin)
-        if cert.equilibrium:
-            moved.certificate, moved.residual, moved.certified = cert, cert.residual, True
+        if _settled_and_certified(moved, ctx, cfg):
             return moved
     return None
 
