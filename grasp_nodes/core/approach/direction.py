@@ -89,27 +89,36 @@ class DirectionSearch:
 
     def clear_distance_grown(self, d: np.ndarray, cap: float = 1.0) -> float:
         """Report's method: distance along the ray from the origin to the first grown polytope (cap if none)."""
+        return float(self.clear_distances_grown(np.asarray(d, float)[None, :], cap)[0])
+
+    def clear_distances_grown(self, D: np.ndarray, cap: float = 1.0) -> np.ndarray:
+        """:meth:`clear_distance_grown` of each direction of D (n, 3) at once: (n,) m.
+
+        Per grown polytope (faces N (F, 3), offsets off), the ray origin + t d is inside
+        face f's half-space while t (N_f . d) <= off_f + r - N_f . origin; the ray is inside
+        the polytope over [t_in, t_out], t_in the largest crossing of an entering face (and
+        0), t_out the smallest of a leaving one (and cap).  A ray parallel to a face it is
+        outside of never enters.  The first entry over all polytopes is the clear distance."""
         r = self.frame.radius
-        best = cap
+        best = np.full(len(D), float(cap))
         for _oid, N, off in self.parts:
-            nd = N @ d
-            gap = off + r - N @ self.origin  # >= 0 on the inner side of each grown face
-            t_in, t_out = 0.0, cap
-            ok = True
-            for a, g in zip(nd, gap):
-                if abs(a) < 1e-12:
-                    if g < 0:
-                        ok = False
-                        break
-                    continue
-                t = g / a
-                if a > 0:
-                    t_out = min(t_out, t)
-                else:
-                    t_in = max(t_in, t)
-            if ok and t_in <= t_out and t_out >= 0:
-                best = min(best, max(t_in, 0.0))
+            nd = D @ N.T  # (n, F)
+            gap = off + r - N @ self.origin  # (F,), >= 0 on the inner side of each grown face
+            parallel = np.abs(nd) < 1e-12
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = gap / np.where(parallel, 1.0, nd)
+            t_out = np.minimum(cap, np.where(~parallel & (nd > 0), t, np.inf).min(axis=1))
+            t_in = np.maximum(0.0, np.where(~parallel & (nd < 0), t, -np.inf).max(axis=1))
+            ok = ~(parallel & (gap < 0)).any(axis=1) & (t_in <= t_out) & (t_out >= 0)
+            best = np.where(ok, np.minimum(best, t_in), best)
         return best
+
+    def directions(self, thetas: np.ndarray, phi: float) -> np.ndarray:
+        """World unit vectors (n, 3) of the approach directions (thetas (n,), phi)."""
+        thetas = np.asarray(thetas, float)
+        local = np.stack([math.sin(phi) * np.cos(thetas), math.sin(phi) * np.sin(thetas),
+                          np.full(len(thetas), -math.cos(phi))], axis=1)
+        return local @ self.frame.T_world_wrist[:3, :3].T
 
     def cylinder_clear(self, d: np.ndarray, length: float | None = None) -> bool:
         """Exact: is the cylinder of ``length`` from the origin along d free of every object?"""
@@ -145,15 +154,12 @@ class DirectionSearch:
         Returns (theta, phi, direction (3,), clear distance) or None."""
         step = math.radians(step_deg)
         for phi in np.arange(0.0, math.radians(max_phi_deg) + 1e-9, step):
-            thetas = [0.0] if phi == 0 else np.arange(0.0, 2 * math.pi - 1e-9, step)
-            best = None
-            for theta in thetas:
-                d = self.frame.direction(theta, phi)
-                c = self.clear_distance_grown(d)
-                if c >= self.length and (best is None or c > best[3]):
-                    best = (float(theta), float(phi), d, c)
-            if best is not None:
-                return best
+            thetas = np.zeros(1) if phi == 0 else np.arange(0.0, 2 * math.pi - 1e-9, step)
+            D = self.directions(thetas, phi)
+            clear = self.clear_distances_grown(D)
+            if (clear >= self.length).any():
+                j = int(np.argmax(clear))  # the first of the largest, as theta runs up
+                return float(thetas[j]), float(phi), D[j], float(clear[j])
         return None
 
     def clear_map(self, step_deg: float = 5.0, max_phi_deg: float = 90.0, exact: bool = True):
@@ -164,9 +170,8 @@ class DirectionSearch:
         grown = np.zeros((len(phis), len(thetas)))
         ex = np.zeros_like(grown)
         for i, phi in enumerate(phis):
-            for j, theta in enumerate(thetas):
-                d = self.frame.direction(theta, phi)
-                grown[i, j] = self.clear_distance_grown(d)
-                if exact:
-                    ex[i, j] = self.clear_distance_exact(d)
+            D = self.directions(thetas, phi)
+            grown[i] = self.clear_distances_grown(D)
+            if exact:
+                ex[i] = [self.clear_distance_exact(d) for d in D]
         return thetas, phis, grown, ex if exact else None
