@@ -229,6 +229,36 @@ def test_a_finger_flipping_its_elbow_between_steps_is_checked_on_the_way(robot):
     assert isinstance(out, Rejection) and out.code == ResultCode.APPROACH_COLLIDES and "post" in out.reason
 
 
+def test_a_wrist_turned_over_between_steps_is_refused(robot, default_scene):
+    """Two approach steps that are one hand pose on two of the Puma's IK branches (joints 4
+    and 6 turned by pi, joint 5 to minus itself): by yourdfpy every link is where it was, to
+    1e-9 m, so where the links are at the two steps says nothing, yet halfway the fingertips
+    are far from there (over 5 cm: the hand swings round through whatever is near).  The
+    approach's interpolation refuses such a segment with APPROACH_NO_IK instead of taking it
+    unchecked (a held-out spray bottle's plan put a fingertip 15 mm into its target so)."""
+    from grasp_nodes.core.approach.straight_line import densify_segment
+
+    q_a = robot.full_q(np.array([0.0, 1.5708, -1.5708, -1.0, 0.6, -1.0]))
+    q_b = q_a.copy()
+    q_b[3:6] = [-1.0 + math.pi, -0.6, -1.0 + math.pi]
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    names = list(urdf.actuated_joint_names)
+
+    def tip(q):
+        urdf.update_cfg(dict(zip(names, q)))
+        return np.array([urdf.get_transform(f"{f}_fingertip", "base_link")[:3, 3] for f in ("left", "right", "thumb")])
+
+    assert np.abs(tip(q_a) - tip(q_b)).max() < 1e-9
+    assert np.linalg.norm(tip((q_a + q_b) / 2) - tip(q_a), axis=1).max() > 0.05
+    checker = CollisionChecker(robot, default_scene)
+    assert not checker.contacts(q_a) and not checker.contacts(q_b)
+    out = densify_segment(robot, checker, "block_a", q_a, q_b, 0.005)
+    assert isinstance(out, Rejection) and out.code == ResultCode.APPROACH_NO_IK and "IK branch" in out.reason
+    # An ordinary step (each joint a hundredth of a radian) is interpolated and kept.
+    step = densify_segment(robot, checker, "block_a", q_a, q_a + 0.01, 0.005)
+    assert not isinstance(step, Rejection) and np.allclose(step[-1], q_a + 0.01)
+
+
 def test_a_failure_at_the_contacts_costs_a_few_steps(robot, default_scene, monkeypatch):
     """Approaches fail where the fingers close round the target, so the steps are made from
     the contacts outwards: the first segment checked is the one into the grasp, and when it

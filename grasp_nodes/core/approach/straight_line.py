@@ -320,8 +320,20 @@ def densify_segment(robot: RobotModel, checker: CollisionChecker, object_id: str
     while True:
         qs = [a + (b - a) * t for t in np.linspace(0, 1, n + 1)]
         P = np.array([points(q) for q in qs])
-        if np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= resolution or n >= 64:
+        # Where the links are at the checked points does not bound where they go between
+        # them when a joint turns far: a wrist turned over (joint 4 and 6 by pi, joint 5 to
+        # minus itself) puts the hand back where it was, so the ends alone look still.
+        if (np.linalg.norm(np.diff(P, axis=0), axis=2).max() <= resolution
+                and np.abs(b - a).max() / n <= MAX_JOINT_STEP):
             break
+        if n >= MAX_SEGMENT_SPLITS:
+            # The arm went to another IK branch between two steps (a wrist turned over near
+            # its singularity): the hand is in nearly the same place at both, but in between
+            # it swings round, through whatever is near.  No such segment is taken unchecked.
+            j = int(np.argmax(np.abs(b - a)))
+            return _rejected(ResultCode.APPROACH_NO_IK,
+                             f"the arm changes IK branch between approach steps ({robot.joint_names[j]} moves "
+                             f"{abs(b[j] - a[j]):.2f} rad): no continuous IK along the way in")
         n *= 2
     tip_gaps = [checker.fingertip_gaps(q, object_id)[0] for q in qs]  # each configuration once
     for q, g in zip(qs[1:-1], tip_gaps[1:-1]):
@@ -350,6 +362,10 @@ def densify_segment(robot: RobotModel, checker: CollisionChecker, object_id: str
 # gets (25 halvings of a 14 cm line went to 4 nm; a hundredth of a millimetre is far below
 # the 5 mm between approach points and the 1 mm a fingertip may graze).
 PLACE_TOLERANCE = 1e-5
+# A segment between approach steps is split at most this many times; one whose links still
+# move more than the resolution between checked points is refused (no link can go unchecked).
+MAX_SEGMENT_SPLITS = 64
+MAX_JOINT_STEP = 0.1  # rad between checked points (an approach step turns a joint by about 0.01)
 GRAZE = 1e-3  # m: how far a fingertip sliding along its target may press into it
 GRAZE_STEP = 5e-4  # m of fingertip motion between the points checked where a fingertip grazes
 
