@@ -306,23 +306,44 @@ def test_bad_requests(default_scene):
     assert result.candidates == [] and "friction" in result.reason
 
 
-def test_fingertip_spheres_that_would_overlap_are_refused():
+def test_fingertips_that_would_overlap_are_put_apart_along_their_regions_or_refused():
     """Two fingers on one face of a 2.5 cm cube: in the planes square to the cube the report's
-    thirds of the 25 mm chord put their centres 16.7 mm apart, less than two fingertip radii
-    (20 mm), so no hand can hold them; only the diagonal planes remain (centres 20 mm apart,
-    the spheres touching).  On a 4 cm cube the square planes fit (26.7 mm)."""
+    thirds of the 25 mm chord are the regions, and their middles put the centres 16.7 mm apart,
+    less than two fingertip radii (20 mm).  Each contact may lie anywhere in its region, so the
+    two fingers take the pieces of theirs centred where the spheres clear and the smallest
+    piece is largest: by hand, at a quarter and three quarters of the 8.3 mm regions, pieces
+    of 4.2 mm (a sixth of the chord), the centres 20.8 mm apart; the thumb keeps its third.
+    On a 1.5 cm cube even the far ends of the 5 mm regions leave the centres 15 mm apart, and
+    in the diagonal planes (a 21.2 mm chord, 7.1 mm regions) the centres are 14.1 mm + 7.1 mm
+    x (t2 - t1) apart for fractions t1, t2 along the regions, which needs t2 - t1 >= 0.83: on
+    the grid of eighths a fraction of 0 or 1, an end with no piece around it.  So every plane
+    is refused for overlapping spheres.  On a 4 cm cube the
+    middles fit (26.7 mm) and stay."""
     from itertools import combinations
 
     def closest(c):
         return min(np.linalg.norm(c.centres[i] - c.centres[j]) for i, j in combinations(range(3), 2))
 
+    def within_regions(c):
+        a, b = c.regions[:, 0], c.regions[:, 1]
+        t = np.einsum("ij,ij->i", c.centres - a, b - a) / np.einsum("ij,ij->i", b - a, b - a)
+        off = np.linalg.norm(a + t[:, None] * (b - a) - c.centres, axis=1)
+        return bool(np.all((t >= -1e-9) & (t <= 1 + 1e-9)) and off.max() < 1e-9)
+
     small = box((0.025, 0.025, 0.025))
     up, down = face_with_normal(small, [0, 1, 0]), face_with_normal(small, [0, -1, 0])
     result = synthesize(scene_of({"b": small}), "b", R, faces=(up, up, down))
+    square = [c for c in result.candidates if c.orientation == "natural"]
+    assert square and all(closest(c) >= 2 * R - 1e-9 and within_regions(c) for c in result.candidates)
+    for c in square:
+        assert np.allclose(sorted(c.region_sizes), [0.025 / 6, 0.025 / 6, 0.025 / 3], atol=1e-9)
+        assert math.isclose(closest(c), 0.025 * 5 / 6, rel_tol=1e-6)
+        assert np.allclose(c.centres, c.regions.mean(axis=1))
+    tiny = box((0.015, 0.015, 0.015))
+    up, down = face_with_normal(tiny, [0, 1, 0]), face_with_normal(tiny, [0, -1, 0])
+    result = synthesize(scene_of({"b": tiny}), "b", R, faces=(up, up, down))
     assert result.weeded.get("two fingertip spheres would overlap (centres closer than two radii)", 0) > 0
-    assert result.candidates and all(c.orientation != "natural" for c in result.candidates)
-    for c in result.candidates:
-        assert abs(abs(c.plane_normal[0]) - math.sqrt(0.5)) < 1e-6 and closest(c) >= 2 * R - 1e-9
+    assert result.candidates == [] and "overlap" in result.reason
     big = box((0.04, 0.04, 0.04))
     up, down = face_with_normal(big, [0, 1, 0]), face_with_normal(big, [0, -1, 0])
     natural = [c for c in synthesize(scene_of({"b": big}), "b", R, faces=(up, up, down)).candidates

@@ -108,12 +108,20 @@ class ContactCandidate:
     def smallest_friction(self) -> float:
         return float(self.effective_friction.min())
 
+    def identity(self) -> tuple:
+        """What tells one candidate from another on every request: its patches, contact points
+        and palm side (the same contacts are two candidates, one for each side of the plane)."""
+        return (tuple(int(f) for f in self.faces), tuple(np.round(np.asarray(self.points, float), 9).ravel().tolist()),
+                tuple(np.round(np.asarray(self.approach_from, float), 9).tolist()))
+
     def rank_key(self) -> tuple:
         """Preferred configurations first (6.2.1), then the largest smallest region,
-        then approaches from above (the table is below)."""
+        then approaches from above (the table is below); ties (a symmetric object's turned
+        copies) by :meth:`identity`, so that the order is the same whatever order the search
+        solved them in."""
         key = self.__dict__.get("_rank_key")
         if key is None:
-            key = (self.priority, -round(self.smallest_region, 6), -float(self.approach_from[2]))
+            key = (self.priority, -round(self.smallest_region, 6), -round(float(self.approach_from[2]), 9)) + self.identity()
             self.__dict__["_rank_key"] = key
         return key
 

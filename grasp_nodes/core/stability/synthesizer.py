@@ -633,8 +633,11 @@ class _SetSolution:
         assert frame is not None
         regions = np.array([[frame.to_3d(e.point(lo_)), frame.to_3d(e.point(hi_))]
                             for e, (lo_, hi_) in zip(edges, intervals)])
+        if not np.all(np.isfinite(regions)):
+            return None
+        regions = apart_in_regions(regions, 2 * r)
         sizes = np.linalg.norm(regions[:, 1] - regions[:, 0], axis=1)
-        if sizes.min() <= 1e-6 or not np.all(np.isfinite(regions)):
+        if sizes.min() <= 1e-6:
             return None
         centres = regions.mean(axis=1)
         alpha_best, leeway_best = self.lw.best
@@ -664,6 +667,53 @@ def _closest_pair(centres: np.ndarray) -> float:
     """Smallest distance between two of the three fingertip centres (3, 3), m."""
     d = np.linalg.norm(centres[:, None] - centres[None], axis=2)
     return float(d[np.triu_indices(3, 1)].min())
+
+
+# Where along its region each fingertip may be put to keep the spheres apart: fractions of
+# the region from its first end (eighths).
+_ALONG = np.linspace(0.0, 1.0, 9)
+
+
+def apart_in_regions(regions: np.ndarray, two_r: float) -> np.ndarray:
+    """The regions (3, 2, 3) (each a segment of fingertip centres, m) the contacts are given:
+    their own when the spheres (of radius two_r / 2) clear each other at the middles, else
+    the pieces of them centred where the spheres clear, as long as the smallest is (on a grid
+    of eighths along each region); the regions unchanged when the spheres overlap wherever
+    they are put (the candidate is then refused for that).
+
+    Each contact of the report (2.3) may lie anywhere in its own region, so a piece of a
+    region is a region too, and a piece centred on the contact is what the contact can err
+    by either way: the ranking takes the smallest piece, as it takes the smallest region.
+    On a thin standing cylinder two fingers on neighbouring facets have regions side by side
+    along the axis: their middles put the spheres into each other, one above the other they
+    clear."""
+    mid = regions.mean(axis=1)
+    if _closest_pair(mid) >= two_r - 1e-9:
+        return regions
+    a, d = regions[:, 0], regions[:, 1] - regions[:, 0]  # (3, 3) each
+    P = a[:, None, :] + _ALONG[None, :, None] * d[:, None, :]  # (3, 9, 3): each finger's places
+    # Each pair's distances over its two fingers' places (9, 9); a place of all three clears
+    # when all three pairs do.
+    D01 = np.linalg.norm(P[0][:, None] - P[1][None], axis=2)
+    D02 = np.linalg.norm(P[0][:, None] - P[2][None], axis=2)
+    D12 = np.linalg.norm(P[1][:, None] - P[2][None], axis=2)
+    clear = (D01[:, :, None] >= two_r - 1e-9) & (D02[:, None, :] >= two_r - 1e-9) & (D12[None, :, :] >= two_r - 1e-9)
+    half = np.minimum(_ALONG, 1.0 - _ALONG)  # (9,): how far a piece reaches either way, of the region
+    piece = 2 * half[None, :] * np.linalg.norm(d, axis=1)[:, None]  # (3, 9), m
+    smallest = np.minimum(np.minimum(piece[0][:, None, None], piece[1][None, :, None]), piece[2][None, None, :])
+    total = piece[0][:, None, None] + piece[1][None, :, None] + piece[2][None, None, :]
+    ok = clear & (smallest > 1e-6)
+    if not ok.any():
+        return regions
+    # The largest smallest piece; of those, the largest pieces in all (a finger that need not
+    # move keeps its whole region), then the first (the places run from the regions' first ends).
+    score = np.where(ok, np.round(smallest, 9), -np.inf)
+    best = ok & (score == score.max())
+    i, j, k = np.unravel_index(int(np.argmax(np.where(best, total, -np.inf))), ok.shape)
+    t = np.array([_ALONG[i], _ALONG[j], _ALONG[k]])
+    h = np.array([half[i], half[j], half[k]])
+    centre = a + t[:, None] * d
+    return np.stack([centre - h[:, None] * d, centre + h[:, None] * d], axis=1)
 
 
 def settled(cand: ContactCandidate, ctx: _Context) -> str:
