@@ -65,7 +65,8 @@ def cmd_plan(args) -> int:
         print(f"no plan  ({result.stage}): {result.message}")
     if result.ok:
         print(f"held    candidate {result.index} ({result.realisation})")
-    alike = sum(r.code == ResultCode.HELD_LIKE_FAILED for r in result.rejections)
+    left = {r.candidate for r in result.rejections if r.code == ResultCode.HELD_LIKE_FAILED}
+    alike = len(left - {r.candidate for r in result.rejections if r.code != ResultCode.HELD_LIKE_FAILED})
     print(f"rejected {len(result.rejections)} ways to hold {len({r.candidate for r in result.rejections if r.candidate >= 0})} "
           f"candidates on the way ({result.tried} reached the wrist stage"
           + (f"; {alike} candidates left untried as held like ones that kept failing" if alike else "") + ")")

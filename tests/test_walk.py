@@ -312,7 +312,7 @@ def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_
     five sixths of the chord), beyond the fingers' reach from any palm pose.  Drawn in along
     their regions they lie at the regions' inner ends, 100 mm apart, still on their regions
     and in equilibrium (by an LP that shares no code with the planner); the plan holds the
-    bar so and passes the independent checks.  Without drawing in, no way survives."""
+    bar so and passes the independent checks.  Without drawing in, no way to hold those contacts survives."""
     from independent import equilibrium_by_linprog
 
     from grasp_nodes.core.feasibility import realise
@@ -344,7 +344,8 @@ def test_contacts_drawn_in_along_their_regions_hold_a_long_bar(robot, cmap, tmp_
 
     monkeypatch.setattr(realise, "DRAWN_MIN_REGION", np.inf)
     scene = load_scene(BAR, robot.lower, robot.upper)
-    assert plan_grasp(robot, scene, cmap, "bar").code != ResultCode.SUCCESS
+    best = synthesize(scene, "bar", robot.fingertip_radius).candidates[0]
+    assert plan_grasp(robot, scene, cmap, "bar", candidates=[best]).code != ResultCode.SUCCESS
 
 
 def _turned_about_vertical(cand, angle: float, pivot: np.ndarray, order=(0, 1, 2), lift: float = 0.0):
@@ -442,3 +443,34 @@ def test_a_jar_is_held_once_its_grasps_turned_about_its_axis_have_failed(tmp_pat
     plan = json.loads(json.dumps(result_to_json(robot, scene.friction, result)))
     urdf = yourdfpy.URDF.load(str(robot.urdf_path), build_collision_scene_graph=False, load_meshes=False)
     assert verify(plan, scene, path, urdf, np.random.default_rng(3)) == []
+
+
+def test_candidates_held_alike_are_left_until_the_others_have_been_tried(robot, default_scene):
+    """Thirty copies of one candidate (one contact shape), and a wrist stage that refuses
+    every way ("still colliding", a stand-in) until the walk says it is trying the copies it
+    left, and then holds them as the real stage does.  Once the copies have failed 18 times
+    between them the untried ones are left (-30); when nothing else is left to try they are
+    tried after all, so the walk ends with the grasp of a copy it had left, not "no plan"."""
+    scene = default_scene
+    checker = CollisionChecker(robot, scene)
+    best = synthesize(scene, "block_a", robot.fingertip_radius).candidates[0]
+    copies = [dataclasses.replace(best) for _ in range(30)]
+    real = InProcessStages(robot, scene, checker)
+    said: list[str] = []
+
+    class Stages:
+        contacts = real.contacts
+
+        @staticmethod
+        def wrist(target, realisation, deadline):
+            if any("every other candidate tried" in line for line in said):
+                return real.wrist(target, realisation, deadline)
+            return Rejection("wrist", ResultCode.STILL_COLLIDING, "a stand-in refusal")
+
+    result = walk(Stages(), robot, scene, checker, "block_a", candidates=copies, budget=60.0, through="wrist",
+                  progress=said.append)
+    assert result.code == ResultCode.SUCCESS, result.message
+    left = {r.candidate for r in result.rejections if r.code == ResultCode.HELD_LIKE_FAILED}
+    refused = [r for r in result.rejections if r.code == ResultCode.STILL_COLLIDING]
+    assert len(refused) >= 18 and len(left) >= 15 and result.index in left
+    assert not any(r.candidate == result.index for r in refused)  # left untried before, held now

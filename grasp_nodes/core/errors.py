@@ -27,7 +27,7 @@ class ResultCode:
     STAGE_UNAVAILABLE = -7  # a stage of the graph did not answer or is not there
     CANCELED = -8  # the goal was cancelled
     NO_CONTACTS = -20  # contacts: no stable fingertip contacts
-    HELD_LIKE_FAILED = -30  # wrist: held like candidates whose ways kept failing (not tried)
+    HELD_LIKE_FAILED = -30  # wrist: held like candidates whose ways kept failing (left until the others were tried)
     NO_IK = -31  # wrist: the arm cannot put the wrist there within its joint limits
     OUT_OF_REACH = -32  # wrist: the wrist centre lies outside the arm's workspace
     NO_HAND_IK = -33  # wrist: a finger cannot reach its contact from this palm pose

@@ -83,8 +83,8 @@ class WalkLimits:
     that it walks (or ``deepest`` in all); a candidate whose ways have failed the expensive
     stages ``tries`` times is given up (its ways fail together: the same faces among the
     same neighbours); once candidates held alike (:func:`contact_shape`) have failed
-    ``alike_tries`` times between them, the rest of them are left untried, and do not count
-    towards ``most``."""
+    ``alike_tries`` times between them, the rest of them are left until every other
+    candidate has been tried, and do not count towards ``most``."""
 
     first: int = 24
     most: int = 192
@@ -268,6 +268,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
     def left_as_alike(k: int) -> bool:
         """Whether candidate k, not tried yet, is held like candidates that failed
         ``alike_tries`` times between them (then it is rejected so, once)."""
+        if retrying_left:
+            return False
         if k in skipped:
             return True
         if failures.get(k, 0):
@@ -284,7 +286,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
         result.rejections.append(Rejection(
             "wrist", ResultCode.HELD_LIKE_FAILED, f"held like candidate {alike.first[c]} (the same contact distances, "
             f"heights and attitude to the table, turned about the vertical), whose like ways failed {alike.failures[c]} "
-            "times: not tried", candidate=k))
+            "times: left until every other candidate had been tried", candidate=k))
         return True
 
     try:
@@ -294,6 +296,21 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             return _finish(result, t0)
         failures: dict[int, int] = {}
         alike, skipped = _AlikeClasses(), set[int]()
+        retrying_left = False
+
+        def retry_left() -> bool:
+            # Leaving candidates held alike orders the walk; it does not refuse them: once
+            # every other candidate has been tried, those left are tried too, in rank order.
+            nonlocal retrying_left
+            if retrying_left or not skipped:
+                return False
+            retrying_left = True
+            say(f"every other candidate tried: trying the {len(skipped)} left as held like ones that kept failing")
+            for k in sorted(skipped):
+                heap.append((W_RANK * k, next(seq), "left", k))
+            heapq.heapify(heap)
+            return True
+
         blocked: list[np.ndarray] = []  # the hand's directions (3,) of the approaches refused for an obstacle
         floor: float | None = None  # the least margin penalty of the ways made so far
         pool: list[ContactCandidate] = []
@@ -312,8 +329,12 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     reject(got)
                 exhausted = True
                 return
-            # The ranking is deterministic: a longer list starts with the shorter one.
-            pool[:] = got if len(got) >= len(pool) else pool
+            # The candidates walked keep their places (the walk's counts are by place): the
+            # longer list adds those it holds that the pool does not.  On curved patches the
+            # search ranks within a slack (SynthesisConfig.curved_region_slack), so a longer
+            # list may put a new candidate among the first ones; it is walked after them.
+            held = {c.identity() for c in pool}
+            pool.extend(c for c in got if c.identity() not in held)
             exhausted = len(got) < n or n >= lim.deepest
 
         fetch(lim.first)
@@ -324,7 +345,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
         seq = itertools.count()
         heap: list = [(0.0, next(seq), "candidate", 0)] if pool else []
         q_start = robot.full_q(scene.start_arm)
-        while heap:
+        while heap or retry_left():
             if time.monotonic() > deadline:
                 result.code, result.stage = ResultCode.TIMED_OUT, result.stage or "wrist"
                 result.message = (f"time budget of {budget:g} s spent after {result.tried} realisations of "
@@ -351,16 +372,17 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     later = score + W_FAILED * (failures.get(k, 0) - seen) + W_BLOCKED * (n_blocked - seen_blocked)
                     heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0), n_blocked)))
                     continue
-            if kind == "candidate":
+            if kind in ("candidate", "left"):
                 k = item
-                if k >= len(pool) and not exhausted and len(pool) - len(skipped) < lim.most:
+                if kind == "candidate" and k >= len(pool) and not exhausted and len(pool) - len(skipped) < lim.most:
                     fetch(min(2 * asked, lim.deepest))
                     current["pool"] = len(pool)
                     say(f"contacts: {len(pool)} candidates ({len(skipped)} left untried as held alike), "
                         f"{timings['contacts'] * 1000:.0f} ms in all")
                 if k >= len(pool):
                     continue
-                heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
+                if kind == "candidate":
+                    heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
                 if left_as_alike(k):
                     continue
                 far = holder.candidate_out_of_reach(pool[k])
