@@ -116,12 +116,10 @@ class ContactCandidate:
 
     def rank_key(self) -> tuple:
         """Preferred configurations first (6.2.1), then the largest smallest region,
-        then approaches from above (the table is below); ties (a symmetric object's turned
-        copies) by :meth:`identity`, so that the order is the same whatever order the search
-        solved them in."""
+        then approaches from above (the table is below)."""
         key = self.__dict__.get("_rank_key")
         if key is None:
-            key = (self.priority, -round(self.smallest_region, 6), -round(float(self.approach_from[2]), 9)) + self.identity()
+            key = (self.priority, -round(self.smallest_region, 6), -float(self.approach_from[2]))
             self.__dict__["_rank_key"] = key
         return key
 

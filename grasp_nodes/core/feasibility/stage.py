@@ -67,6 +67,10 @@ class WristStageResult:
     realisation: str = ""  # how the grasp holds the candidate
 
 
+# Iterations before the stall test applies to a push whose end turns the grasp plane.
+TURN_STALL_AFTER = 40
+
+
 def _polish(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, float]:
     """Finger IK at the current wrist, nearest the current fingers: tips back on their contacts."""
     T = robot.fk(q)
@@ -135,10 +139,12 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
             return last if last is not None and _round else why
         # Later rounds (3.4) keep to the branch the first one took.
         q_ref, hold = q0, dataclasses.replace(hold, arm_branch=0)
-        # A push whose end turns the plane (3.4) runs its full iterations: where the wrist
-        # went says where to turn.  Any other gives up once it stalls.
+        # A push whose end turns the plane (3.4) runs longer before the stall test applies:
+        # where the wrist went says where to turn (docs/walk.md, "Stalled pushes turn the
+        # plane too").
         will_turn = _round < cfg.adjust_rounds and current.leeway >= math.radians(cfg.adjust_min_leeway_deg)
-        push_cfg = dataclasses.replace(cfg.push, stall_window=0) if will_turn else cfg.push
+        push_cfg = (dataclasses.replace(cfg.push, stall_after=max(cfg.push.stall_after, TURN_STALL_AFTER))
+                    if will_turn else cfg.push)
         pushed = push_out(robot, checker, q0, current.centres, object_id, push_cfg)
         pushes.append(pushed)
         q, err = _polish(robot, checker, pushed.q, current.centres)
