@@ -117,6 +117,14 @@ def _xyz(v) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
 
 
+def _unit(v: np.ndarray) -> np.ndarray:
+    """v (3,) scaled to unit length; a vector that is one already is kept as it is, bit for
+    bit, so that a candidate crosses the graph unchanged (dividing by a norm of 1 +- 1e-16
+    moves the last bits, and eq. 3.12's contacts can tell)."""
+    n = float(np.linalg.norm(v))
+    return v if abs(n - 1.0) < 1e-12 else v / n
+
+
 def candidate_from_msg(m, object_id: str):
     """A core ContactCandidate from grasp_msgs/ContactCandidate; InvalidRequestError if malformed."""
     from .core.types import ContactCandidate
@@ -134,8 +142,7 @@ def candidate_from_msg(m, object_id: str):
     points, centres, normals, starts, ends = arrays
     return ContactCandidate(
         object_id, tuple(int(f) for f in m.faces), m.grasp_class, m.method, "from message",
-        _xyz(m.plane_normal) / np.linalg.norm(_xyz(m.plane_normal)), float(m.plane_offset),
-        _xyz(m.approach_from) / np.linalg.norm(_xyz(m.approach_from)),
+        _unit(_xyz(m.plane_normal)), float(m.plane_offset), _unit(_xyz(m.approach_from)),
         None if m.focus_at_infinity else _xyz(m.focus), _xyz(m.force_direction) if m.focus_at_infinity else None,
         points, centres, normals, np.stack([starts, ends], axis=1), np.array(m.region_sizes, float),
         np.array(m.effective_friction, float), float(m.leeway), _xyz(m.leeway_axis), known_epsilon=float(m.epsilon))

@@ -58,3 +58,25 @@ def test_cli_contacts_bad_input():
     assert result.returncode == 2 and "three face indices" in result.stderr
     result = grasp_cmd("contacts", "--object", "nope")
     assert result.returncode == 2 and "no object 'nope'" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_candidate_crosses_the_graph_bit_for_bit(robot):
+    """A candidate through grasp_msgs/ContactCandidate and back keeps every number the wrist
+    stage reads exactly: dividing a unit plane normal by its norm again moved its last bits
+    (1e-16), which eq. 3.12's contacts amplified into a different push (6.3 against 7.3 mm
+    deep after 20 iterations on tests/scenes/walk_graph.yaml), so the graph and one process
+    disagreed.  A vector that is not unit is still made so."""
+    from conftest import REPO
+
+    from grasp_nodes.convert import candidate_from_msg, candidate_msg
+    from grasp_nodes.core.world import load_scene
+
+    scene = load_scene(REPO / "tests" / "scenes" / "walk_graph.yaml", robot.lower, robot.upper)
+    for c in synthesize(scene, "prism", robot.fingertip_radius).candidates[:6]:
+        back = candidate_from_msg(candidate_msg(c), "prism")
+        for name in ("plane_normal", "approach_from", "points", "centres", "normals", "regions", "leeway_axis"):
+            assert np.array_equal(getattr(c, name), getattr(back, name)), name
+        assert back.plane_offset == c.plane_offset and back.leeway == c.leeway
+    m = candidate_msg(c)
+    m.plane_normal.x, m.plane_normal.y, m.plane_normal.z = 0.0, 0.0, 2.0
+    assert np.array_equal(candidate_from_msg(m, "prism").plane_normal, [0.0, 0.0, 1.0])
