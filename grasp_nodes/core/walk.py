@@ -267,7 +267,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
 
     def left_as_alike(k: int) -> bool:
         """Whether candidate k, not tried yet, is held like candidates that failed
-        ``alike_tries`` times between them (then it is rejected so, once)."""
+        ``alike_tries`` times between them (then it is listed so, once, and left until
+        :func:`retry_left`)."""
         if retrying_left:
             return False
         if k in skipped:
@@ -280,7 +281,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
         if c not in alike.left:
             alike.left.add(c)
             say(f"candidates held like candidate {alike.first[c]} failed {alike.failures[c]} times between them: "
-                "the rest of them are left untried")
+                "the rest of them are left until every other candidate has been tried")
         skipped.add(k)
         # Listed, but not the walk's last word: that stays the refusal of a way that was tried.
         result.rejections.append(Rejection(

@@ -38,8 +38,15 @@ class WristFrame:
 
     def direction(self, theta: float, phi: float) -> np.ndarray:
         """World unit vector (3,) of the approach direction (from the grasp back to the start)."""
-        local = np.array([math.sin(phi) * math.cos(theta), math.sin(phi) * math.sin(theta), -math.cos(phi)])
-        return self.T_world_wrist[:3, :3] @ local
+        return self.directions(np.array([theta]), phi)[0]
+
+    def directions(self, thetas: np.ndarray, phi: float) -> np.ndarray:
+        """World unit vectors (n, 3) of the approach directions (thetas (n,), phi), computed as
+        one batch whether the search or a caller asks (the same bits either way)."""
+        thetas = np.asarray(thetas, float)
+        local = np.stack([math.sin(phi) * np.cos(thetas), math.sin(phi) * np.sin(thetas),
+                          np.full(len(thetas), -math.cos(phi))], axis=1)
+        return local @ self.T_world_wrist[:3, :3].T
 
 
 def wrist_frame(robot: RobotModel, T_world_base: np.ndarray, q: np.ndarray) -> WristFrame:
@@ -113,13 +120,6 @@ class DirectionSearch:
             best = np.where(ok, np.minimum(best, t_in), best)
         return best
 
-    def directions(self, thetas: np.ndarray, phi: float) -> np.ndarray:
-        """World unit vectors (n, 3) of the approach directions (thetas (n,), phi)."""
-        thetas = np.asarray(thetas, float)
-        local = np.stack([math.sin(phi) * np.cos(thetas), math.sin(phi) * np.sin(thetas),
-                          np.full(len(thetas), -math.cos(phi))], axis=1)
-        return local @ self.frame.T_world_wrist[:3, :3].T
-
     def cylinder_clear(self, d: np.ndarray, length: float | None = None) -> bool:
         """Exact: is the cylinder of ``length`` from the origin along d free of every object?"""
         L = self.length if length is None else length
@@ -155,7 +155,7 @@ class DirectionSearch:
         step = math.radians(step_deg)
         for phi in np.arange(0.0, math.radians(max_phi_deg) + 1e-9, step):
             thetas = np.zeros(1) if phi == 0 else np.arange(0.0, 2 * math.pi - 1e-9, step)
-            D = self.directions(thetas, phi)
+            D = self.frame.directions(thetas, phi)
             clear = self.clear_distances_grown(D)
             if (clear >= self.length).any():
                 j = int(np.argmax(clear))  # the first of the largest, as theta runs up
@@ -170,7 +170,7 @@ class DirectionSearch:
         grown = np.zeros((len(phis), len(thetas)))
         ex = np.zeros_like(grown)
         for i, phi in enumerate(phis):
-            D = self.directions(thetas, phi)
+            D = self.frame.directions(thetas, phi)
             grown[i] = self.clear_distances_grown(D)
             if exact:
                 ex[i] = [self.clear_distance_exact(d) for d in D]

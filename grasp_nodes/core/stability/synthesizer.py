@@ -677,9 +677,9 @@ _ALONG = np.linspace(0.0, 1.0, 9)
 def apart_in_regions(regions: np.ndarray, two_r: float) -> np.ndarray:
     """The regions (3, 2, 3) (each a segment of fingertip centres, m) the contacts are given:
     their own when the spheres (of radius two_r / 2) clear each other at the middles, else
-    the pieces of them centred where the spheres clear, as long as the smallest is (on a grid
-    of eighths along each region); the regions unchanged when the spheres overlap wherever
-    they are put (the candidate is then refused for that).
+    pieces of them centred on places where the spheres clear, chosen on a grid of eighths
+    along each region so that the smallest piece is as long as it can be; the regions
+    unchanged when no such place leaves a piece (the candidate is then refused for overlap).
 
     Each contact of the report (2.3) may lie anywhere in its own region, so a piece of a
     region is a region too, and a piece centred on the contact is what the contact can err
