@@ -20,7 +20,7 @@ from grasp_nodes.core.feasibility.realise import Holder, finger_orders
 from grasp_nodes.core.pipeline import plan_grasp
 from grasp_nodes.core.stability import SynthesisConfig, synthesize
 from grasp_nodes.core.types import Rejection
-from grasp_nodes.core.walk import InProcessStages, walk
+from grasp_nodes.core.walk import InProcessStages, WalkLimits, walk
 from grasp_nodes.core.world import load_scene
 
 
@@ -165,6 +165,47 @@ def test_swapped_fingers_swap_in_a_turned_plane_too(robot, default_scene):
         assert not np.array_equal(swapped.points, plain.points)  # a real swap: two different contacts
         checked += 1
     assert checked
+
+
+def test_fingers_on_the_same_patches_in_other_orders_share_a_turned_plane(robot, default_scene):
+    # The wedge's candidates on patches (0, 1, 3) in all six finger orders ask for the same
+    # turned planes; the holder finds each plane's contacts once and gives every candidate
+    # them in its own rows: row i on patch faces[i], the same three contacts for every
+    # order, in equilibrium (an LP that shares no code with the planner) and in the plane.
+    from independent import equilibrium_by_linprog
+
+    from grasp_nodes.core.geometry import rotate_about
+
+    checker = CollisionChecker(robot, default_scene)
+    cands = synthesize(default_scene, "wedge", robot.fingertip_radius,
+                       config=dataclasses.replace(SynthesisConfig(), max_candidates=48)).candidates
+    orders = [c for c in cands if sorted(c.faces) == [0, 1, 3]]
+    assert len({c.faces for c in orders}) == 6
+    holder = Holder(robot, default_scene, checker, "wedge")
+    wedge = default_scene.object("wedge").solid
+    planes: dict[tuple, list] = {}  # the plane normal towards the palm (rounded) -> (candidate, held)
+    for cand in orders:
+        for spec in holder.specs(cand):
+            if spec.order != (0, 1, 2) or spec.drawn or (spec.side > 0 and spec.tilt == 0.0) or spec.turns != (0.0,):
+                continue
+            a = rotate_about(cand.towards_palm, cand.leeway_axis / np.linalg.norm(cand.leeway_axis), spec.tilt)
+            planes.setdefault(tuple(np.round(a * spec.side, 6)), []).append((cand, holder.held(cand, spec)))
+    checked = 0
+    for got in planes.values():
+        if len(got) < 6 or got[0][1] is None:
+            continue
+        assert all(h is not None for _, h in got)
+        by_patch = [{f: tuple(np.round(h.points[i], 12)) for i, f in enumerate(h.faces)} for _, h in got]
+        assert all(b == by_patch[0] for b in by_patch)  # the same contacts, each finger on its own patch
+        for cand, h in got:
+            assert h.faces == cand.faces
+            _, dist = wedge.closest_points(h.points)
+            assert dist.max() < 1e-6
+            assert abs((h.centres - h.centres.mean(axis=0)) @ h.plane_normal).max() < 1e-9  # fingertip centres
+            assert equilibrium_by_linprog(h.points, h.normals, default_scene.friction * 0.9)
+        checked += 1
+    assert checked >= 2
+    assert len(holder._in_plane) == len(planes)  # each plane's contacts found once
 
 
 def test_same_request_same_plan_with_given_candidates(robot, cmap, default_scene):
@@ -446,7 +487,9 @@ def test_a_jar_is_held_once_its_grasps_turned_about_its_axis_have_failed(tmp_pat
 
 
 def test_candidates_held_alike_are_left_until_the_others_have_been_tried(robot, default_scene):
-    """Thirty copies of one candidate (one contact shape), and a wrist stage that refuses
+    """Thirty candidates of one contact shape (the best one with the palm from the arm's side,
+    the k-th moved 0.1k mm along the grasp plane's normal, its contacts staying on their
+    faces: the walk makes one way only once), and a wrist stage that refuses
     every way ("still colliding", a stand-in) until the walk says it is trying the copies it
     left, and then holds them as the real stage does.  Once the copies have failed 18 times
     between them the untried ones are left (-30); when nothing else is left to try they are
@@ -454,7 +497,11 @@ def test_candidates_held_alike_are_left_until_the_others_have_been_tried(robot, 
     scene = default_scene
     checker = CollisionChecker(robot, scene)
     best = synthesize(scene, "block_a", robot.fingertip_radius).candidates[0]
-    copies = [dataclasses.replace(best) for _ in range(30)]
+    if best.approach_from[0] > 0:  # from beyond the block: no IK for its own ways
+        best = dataclasses.replace(best, approach_from=-best.approach_from)
+    shift = 1e-4 * best.plane_normal
+    copies = [dataclasses.replace(best, points=best.points + k * shift, centres=best.centres + k * shift)
+              for k in range(30)]
     real = InProcessStages(robot, scene, checker)
     said: list[str] = []
 
@@ -474,3 +521,64 @@ def test_candidates_held_alike_are_left_until_the_others_have_been_tried(robot, 
     refused = [r for r in result.rejections if r.code == ResultCode.STILL_COLLIDING]
     assert len(refused) >= 18 and len(left) >= 15 and result.index in left
     assert not any(r.candidate == result.index for r in refused)  # left untried before, held now
+
+
+def _held_as(real) -> tuple:
+    """A realisation's hold, compared by content: the contacts as held (finger rows), the
+    hand's side, the palm turn, height and arm branch (rounded to micrometres and microradians)."""
+    c = real.candidate
+    return (tuple(c.faces), tuple(np.round(c.points, 6).ravel()), tuple(np.round(c.approach_from, 6)),
+            round(real.hold.palm_turn, 6), real.hold.height_fraction, real.hold.arm_branch)
+
+
+def test_a_candidate_and_its_other_side_make_each_way_once(robot, default_scene):
+    """The synthesizer makes one set of contacts into two candidates, one for each side of
+    the grasp plane; each one's "palm on the other side" is the other's own way.  With every
+    way refused by a stand-in wrist stage (and no candidate given up), walking the pair tries
+    every way that walking each alone tries, and none twice."""
+    scene = default_scene
+    checker = CollisionChecker(robot, scene)
+    best = synthesize(scene, "block_a", robot.fingertip_radius).candidates[0]
+    twin = dataclasses.replace(best, approach_from=-best.approach_from)
+    real = InProcessStages(robot, scene, checker)
+    endless = WalkLimits(tries=10**6, alike_tries=10**6)
+
+    def tried(cands) -> list[tuple]:
+        seen: list[tuple] = []
+
+        class Stages:
+            contacts = real.contacts
+
+            @staticmethod
+            def wrist(target, realisation, deadline):
+                seen.append(_held_as(realisation))
+                return Rejection("wrist", ResultCode.STILL_COLLIDING, "a stand-in refusal")
+
+        result = walk(Stages(), robot, scene, checker, "block_a", candidates=cands, budget=120.0, through="wrist",
+                      limits=endless)
+        assert result.code == ResultCode.PLANNING_FAILED, result.message
+        return seen
+
+    alone = set(tried([best])) | set(tried([twin]))
+    both = tried([best, twin])
+    assert len(both) == len(set(both))  # no way twice
+    assert set(both) == alone  # and none lost
+    assert len(tried([best])) + len(tried([twin])) > len(both)  # the pair shares ways
+
+
+def test_a_new_candidate_ranked_first_is_walked_from_its_place(default_scene, robot):
+    """A longer list may rank a candidate the shorter one did not hold ahead of those it did
+    (on curved patches the search ranks within a slack).  The walk keeps the places of the
+    candidates it holds and ranks the newcomer by its place in the longer list (by hand:
+    the list [A, B0..B7, C] after a pool [B0..B7] adds A at rank 0 and C at rank 9), so its
+    ways are not walked after those of every candidate before it."""
+    from grasp_nodes.core.walk import newcomers
+
+    ranked = synthesize(default_scene, "block_a", robot.fingertip_radius,
+                        config=dataclasses.replace(SynthesisConfig(), max_candidates=10)).candidates
+    a, bs, c = ranked[0], ranked[1:9], ranked[9]
+    copies = [dataclasses.replace(b) for b in bs]  # the same candidates, as a new request returns them
+    got = newcomers(bs, [a] + copies + [c])
+    assert [(x is a, x is c, rank) for x, rank in got] == [(True, False, 0.0), (False, True, 9.0)]
+    # A list that only adds at its end ranks the added ones at their places in the pool.
+    assert [rank for _, rank in newcomers(bs, copies + [a, c])] == [8.0, 9.0]

@@ -211,6 +211,20 @@ class _AlikeClasses:
         return self.of[k]
 
 
+def newcomers(pool: list[ContactCandidate], got: list[ContactCandidate]) -> list[tuple[ContactCandidate, float]]:
+    """The candidates of a longer list ``got`` that ``pool`` does not hold (by
+    :meth:`ContactCandidate.identity`), each with its rank: its place in ``got``, or its
+    place in the pool once appended when that is sooner.  The candidates walked keep their
+    places (the walk's counts are by place); one that the longer list ranks ahead of some of
+    them is walked from the place that list gives it."""
+    held = {c.identity() for c in pool}
+    out: list[tuple[ContactCandidate, float]] = []
+    for place, c in enumerate(got):
+        if c.identity() not in held:
+            out.append((c, float(min(place, len(pool) + len(out)))))
+    return out
+
+
 # Expensive refusals that belong to the target's shape and the table, so that a candidate
 # held alike meets them too; a blocked approach (an obstacle in the hand's way) and the arm
 # path (the rest of the workcell) are left out.
@@ -308,19 +322,25 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             retrying_left = True
             say(f"every other candidate tried: trying the {len(skipped)} left as held like ones that kept failing")
             for k in sorted(skipped):
-                heap.append((W_RANK * k, next(seq), "left", k))
+                heap.append((W_RANK * rank[k], next(seq), "left", k))
             heapq.heapify(heap)
             return True
 
+        ways_made: set[tuple | None] = set()  # Holder.way_key of every way made
         blocked: list[np.ndarray] = []  # the hand's directions (3,) of the approaches refused for an obstacle
         floor: float | None = None  # the least margin penalty of the ways made so far
         pool: list[ContactCandidate] = []
+        rank: list[float] = []  # each pool candidate's place in the ranking (the score's rank term)
+        expanded: set[int] = set()  # the pool candidates whose ways were made
+        heap: list = []
+        seq = itertools.count()
         asked, exhausted = 0, False
 
         def fetch(n: int) -> None:
             nonlocal asked, exhausted
             if candidates is not None:
                 pool[:] = list(candidates)
+                rank[:] = [float(k) for k in range(len(pool))]
                 exhausted = True
                 return
             got = timed("contacts", stages.contacts, target, faces, n, deadline)
@@ -330,12 +350,16 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     reject(got)
                 exhausted = True
                 return
-            # The candidates walked keep their places (the walk's counts are by place): the
-            # longer list adds those it holds that the pool does not.  On curved patches the
-            # search ranks within a slack (SynthesisConfig.curved_region_slack), so a longer
-            # list may put a new candidate among the first ones; it is walked after them.
-            held = {c.identity() for c in pool}
-            pool.extend(c for c in got if c.identity() not in held)
+            # On curved patches the search ranks within a slack (SynthesisConfig.curved_region_slack),
+            # so a longer list may put a new candidate among the first ones.
+            for c, place in newcomers(pool, got):
+                k = len(pool)
+                pool.append(c)
+                rank.append(place)
+                if place < k:
+                    # Ranked ahead of candidates already in the pool: it is walked from the
+                    # place the longer list gives it, not after every candidate before it.
+                    heapq.heappush(heap, (W_RANK * place, next(seq), "placed", k))
             exhausted = len(got) < n or n >= lim.deepest
 
         fetch(lim.first)
@@ -343,8 +367,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
         say(f"contacts: {len(pool)} candidates in {timings['contacts'] * 1000:.0f} ms")
         holder = Holder(robot, scene, checker, target)
         holder.best_region = max((c.smallest_region for c in pool), default=0.0)
-        seq = itertools.count()
-        heap: list = [(0.0, next(seq), "candidate", 0)] if pool else []
+        if pool:
+            heap.append((0.0, next(seq), "candidate", 0))
         q_start = robot.full_q(scene.start_arm)
         while heap or retry_left():
             if time.monotonic() > deadline:
@@ -373,7 +397,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     later = score + W_FAILED * (failures.get(k, 0) - seen) + W_BLOCKED * (n_blocked - seen_blocked)
                     heapq.heappush(heap, (later, next(seq), "realisation", (k, real, failures.get(k, 0), n_blocked)))
                     continue
-            if kind in ("candidate", "left"):
+            if kind in ("candidate", "placed", "left"):
                 k = item
                 if kind == "candidate" and k >= len(pool) and not exhausted and len(pool) - len(skipped) < lim.most:
                     fetch(min(2 * asked, lim.deepest))
@@ -384,6 +408,9 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     continue
                 if kind == "candidate":
                     heapq.heappush(heap, (W_RANK * (k + 1), next(seq), "candidate", k + 1))
+                if kind != "left" and k in expanded:  # placed ahead when it came in
+                    continue
+                expanded.add(k)
                 if left_as_alike(k):
                     continue
                 far = holder.candidate_out_of_reach(pool[k])
@@ -391,21 +418,25 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     reject(far, k, far.realisation)
                     continue
                 for spec in holder.specs(pool[k]):
-                    heapq.heappush(heap, (W_RANK * k + spec.prior, next(seq), "spec", (k, spec, 0.0)))
+                    heapq.heappush(heap, (W_RANK * rank[k] + spec.prior, next(seq), "spec", (k, spec, 0.0)))
                 continue
             if kind == "spec":
                 k, spec, _ = item
                 if left_as_alike(k):
                     continue
+                way = holder.way_key(pool[k], spec)
+                if way is not None and way in ways_made:  # made for another candidate already
+                    continue
+                ways_made.add(way)
                 current["candidate"] = k
                 try:
-                    made = timed("wrist", holder.realise, pool[k], spec, W_RANK * k)
+                    made = timed("wrist", holder.realise, pool[k], spec, W_RANK * rank[k])
                 except INTERNAL_ERRORS as exc:
                     made = Rejection("wrist", ResultCode.INTERNAL, f"internal error: {type(exc).__name__}: {exc}")
                 if isinstance(made, Rejection):
                     reject(made, k, made.realisation or spec.label())
                 elif made is not None:
-                    base = W_RANK * k + spec.prior
+                    base = W_RANK * rank[k] + spec.prior
                     least = min(r.score - base for r in made)
                     floor = least if floor is None else min(floor, least)
                     for real in made:

@@ -163,7 +163,7 @@ class Holder:
         self.q_start = robot.full_q(scene.start_arm) if q_start is None else np.asarray(q_start, float)
         self.T_base_world = invert_transform(scene.T_world_base)
         self._held: dict = {}
-        self._in_plane: dict = {}  # (candidate, side, tilt) -> the turned plane's contacts, in the faces' order
+        self._in_plane: dict = {}  # (patches, plane normal, side) -> the plane's contacts, in the patches' order
         self._dead: set = set()
         self._out_of_finger_reach: set = set()  # keys of ways whose last test was a finger's IK
         shoulder, self.arm_reach, self.hand_reach = reach_bounds(robot)
@@ -216,6 +216,23 @@ class Holder:
                                                                     tilts, ((0.0,), TURNS_RAD[1:]), draws)]
         return sorted(out, key=lambda s: s.prior)
 
+    def way_key(self, cand: ContactCandidate, spec: HoldSpec) -> tuple | None:
+        """What tells one way to hold from another across candidates: the contacts as held
+        (patches and points in finger rows, rounded to micrometres), the side the hand comes
+        from and the palm turns; None when :meth:`realise` makes nothing of the way or it
+        holds no contacts (its refusal says so).
+        The synthesizer makes one set of contacts into two candidates, one for each side of
+        the plane, so one's "palm on the other side" may hold what the other holds itself."""
+        key = (id(cand),) + spec.key
+        if key in self._dead or (spec.drawn and (id(cand),) + dataclasses.replace(spec, drawn=False).key
+                                 not in self._out_of_finger_reach):
+            return None  # realise() makes nothing of it: not worth finding its contacts
+        held = self.held(cand, spec)
+        if held is None:
+            return None
+        return (tuple(int(f) for f in held.faces), tuple(np.round(held.points, 6).ravel().tolist()),
+                tuple(np.round(held.approach_from, 6).tolist()), tuple(round(t, 9) for t in spec.turns))
+
     def held(self, cand: ContactCandidate, spec: HoldSpec) -> ContactCandidate | None:
         """The contacts of ``cand`` held as ``spec`` says (cached per candidate, order, side
         and tilt, shared by the palm turns); None when the turned plane has no certified contacts.
@@ -232,18 +249,25 @@ class Holder:
             elif spec.side > 0 and spec.tilt == 0.0:
                 self._held[key] = reordered(cand, spec.order)
             else:
-                plane_key = (id(cand), spec.side, round(spec.tilt, 9))
+                # The candidates that put the fingers on the same patches in other orders
+                # ask for the same plane: its contacts are found once, for the patches in
+                # increasing order, and each candidate takes them in its own.
+                a = cand.towards_palm
+                if spec.tilt:
+                    a = rotate_about(a, cand.leeway_axis / np.linalg.norm(cand.leeway_axis), spec.tilt)
+                distinct = len(set(cand.faces)) == len(cand.faces)
+                faces = tuple(sorted(cand.faces)) if distinct else tuple(cand.faces)
+                plane_key = (faces, tuple(np.round(a, 9).tolist()), spec.side)
                 if plane_key not in self._in_plane:
-                    a = cand.towards_palm
-                    if spec.tilt:
-                        a = rotate_about(a, cand.leeway_axis / np.linalg.norm(cand.leeway_axis), spec.tilt)
-                    nxt = contacts_in_plane(self.scene, self.target, self.robot.fingertip_radius, cand.faces, a,
+                    nxt = contacts_in_plane(self.scene, self.target, self.robot.fingertip_radius, faces, a,
                                             a * spec.side)
                     if nxt is not None:
                         nxt.leeway = max(0.0, cand.leeway - abs(spec.tilt))
                         nxt.priority = cand.priority
                     self._in_plane[plane_key] = nxt
                 found = self._in_plane[plane_key]
+                if found is not None and distinct:
+                    found = reordered(found, [faces.index(f) for f in cand.faces])
                 self._held[key] = None if found is None else reordered(found, spec.order)
         return self._held[key]
 
