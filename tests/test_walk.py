@@ -524,22 +524,28 @@ def test_candidates_held_alike_are_left_until_the_others_have_been_tried(robot, 
 
 
 def _held_as(real) -> tuple:
-    """A realisation's hold, compared by content: the contacts as held (finger rows), the
-    hand's side, the palm turn, height and arm branch (rounded to micrometres and microradians)."""
+    """What a realisation gives the wrist stage, compared by content: the contacts as held
+    (finger rows: patches, points, regions), the leeway, the hand's side, the palm turn,
+    height and arm branch (rounded to micrometres and microradians)."""
     c = real.candidate
-    return (tuple(c.faces), tuple(np.round(c.points, 6).ravel()), tuple(np.round(c.approach_from, 6)),
+    return (tuple(c.faces), tuple(np.round(c.points, 6).ravel()), tuple(np.round(c.regions, 6).ravel()),
+            round(c.leeway, 6), tuple(np.round(c.approach_from, 6)),
             round(real.hold.palm_turn, 6), real.hold.height_fraction, real.hold.arm_branch)
 
 
 def test_a_candidate_and_its_other_side_make_each_way_once(robot, default_scene):
-    """The synthesizer makes one set of contacts into two candidates, one for each side of
-    the grasp plane; each one's "palm on the other side" is the other's own way.  With every
-    way refused by a stand-in wrist stage (and no candidate given up), walking the pair tries
-    every way that walking each alone tries, and none twice."""
+    """On curved patches the synthesizer makes one set of contacts into two candidates, one
+    for each side of the grasp plane, and one's "palm on the other side" holds what the
+    other holds itself (on the bumpy sphere of bench/bench_meshes.py).  Here the twin is
+    what the best candidate's other side holds.  With every way refused by a stand-in wrist
+    stage (and no candidate given up), walking the pair tries every way that walking each
+    alone tries, and none twice."""
+    from grasp_nodes.core.feasibility.realise import HoldSpec
+
     scene = default_scene
     checker = CollisionChecker(robot, scene)
     best = synthesize(scene, "block_a", robot.fingertip_radius).candidates[0]
-    twin = dataclasses.replace(best, approach_from=-best.approach_from)
+    twin = Holder(robot, scene, checker, "block_a").held(best, HoldSpec((0, 1, 2), -1, 0.0))
     real = InProcessStages(robot, scene, checker)
     endless = WalkLimits(tries=10**6, alike_tries=10**6)
 

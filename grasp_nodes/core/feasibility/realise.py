@@ -217,12 +217,15 @@ class Holder:
         return sorted(out, key=lambda s: s.prior)
 
     def way_key(self, cand: ContactCandidate, spec: HoldSpec) -> tuple | None:
-        """What tells one way to hold from another across candidates: the contacts as held
-        (patches and points in finger rows, rounded to micrometres), the side the hand comes
-        from and the palm turns; None when :meth:`realise` makes nothing of the way or it
-        holds no contacts (its refusal says so).
-        The synthesizer makes one set of contacts into two candidates, one for each side of
-        the plane, so one's "palm on the other side" may hold what the other holds itself."""
+        """What tells one way to hold from another across candidates: what the wrist stage
+        is given of the contacts as held (patches, points and regions in finger rows, rounded
+        to micrometres, the leeway it may turn the plane within, the side the hand comes
+        from) and the palm turns; None when :meth:`realise` makes nothing of the way or it
+        holds no contacts (its refusal says so).  On curved patches the synthesizer makes one
+        set of contacts into two candidates, one for each side of the plane, so one's "palm
+        on the other side" may hold what the other holds itself.  The walk makes such a way
+        once: if the candidate that made it is given up, so is the way (its failures were on
+        the same contacts)."""
         key = (id(cand),) + spec.key
         if key in self._dead or (spec.drawn and (id(cand),) + dataclasses.replace(spec, drawn=False).key
                                  not in self._out_of_finger_reach):
@@ -231,6 +234,7 @@ class Holder:
         if held is None:
             return None
         return (tuple(int(f) for f in held.faces), tuple(np.round(held.points, 6).ravel().tolist()),
+                tuple(np.round(held.regions, 6).ravel().tolist()), round(held.leeway, 9),
                 tuple(np.round(held.approach_from, 6).tolist()), tuple(round(t, 9) for t in spec.turns))
 
     def held(self, cand: ContactCandidate, spec: HoldSpec) -> ContactCandidate | None:
