@@ -67,8 +67,9 @@ class WristStageResult:
     realisation: str = ""  # how the grasp holds the candidate
 
 
-# Iterations before the stall test applies to a push whose end turns the grasp plane.
-TURN_STALL_AFTER = 40
+# Iterations before the stall test applies to a push whose end turns the grasp plane
+# (docs/walk.md, "Turning pushes stall after 30": no push that ended free would have stopped).
+TURN_STALL_AFTER = 30
 
 
 def _polish(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, float]:
