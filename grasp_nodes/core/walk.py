@@ -326,7 +326,7 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
             heapq.heapify(heap)
             return True
 
-        ways_made: set[tuple | None] = set()  # Holder.way_key of every way made
+        ways_made: set[tuple] = set()  # Holder.way_key of every way made
         blocked: list[np.ndarray] = []  # the hand's directions (3,) of the approaches refused for an obstacle
         floor: float | None = None  # the least margin penalty of the ways made so far
         pool: list[ContactCandidate] = []
@@ -425,9 +425,10 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 if left_as_alike(k):
                     continue
                 way = holder.way_key(pool[k], spec)
-                if way is not None and way in ways_made:  # made for another candidate already
-                    continue
-                ways_made.add(way)
+                if way is not None:
+                    if way in ways_made:  # made for another candidate already
+                        continue
+                    ways_made.add(way)
                 current["candidate"] = k
                 try:
                     made = timed("wrist", holder.realise, pool[k], spec, W_RANK * rank[k])

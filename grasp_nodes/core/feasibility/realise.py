@@ -226,10 +226,8 @@ class Holder:
         on the other side" may hold what the other holds itself.  The walk makes such a way
         once: if the candidate that made it is given up, so is the way (its failures were on
         the same contacts)."""
-        key = (id(cand),) + spec.key
-        if key in self._dead or (spec.drawn and (id(cand),) + dataclasses.replace(spec, drawn=False).key
-                                 not in self._out_of_finger_reach):
-            return None  # realise() makes nothing of it: not worth finding its contacts
+        if self._makes_nothing(cand, spec):
+            return None  # not worth finding its contacts
         held = self.held(cand, spec)
         if held is None:
             return None
@@ -283,15 +281,18 @@ class Holder:
         for contacts drawn in unless a finger could not reach the same way's undrawn contacts
         (the way the specs' priors order it, that way comes first): drawing in is for fingers
         spread too wide, and elsewhere it would only repeat the same way's tests."""
-        key = (id(cand),) + spec.key
-        if key in self._dead:
-            return None
-        if spec.drawn and (id(cand),) + dataclasses.replace(spec, drawn=False).key not in self._out_of_finger_reach:
+        if self._makes_nothing(cand, spec):
             return None
         out = self._realise(cand, spec, base_score)
         if isinstance(out, Rejection) and out.code in TURN_INDEPENDENT:
-            self._dead.add(key)
+            self._dead.add((id(cand),) + spec.key)
         return out
+
+    def _makes_nothing(self, cand: ContactCandidate, spec: HoldSpec) -> bool:
+        """Whether :meth:`realise` makes nothing of ``spec`` before any test (see there)."""
+        if (id(cand),) + spec.key in self._dead:
+            return True
+        return spec.drawn and (id(cand),) + dataclasses.replace(spec, drawn=False).key not in self._out_of_finger_reach
 
     def _realise(self, cand: ContactCandidate, spec: HoldSpec, base_score: float) -> list[Realisation] | Rejection:
         held = self.held(cand, spec)
