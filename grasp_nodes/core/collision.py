@@ -190,8 +190,9 @@ class CollisionChecker:
         T_prims = self.primitive_poses(q, T_links)
         out: list[Contact] = []
         placed: set[int] = set()
-        for i, k in self._candidates(T_prims):
-            if target is not None and self._is_tip[i] and self.object_ids[k] == target:
+        skip = self.object_ids.index(target) if target in self.object_ids else -1
+        for i, k in self._candidates(T_prims).tolist():
+            if k == skip and self._is_tip[i]:
                 continue
             out.extend(self._object_contacts(i, k, T_prims[i], placed))
         if include_self:
@@ -226,9 +227,9 @@ class CollisionChecker:
         hit, res = self._collide(i, T_prim, self._obj[k], True, placed=placed)
         link, oid = self.prim_links[i], self.object_ids[k]
         if hit:
-            # FCL's normal points from the first object (the link) to the second.
-            return [Contact(link, oid, np.array(c.pos), -np.array(c.normal), float(abs(c.penetration_depth)))
-                    for c in res.contacts]
+            # FCL's normal points from the first object (the link) to the second; python-fcl
+            # makes fresh arrays for each contact, so they are taken as they come.
+            return [Contact(link, oid, c.pos, -c.normal, abs(c.penetration_depth)) for c in res.contacts]
         centre = T_prim[:3, 3]
         if self._may_swallow(k, centre):
             solid = self.scene.objects[k].solid

@@ -512,6 +512,11 @@ class RobotModel:
         J[:, 2, j] = (z[:, 0] * r[..., 1] - z[:, 1] * r[..., 0]) * moves
         return J
 
+    @functools.cached_property
+    def fingertip_link_indices(self) -> np.ndarray:
+        """Indices (3,) of the fingertip links (left, right, thumb) in :meth:`fk`'s result."""
+        return np.array([self.link_index[f"{f}_fingertip"] for f in FINGERS])
+
     # -------------------------------------------------------------------- IK
     @functools.cached_property
     def _dh_links(self) -> tuple[np.ndarray, np.ndarray]:

@@ -15,6 +15,7 @@ correction of the fingertip drift left by earlier steps.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -25,7 +26,6 @@ from ..geometry import invert_transform, rpy_from_matrix
 from ..params import param
 from ..robot import FINGERS, RobotModel
 
-TIP_LINKS = tuple(f"{f}_fingertip" for f in FINGERS)
 STALL_STIFFNESS = 2.5  # the stiffness factor at which the stall test's counts hold (see push_out)
 
 
@@ -87,15 +87,21 @@ class PushResult:
 
 def fingertip_centres(robot: RobotModel, T_world_base: np.ndarray, T_links: np.ndarray) -> np.ndarray:
     """World positions (3, 3) of the fingertip centres from an FK result."""
-    idx = [robot.link_index[t] for t in TIP_LINKS]
-    return (T_world_base @ T_links[idx])[:, :3, 3]
+    return (T_world_base @ T_links[robot.fingertip_link_indices])[:, :3, 3]
 
 
+@functools.cache
 def _finger_of(link: str) -> str | None:
     for f in FINGERS:
         if link.startswith(f + "_"):
             return f
     return None
+
+
+def _rotated(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R (3, 3) applied to each row of v (n, 3): the same products and sums, rounding
+    included, as ``R @ v[i]`` row by row (``v @ R.T`` would round otherwise)."""
+    return (R[None] @ v[:, :, None])[:, :, 0]
 
 
 def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_centres: np.ndarray, target: str,
@@ -120,18 +126,19 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
                        max((c.depth for c in contacts), default=0.0))
     if not contacts:
         return q, record, True
-    # External torques: contact forces through the link Jacobians (eq. 3.2) ...
+    # External torques: contact forces through the link Jacobians (eq. 3.2) ...  A contact
+    # between two robot links pushes both, the other one the opposite way.
     Rb = R_base_world[:3, :3]
-    links, points, forces = [], [], []
-    for c in contacts:
-        p_base = Rb @ c.point + R_base_world[:3, 3]
-        pairs = [(c.link, c.normal)] + ([(c.other, -c.normal)] if c.self_collision else [])
-        for link, direction in pairs:
-            links.append(robot.link_index[link])
-            points.append(p_base)
-            forces.append(Rb @ (cfg.force * direction))
-    J_contacts = robot.point_jacobians(T, np.array(links), np.array(points))  # (n, 3, 15)
-    tau = np.einsum("nkj,nk->j", J_contacts, np.array(forces))
+    rows = [k for k, c in enumerate(contacts) for _ in range(1 + c.self_collision)]
+    links = np.array([robot.link_index[link] for c in contacts
+                      for link in ((c.link, c.other) if c.self_collision else (c.link,))])
+    signs = np.array([s for c in contacts for s in ((1.0, -1.0) if c.self_collision else (1.0,))])
+    points = _rotated(Rb, np.array([c.point for c in contacts]))[rows] + R_base_world[:3, 3]
+    forces = _rotated(Rb, cfg.force * np.array([c.normal for c in contacts]))[rows] * signs[:, None]
+    # One Jacobian call for the contact points and the fingertip centres (n + 3, 3, 15).
+    tip_idx = robot.fingertip_link_indices
+    J_all = robot.point_jacobians(T, np.concatenate([links, tip_idx]), np.concatenate([points, T[tip_idx, :3, 3]]))
+    tau = np.einsum("nkj,nk->j", J_all[:len(links)], forces)
     # ... and the joint-limit torques of eq. 3.3, inside the cutoff d_o.
     d_lo, d_hi = q - robot.lower, robot.upper - q
     near_lo = d_lo < cfg.limit_cutoff
@@ -139,9 +146,7 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
     tau[near_lo] += cfg.limit_weight * (cfg.limit_cutoff / np.maximum(d_lo[near_lo], 1e-3)) ** 2
     tau[near_hi] -= cfg.limit_weight * (cfg.limit_cutoff / np.maximum(d_hi[near_hi], 1e-3)) ** 2
     Kinv = np.full(15, 1.0 / (cfg.stiffness * cfg.base_stiffness))
-    tip_idx = [robot.link_index[t] for t in TIP_LINKS]
-    Jt = robot.point_jacobians(T, np.array(tip_idx), T[tip_idx, :3, 3])  # (3, 3, 15), base frame
-    Jt = (Rb.T @ Jt).reshape(9, 15)  # fingertip velocities in the world frame
+    Jt = (Rb.T @ J_all[len(links):]).reshape(9, 15)  # fingertip velocities in the world frame
     JKJ = (Jt * Kinv) @ Jt.T
     # JKJ is symmetric positive semi-definite: its condition number is that of its eigenvalues.
     eig = np.linalg.eigvalsh(JKJ)
