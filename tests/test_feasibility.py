@@ -91,6 +91,59 @@ def test_fingertip_error_falls_with_the_square_of_stiffness_fig_3_7(robot):
     assert iterations[0] < iterations[1]  # lower stiffness, fewer iterations
 
 
+def _eq_3_12_written_out(robot, checker, q, target_centres, target, cfg):
+    """One step of eq. 3.12 contact by contact: each contact's Jacobian from
+    RobotModel.jacobian (not the batched point_jacobians the step uses), its force rotated on
+    its own, the joint-limit torques, and the fingertip-constrained solve with inv()."""
+    T = robot.fk(q)
+    R_bw = np.linalg.inv(checker.T_world_base)
+    tau = np.zeros(15)
+    for c in checker.contacts(q, target=target, T_links=T):
+        p_base = R_bw[:3, :3] @ c.point + R_bw[:3, 3]
+        for link, n in [(c.link, c.normal)] + ([(c.other, -c.normal)] if c.self_collision else []):
+            T_l = T[robot.link_index[link]]
+            p_link = T_l[:3, :3].T @ (p_base - T_l[:3, 3])
+            J = robot.jacobian(q, link, p_link, T_all=T)[:3]
+            tau += J.T @ (R_bw[:3, :3] @ (cfg.force * n))
+    for j in range(15):
+        lo, hi = q[j] - robot.lower[j], robot.upper[j] - q[j]
+        if lo < cfg.limit_cutoff:
+            tau[j] += cfg.limit_weight * (cfg.limit_cutoff / max(lo, 1e-3)) ** 2
+        if hi < cfg.limit_cutoff:
+            tau[j] -= cfg.limit_weight * (cfg.limit_cutoff / max(hi, 1e-3)) ** 2
+    Kinv = np.eye(15) / (cfg.stiffness * cfg.base_stiffness)
+    Jt = np.vstack([checker.T_world_base[:3, :3] @ robot.jacobian(q, f"{f}_fingertip", T_all=T)[:3]
+                    for f in ("left", "right", "thumb")])
+    tips = np.array([(checker.T_world_base @ T[robot.link_index[f"{f}_fingertip"]])[:3, 3]
+                     for f in ("left", "right", "thumb")])
+    dx = (target_centres - tips).ravel()
+    d = Kinv @ tau + Kinv @ Jt.T @ np.linalg.inv(Jt @ Kinv @ Jt.T) @ (dx - Jt @ Kinv @ tau)
+    if np.abs(d).max() > cfg.max_step:
+        d *= cfg.max_step / np.abs(d).max()
+    return np.clip(q + d, robot.lower, robot.upper)
+
+
+def test_one_push_step_is_eq_3_12_contact_by_contact(robot):
+    """The step's arrays (contacts rotated together, one Jacobian call) against eq. 3.12
+    written out contact by contact: at fig. 3.5's ideal grasp (the palm on the table, fingers in
+    the block) and with the hand curled so that two fingers meet (a self contact pushes both
+    links), the step lands where the written-out equation does."""
+    scene, cand = _fig_candidate(robot)
+    checker = CollisionChecker(robot, scene)
+    T0, _ = starting_palm_pose(cand, HandGeometry.of(robot))
+    q0, _ = ik_for_palm(robot, scene.T_world_base, T0, cand.centres, robot.full_q(scene.start_arm))
+    curled = q0.copy()
+    curled[6:] = [0.43, -0.723, -2.163, -1.519, 0.984, 1.945, 0.335, 0.721, 0.206]
+    for q, self_contact in ((q0, False), (curled, True)):
+        contacts = checker.contacts(q, target="target")
+        assert contacts and any(c.self_collision for c in contacts) == self_contact
+        for cfg in (PushConfig(), PushConfig(stiffness=10.0, max_step=10.0)):
+            q1, record, free = step(robot, checker, q, cand.centres, "target", cfg)
+            assert not free and record.arm_contacts + sum(record.finger_contacts.values()) == len(contacts)
+            assert np.allclose(q1, _eq_3_12_written_out(robot, checker, q, cand.centres, "target", cfg), atol=1e-9)
+            assert not np.array_equal(q1, q)
+
+
 def test_default_scene_stage_returns_a_checked_grasp(robot, urdf, default_scene, rng):
     contacts = synthesize(default_scene, "block_a", robot.fingertip_radius)
     result = wrist_stage(robot, default_scene, "block_a", contacts.candidates)
