@@ -153,6 +153,10 @@ class CollisionChecker:
         near = ((c + r >= self._obj_lo) & (c - r <= self._obj_hi)).all(axis=2)
         return np.argwhere(near)
 
+    def _excused(self, target: str | None) -> int:
+        """The index of the object whose fingertip contacts a query excuses (the target), or -1."""
+        return self.object_ids.index(target) if target in self.object_ids else -1
+
     def _place(self, i: int, T_prim: np.ndarray, placed: set | None) -> fcl.CollisionObject:
         """Primitive i's FCL object at the world pose T_prim (4, 4); within one query
         (``placed``: the primitives put at their poses so far) each is placed once."""
@@ -190,9 +194,9 @@ class CollisionChecker:
         T_prims = self.primitive_poses(q, T_links)
         out: list[Contact] = []
         placed: set[int] = set()
-        skip = self.object_ids.index(target) if target in self.object_ids else -1
+        excused = self._excused(target)
         for i, k in self._candidates(T_prims).tolist():
-            if k == skip and self._is_tip[i]:
+            if k == excused and self._is_tip[i]:
                 continue
             out.extend(self._object_contacts(i, k, T_prims[i], placed))
         if include_self:
@@ -284,10 +288,11 @@ class CollisionChecker:
         """
         T_prims = self.primitive_poses(q, T_links)
         placed: set[int] = set()
-        for i, k in self._candidates(T_prims):
-            if target is not None and self._is_tip[i] and self.object_ids[k] == target:
+        excused = self._excused(target)
+        for i, k in self._candidates(T_prims).tolist():
+            if k == excused and self._is_tip[i]:
                 continue
-            hit, _ = self._collide(int(i), T_prims[i], self._obj[k], False, placed=placed)
+            hit, _ = self._collide(i, T_prims[i], self._obj[k], False, placed=placed)
             if hit:
                 return True
             if self._may_swallow(k, T_prims[i][:3, 3]) and self.scene.objects[k].solid.contains(T_prims[i][None, :3, 3])[0]:

@@ -54,7 +54,7 @@ def wrist_frame(robot: RobotModel, T_world_base: np.ndarray, q: np.ndarray) -> W
     T = robot.fk(q)
     T_wb = T_world_base
     knuckles = np.array([(T_wb @ T[robot.link_index[f"{f}_link_1"]])[:3, 3] for f in FINGERS])
-    tips = np.array([(T_wb @ T[robot.link_index[f"{f}_fingertip"]])[:3, 3] for f in FINGERS])
+    tips = np.array([(T_wb @ T[i])[:3, 3] for i in robot.fingertip_link_indices])
     origin = knuckles.mean(axis=0)
     z = tips.mean(axis=0) - origin
     z /= np.linalg.norm(z)

@@ -166,7 +166,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     T_pw = invert_transform(T_palm_goal)
     final_local = (T_pw[:3, :3] @ goal_tips.T).T + T_pw[:3, 3]
     extension = float(np.max(np.linalg.norm(final_local - knuckles2, axis=1)))
-    tracked = [robot.link_index[f"{f}_fingertip"] for f in FINGERS] + [robot.link_index["palm"]]
+    tracked = [*robot.fingertip_link_indices.tolist(), robot.link_index["palm"]]
 
     def place(k: int, steps: int, q_ref: np.ndarray):
         """Approach step k of ``steps``: (q (15,), fingertip and palm transforms (4, 4, 4) in
@@ -347,7 +347,7 @@ def densify_segment(robot: RobotModel, checker: CollisionChecker, object_id: str
                              f"a point between approach steps collides ({link} with {other}, {depth * 1000:.1f} mm)")
     gaps = [g.min() for g in tip_gaps]
     out: list[np.ndarray] = []
-    tips = [robot.link_index[f"{f}_fingertip"] for f in FINGERS]
+    tips = robot.fingertip_link_indices
     for k, (q0, q1) in enumerate(zip(qs[:-1], qs[1:])):
         fine = _grazing_refined(checker, object_id, q0, q1, min(gaps[k], gaps[k + 1]),
                                 float(np.linalg.norm(P[k + 1, tips] - P[k, tips], axis=1).max()))

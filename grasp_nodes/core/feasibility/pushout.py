@@ -129,10 +129,14 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
     # External torques: contact forces through the link Jacobians (eq. 3.2) ...  A contact
     # between two robot links pushes both, the other one the opposite way.
     Rb = R_base_world[:3, :3]
-    rows = [k for k, c in enumerate(contacts) for _ in range(1 + c.self_collision)]
-    links = np.array([robot.link_index[link] for c in contacts
-                      for link in ((c.link, c.other) if c.self_collision else (c.link,))])
-    signs = np.array([s for c in contacts for s in ((1.0, -1.0) if c.self_collision else (1.0,))])
+    pushed: list[tuple[int, int, float]] = []  # per pushed link: its contact, its index, the force's sign
+    for k, c in enumerate(contacts):
+        pushed.append((k, robot.link_index[c.link], 1.0))
+        if c.self_collision:
+            pushed.append((k, robot.link_index[c.other], -1.0))
+    rows = [k for k, _, _ in pushed]
+    links = np.array([i for _, i, _ in pushed])
+    signs = np.array([s for _, _, s in pushed])
     points = _rotated(Rb, np.array([c.point for c in contacts]))[rows] + R_base_world[:3, 3]
     forces = _rotated(Rb, cfg.force * np.array([c.normal for c in contacts]))[rows] * signs[:, None]
     # One Jacobian call for the contact points and the fingertip centres (n + 3, 3, 15).
