@@ -2,7 +2,9 @@
 triangles, made here with trimesh (no download): a bumpy 60 mm sphere (1280 triangles) and a
 70 x 30 mm capsule lying on the table (1152), each placed as the object evaluation places
 its meshes (on the default table, a 5 x 5 x 10 cm box beside it).  Each figure is the median over 3 fresh
-loads of the scene (no cache carried from one to the next), against the issue's targets."""
+loads of the scene (no cache carried from one to the next), against the issue's targets; then
+the bumpy sphere with five other seeds of its noise, once each, since one mesh's plan time
+depends on which candidate its walk reaches first."""
 
 from __future__ import annotations
 
@@ -19,22 +21,35 @@ from bench.eval_objects import SCENE
 
 ROOT = Path(__file__).resolve().parents[1]
 
+OTHER_SEEDS = (1, 2, 3, 4, 5)  # bumpy spheres besides the table's (seed 12): how much one mesh's figure is luck
+
+
+def _bumpy_sphere(seed: int):
+    import trimesh
+
+    rng = np.random.default_rng(seed)
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    sphere.vertices += rng.normal(scale=0.0005, size=sphere.vertices.shape)
+    return sphere
+
+
+def _scene_file(tmp: Path, name: str, mesh, k: int) -> Path:
+    mesh.export(str(tmp / f"{name}.stl"))
+    path = tmp / f"{name}.yaml"
+    # Placed as the object evaluation places its meshes: on the table, a box beside it.
+    path.write_text(SCENE.format(k=k, mesh=name, file=f"{name}.stl", scale=1.0, x=0.6, y=0.05,
+                                 z=0.4 - float(mesh.bounds[0][2]) + 0.0005, yaw=0.3, bx=0.72, by=0.0, byaw=0.17))
+    return path
+
+
 def _meshes(tmp: Path) -> list[tuple[str, Path, int]]:
     import trimesh
 
-    rng = np.random.default_rng(12)
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
-    sphere.vertices += rng.normal(scale=0.0005, size=sphere.vertices.shape)
     capsule = trimesh.creation.capsule(height=0.04, radius=0.015, count=[24, 24])
     capsule.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))  # lying down
     out = []
-    for name, mesh in (("bumpy_sphere", sphere), ("capsule", capsule)):
-        mesh.export(str(tmp / f"{name}.stl"))
-        path = tmp / f"{name}.yaml"
-        # Placed as the object evaluation places its meshes: on the table, a box beside it.
-        path.write_text(SCENE.format(k=len(out), mesh=name, file=f"{name}.stl", scale=1.0, x=0.6, y=0.05,
-                                     z=0.4 - float(mesh.bounds[0][2]) + 0.0005, yaw=0.3, bx=0.72, by=0.0, byaw=0.17))
-        out.append((name, path, len(mesh.faces)))
+    for name, mesh in (("bumpy_sphere", _bumpy_sphere(12)), ("capsule", capsule)):
+        out.append((name, _scene_file(tmp, name, mesh, len(out)), len(mesh.faces)))
     return out
 
 
@@ -67,4 +82,25 @@ def run() -> list[Row]:
                             "s", "target", 0.3, "< 0.3 s"))
             rows.append(Row("12", f"{name} ({n_tri} triangles): whole `grasp plan`, median of 3 ({ok} of 3 planned)",
                             statistics.median(plans), "s", "target", 2.0, "< 2 s"))
+        # The same bumpy sphere with other noise: which candidate the walk reaches first, and so
+        # the whole plan's time, moves with details of one mesh.
+        contacts, plans, ok = [], [], 0
+        for seed in OTHER_SEEDS:
+            path = _scene_file(Path(d), f"bumpy_{seed}", _bumpy_sphere(seed), seed)
+            scene = load_scene(path, robot.lower, robot.upper)
+            t0 = time.perf_counter()
+            synthesize(scene, "obj", robot.fingertip_radius)
+            contacts.append(time.perf_counter() - t0)
+            scene = load_scene(path, robot.lower, robot.upper)
+            t0 = time.perf_counter()
+            result = plan_grasp(robot, scene, cmap, "obj")
+            plans.append(time.perf_counter() - t0)
+            ok += result.ok
+            print(f"  bumpy sphere, seed {seed}: contacts {contacts[-1]:.2f} s, plan {plans[-1]:.2f} s "
+                  f"({'plan' if result.ok else result.message[:60]})", file=sys.stderr, flush=True)
+        seeds = f"{OTHER_SEEDS[0]}-{OTHER_SEEDS[-1]}"
+        rows.append(Row("12", f"bumpy spheres of seeds {seeds} (1280 triangles each): contacts, median", statistics.median(contacts),
+                        "s", "target", 0.3, "< 0.3 s"))
+        rows.append(Row("12", f"bumpy spheres of seeds {seeds}: whole `grasp plan`, median ({ok} of {len(OTHER_SEEDS)} "
+                        f"planned, worst {max(plans):.2f} s)", statistics.median(plans), "s", "target", 2.0, "< 2 s"))
     return rows

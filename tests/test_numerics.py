@@ -3,6 +3,7 @@ them (a cold command would pay 0.4 s of imports), against scipy as the peer."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 
@@ -105,6 +106,49 @@ def test_opposition_margin_matches_a_search_over_the_sphere():
     assert np.all(ours >= sampled - 1e-9)  # no sample beats the optimum
     assert np.all(ours <= sampled + 0.01)  # and the samples come within their spacing of it
     assert ours.min() < 0.35 and ours.max() > 0.8  # (three vectors always share an open half-space)
+
+
+def test_preferred_configurations_from_the_pairwise_cosines_alone():
+    """6.2.1's preferred configurations (two opposing nearly parallel faces, or two nearly
+    parallel faces opposing a third), told from the three pairwise cosines as the
+    enumeration asks them, against the definition worked out on the normals themselves:
+    the finger whose normal agrees least with the others' is negated, and every signed
+    normal must lie within nearly_parallel_deg of their mean.  By hand: a box's opposite
+    faces (and a pinch on one face against its opposite) are preferred; faces at 120
+    degrees, or a face and one 40 degrees off opposite, are not."""
+    from grasp_nodes.core.stability.synthesizer import SynthesisConfig, _preferred_sets_gram
+
+    cfg = SynthesisConfig()
+    limit = cfg.nearly_parallel_deg
+
+    def by_definition(n: np.ndarray) -> bool:
+        agree = [sum(float(n[i] @ n[j]) for j in range(3) if j != i) for i in range(3)]
+        signs = np.ones(3)
+        signs[int(np.argmin(agree))] = -1.0
+        signed = n * signs[:, None]
+        mean = signed.sum(axis=0) / np.linalg.norm(signed.sum(axis=0))
+        return max(math.degrees(math.acos(min(1.0, float(s @ mean)))) for s in signed) <= limit
+
+    def ours(n: np.ndarray) -> bool:
+        return bool(_preferred_sets_gram(np.array([n[0] @ n[1]]), np.array([n[0] @ n[2]]), np.array([n[1] @ n[2]]),
+                                         cfg)[0])
+
+    x, y, z = np.eye(3)
+    tilt = math.radians(40.0)
+    assert ours(np.array([x, x, -x])) and ours(np.array([x, -x, -x])) and ours(np.array([z, -z, z]))
+    angles = np.radians([0.0, 120.0, 240.0])
+    assert not ours(np.stack([np.cos(angles), np.sin(angles), np.zeros(3)], axis=1))
+    assert not ours(np.array([x, x, -(math.cos(tilt) * x + math.sin(tilt) * y)]))
+    rng = np.random.default_rng(4)
+    axis = rng.normal(size=(3000, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    sets = np.stack([axis, axis, -axis], axis=1) * rng.choice([-1.0, 1.0], size=(3000, 3, 1))
+    sets += rng.normal(scale=0.12, size=sets.shape)  # about half within the limit
+    sets /= np.linalg.norm(sets, axis=2, keepdims=True)
+    expected = np.array([by_definition(n) for n in sets])
+    got = np.array([ours(n) for n in sets])
+    assert 0.2 < expected.mean() < 0.8
+    assert np.array_equal(got, expected)
 
 
 def test_opposition_margin_by_hand_for_coplanar_and_shared_normals():

@@ -183,13 +183,15 @@ def test_fingers_on_the_same_patches_in_other_orders_share_a_turned_plane(robot,
     assert len({c.faces for c in orders}) == 6
     holder = Holder(robot, default_scene, checker, "wedge")
     wedge = default_scene.object("wedge").solid
-    planes: dict[tuple, list] = {}  # the plane normal towards the palm (rounded) -> (candidate, held)
+    planes: dict[tuple, list] = {}  # (the turned plane normal (rounded), side) -> (candidate, held)
     for cand in orders:
         for spec in holder.specs(cand):
             if spec.order != (0, 1, 2) or spec.drawn or (spec.side > 0 and spec.tilt == 0.0) or spec.turns != (0.0,):
                 continue
             a = rotate_about(cand.towards_palm, cand.leeway_axis / np.linalg.norm(cand.leeway_axis), spec.tilt)
-            planes.setdefault(tuple(np.round(a * spec.side, 6)), []).append((cand, holder.held(cand, spec)))
+            # (a plane and the side the palm comes from: a candidate on the far side of the same
+            # plane, its towards_palm the other way, asks with the other sign of both)
+            planes.setdefault((tuple(np.round(a, 6)), spec.side), []).append((cand, holder.held(cand, spec)))
     checked = 0
     for got in planes.values():
         if len(got) < 6 or got[0][1] is None:

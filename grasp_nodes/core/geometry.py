@@ -103,6 +103,13 @@ def matrix_from_quat_xyzw(q) -> np.ndarray:
     ])
 
 
+def norm3(v: np.ndarray) -> float:
+    """Euclidean length of a 1-D vector: np.linalg.norm's value (the square root of
+    v.dot(v), the same bits) without its dispatch, which costs more than the product in
+    the synthesizer's per-plane loops."""
+    return math.sqrt(v.dot(v))
+
+
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross products of (..., 3) arrays, broadcast (np.cross has a large fixed cost)."""
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import GraspError, ResultCode
+from .geometry import norm3
 
 
 class PolyhedronError(GraspError):
@@ -58,10 +59,13 @@ def _face_planes(V: np.ndarray, faces: list) -> tuple[np.ndarray, np.ndarray, np
 
 def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (3,) spanning the plane with normal n, with u x v = n."""
-    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.array([n[1] * a[2] - n[2] * a[1], n[2] * a[0] - n[0] * a[2], n[0] * a[1] - n[1] * a[0]])
-    u /= np.linalg.norm(u)
-    return u, np.array([n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0]])
+    # Python floats: the same double products as numpy scalars, at a fraction of the cost
+    n0, n1, n2 = (float(x) for x in n)
+    a0, a1, a2 = (1.0, 0.0, 0.0) if abs(n0) < 0.9 else (0.0, 1.0, 0.0)
+    u = np.array([n1 * a2 - n2 * a1, n2 * a0 - n0 * a2, n0 * a1 - n1 * a0])
+    u /= norm3(u)
+    u0, u1, u2 = u.tolist()
+    return u, np.array([n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0])
 
 
 def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
@@ -69,19 +73,21 @@ def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
 
     Returns index triples, counter-clockwise.  Handles non-convex polygons; O(N^2).
     """
-    idx = list(range(len(points2d)))
+    # Python floats: the same double arithmetic as numpy scalars, without their cost
+    pts = [tuple(p) for p in np.asarray(points2d, dtype=float).tolist()]
+    idx = list(range(len(pts)))
     tris: list[tuple[int, int, int]] = []
 
     def cross(o, a, b):
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
     guard = 0
-    while len(idx) > 3 and guard < 10 * len(points2d) ** 2:
+    while len(idx) > 3 and guard < 10 * len(pts) ** 2:
         guard += 1
         n = len(idx)
         for k in range(n):
             i0, i1, i2 = idx[k - 1], idx[k], idx[(k + 1) % n]
-            a, b, c = points2d[i0], points2d[i1], points2d[i2]
+            a, b, c = pts[i0], pts[i1], pts[i2]
             if cross(a, b, c) <= 1e-14:  # reflex or collinear corner: not an ear
                 if abs(cross(a, b, c)) <= 1e-14 and n > 3:
                     # a collinear vertex contributes no area; drop it from the outline
@@ -92,7 +98,7 @@ def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
             for j in idx:
                 if j in (i0, i1, i2):
                     continue
-                p = points2d[j]
+                p = pts[j]
                 if cross(a, b, p) >= -1e-14 and cross(b, c, p) >= -1e-14 and cross(c, a, p) >= -1e-14:
                     inside = True
                     break
@@ -105,7 +111,7 @@ def triangulate_polygon(points2d: np.ndarray) -> list[tuple[int, int, int]]:
         else:
             break  # no ear found: polygon not simple; stop rather than loop forever
     if len(idx) == 3:
-        a, b, c = (points2d[i] for i in idx)
+        a, b, c = (pts[i] for i in idx)
         if abs(cross(a, b, c)) > 1e-14:
             tris.append((idx[0], idx[1], idx[2]))
     return tris

@@ -43,12 +43,14 @@ import shapely
 import shapely.errors
 from shapely.geometry import Polygon
 
+from ..geometry import norm3
 from ..polyhedron import Polyhedron, _plane_basis, closest_on_triangles
 
 GRID = 1e-7  # m: snapping grid of every 2-D boolean
 SLAB_EPS = 1e-6  # m: what lies this close in front of the patch plane counts as lying on it
 DISK_SIDES = 32
 _EDGE_SAMPLES = np.linspace(0.0, 1.0, 9)
+_EMPTY = Polygon()  # a patch's polygon until it is made (shapely geometries are immutable)
 
 
 @dataclass
@@ -198,6 +200,7 @@ def group_patches(solid: Polyhedron, cone: float) -> PatchGrouping:
         group = [seed]
         n_seed = solid.normals[seed]
         acc = solid.normals[seed] * solid.areas[seed]
+        mean = acc / norm3(acc)  # the running mean normal, again only when a face joins
         frontier = [seed]
         while frontier:
             nxt = []
@@ -206,15 +209,14 @@ def group_patches(solid: Polyhedron, cone: float) -> PatchGrouping:
                     if taken[g] >= 0:
                         continue
                     n = solid.normals[g]
-                    mean = acc / np.linalg.norm(acc)
                     if n @ n_seed >= cos_cone and n @ mean >= cos_cone:
                         taken[g] = k
                         group.append(g)
                         acc = acc + n * solid.areas[g]
+                        mean = acc / norm3(acc)
                         nxt.append(g)
             frontier = nxt
         idx = np.array(sorted(group))
-        mean = acc / np.linalg.norm(acc)
         members.append(idx)
         normals.append(mean)
         spreads.append(float(np.arccos(np.clip(solid.normals[idx] @ mean, -1.0, 1.0)).max()))
@@ -262,9 +264,9 @@ def rim_patches(solid: Polyhedron, grouping: PatchGrouping) -> PatchGrouping:
         for first, second in ((pa, pb), (pb, pa)):
             n1, n2 = grouping.normals[first], grouping.normals[second]
             t = n2 - (n2 @ n1) * n1
-            if np.linalg.norm(t) < 1e-9:
+            if norm3(t) < 1e-9:
                 continue
-            t /= np.linalg.norm(t)
+            t /= norm3(t)
             for tilt in np.radians(RIM_TILTS_DEG):
                 if tilt > angle / 2 + 1e-9:
                     continue
@@ -738,14 +740,18 @@ def patch_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radi
         member_verts = np.unique(np.concatenate([target.faces[f] for f in members]))
         offset = float((target.vertices[member_verts] @ n).max())
         origin = target.vertices[member_verts[0]] + (offset - float(target.vertices[member_verts[0]] @ n)) * n
-        face = FaceExposure(pi, n, offset, origin, u, v, Polygon(), None, members, float(grouping.spreads[pi]))
+        face = FaceExposure(pi, n, offset, origin, u, v, _EMPTY, None, members, float(grouping.spreads[pi]))
         if len(members) == 1:
             poly = Polygon(face.to_2d(target.vertices[target.faces[members[0]]]))
         else:
             tri = target.vertices[np.concatenate([tri_of_face[f] for f in members])]
-            poly = shapely.union_all(shapely.polygons(face.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)), grid_size=GRID)
+            # GEOS's robust overlay, put on the grid after (the snapped union if it fails): a
+            # third of the snapped union's cost, on every patch of a mesh
+            poly = union_of_polygons(shapely.polygons(face.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)))
         try:
-            face.polygon = _valid(poly)
+            # (a union is valid and on the grid already; repairing it again changed no patch
+            # of 5283 on 52 meshes)
+            face.polygon = _valid(poly) if len(members) == 1 else poly
         except shapely.errors.GEOSException:
             face.polygon = Polygon()
         face._blockers = (target, others, r)

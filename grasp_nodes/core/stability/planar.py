@@ -18,6 +18,7 @@ from itertools import product
 
 import numpy as np
 
+from ..geometry import norm3
 from ..lp import maximize_3d_batch
 
 
@@ -85,9 +86,9 @@ def focus_concave_approx(edges: list[Edge], pair: tuple[int, int]) -> np.ndarray
         return None
     w = A.mu * A.m - B.mu * B.m  # points with mu_A d_A = mu_B d_B lie along w's perpendicular
     w = np.array([-w[1], w[0]])
-    if np.linalg.norm(w) < 1e-12:
+    if norm3(w) < 1e-12:
         return None
-    w /= np.linalg.norm(w)
+    w /= norm3(w)
     if w @ A.m < 0:
         w = -w
     if w @ A.m <= 0 or w @ B.m <= 0:
@@ -161,7 +162,7 @@ class ParallelSolution:
 def force_direction(edges: list[Edge], single: int) -> np.ndarray:
     """Best fit to the three edge normals with the opposing one negated (fig. 2.13)."""
     g = np.sum([e.m if i != single else -e.m for i, e in enumerate(edges)], axis=0)
-    return g / np.linalg.norm(g)
+    return g / norm3(g)
 
 
 def parallel_deviation(edges: list[Edge], single: int, g: np.ndarray) -> np.ndarray:

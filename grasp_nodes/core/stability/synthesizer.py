@@ -141,25 +141,37 @@ class _PlaneFrame:
 
 def _contact_edge(face: FaceExposure, frame: _PlaneFrame, radius: float, mu_eff: float) -> Edge | None:
     """Cross-section of the grown face (the face moved out by ``radius``) with the grasp plane."""
-    a, n = frame.a, face.normal
-    t3 = cross3(a, n)
-    sin2 = float(t3 @ t3)
+    # In Python floats: a few dozen products on 3-vectors, where numpy's per-call cost is
+    # most of the synthesizer's time per plane.
+    ax, ay, az = frame.a.tolist()
+    nx, ny, nz = face.normal.tolist()
+    tx, ty, tz = ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx  # along the edge: a x n
+    sin2 = tx * tx + ty * ty + tz * tz
     if sin2 < 1e-18:
         return None  # the plane is parallel to the face
-    t3 /= math.sqrt(sin2)
+    length = math.sqrt(sin2)
+    tx, ty, tz = tx / length, ty / length, tz / length
     # The point of the line a.x = c, n.x = d nearest the origin.
-    c, d, an = float(a @ frame.origin), face.offset + radius, float(a @ n)
-    x0 = ((c - d * an) * a + (d - c * an) * n) / sin2
+    ox, oy, oz = frame.origin.tolist()
+    c, d, an = ax * ox + ay * oy + az * oz, face.offset + radius, ax * nx + ay * ny + az * nz
+    ka, kn = (c - d * an) / sin2, (d - c * an) / sin2
+    x0 = (ka * ax + kn * nx, ka * ay + kn * ny, ka * az + kn * nz)
     # Move onto the face itself to cut its exposed region, then back out.
-    q0 = face.to_2d((x0 - radius * n)[None])[0]
-    dq = np.array([t3 @ face.u, t3 @ face.v])
-    segs = face.cut_line(q0, dq / np.linalg.norm(dq))
+    (fx, fy, fz), (ux, uy, uz), (vx, vy, vz) = face.origin.tolist(), face.u.tolist(), face.v.tolist()
+    px, py, pz = x0[0] - radius * nx - fx, x0[1] - radius * ny - fy, x0[2] - radius * nz - fz
+    du, dv = tx * ux + ty * uy + tz * uz, tx * vx + ty * vy + tz * vz
+    dl = math.hypot(du, dv)
+    segs = face.cut_line(np.array([px * ux + py * uy + pz * uz, px * vx + py * vy + pz * vz]), np.array([du / dl, dv / dl]))
     if not segs:
         return None
-    m3 = n - (n @ a) * a
-    m2 = frame.vec_2d(m3 / np.linalg.norm(m3))
-    t2 = frame.vec_2d(t3)
-    return Edge(frame.to_2d(x0), t2 / np.linalg.norm(t2), m2 / np.linalg.norm(m2), np.array(segs), mu_eff)
+    (e1x, e1y, e1z), (e2x, e2y, e2z) = frame.e1.tolist(), frame.e2.tolist()
+    mx, my, mz = nx - an * ax, ny - an * ay, nz - an * az  # the face normal's part in the plane
+    m1, m2 = mx * e1x + my * e1y + mz * e1z, mx * e2x + my * e2y + mz * e2z
+    t1, t2 = tx * e1x + ty * e1y + tz * e1z, tx * e2x + ty * e2y + tz * e2z
+    ml, tl = math.hypot(m1, m2), math.hypot(t1, t2)
+    qx, qy, qz = x0[0] - ox, x0[1] - oy, x0[2] - oz
+    return Edge(np.array([qx * e1x + qy * e1y + qz * e1z, qx * e2x + qy * e2y + qz * e2z]), np.array([t1 / tl, t2 / tl]),
+                np.array([m1 / ml, m2 / ml]), np.array(segs), mu_eff)
 
 
 def _single(edges: list[Edge]) -> int:
@@ -631,8 +643,16 @@ class _SetSolution:
         cls, method, f2, g2, intervals, approx_s, exact_s = sol
         frame = job.frame
         assert frame is not None
-        regions = np.array([[frame.to_3d(e.point(lo_)), frame.to_3d(e.point(hi_))]
-                            for e, (lo_, hi_) in zip(edges, intervals)])
+        # frame.to_3d(e.point(s)) at both ends of each interval, in Python floats (the same
+        # elementwise products and sums as the numpy expressions)
+        o, e1, e2 = frame.origin.tolist(), frame.e1.tolist(), frame.e2.tolist()
+        ends = []
+        for e, interval in zip(edges, intervals):
+            (px, py), (tx, ty) = e.P.tolist(), e.t.tolist()
+            for s_ in interval:
+                u_, v_ = px + float(s_) * tx, py + float(s_) * ty
+                ends.append([o[k] + u_ * e1[k] + v_ * e2[k] for k in range(3)])
+        regions = np.array(ends).reshape(3, 2, 3)
         if not np.all(np.isfinite(regions)):
             return None
         regions = apart_in_regions(regions, 2 * r)
@@ -665,8 +685,13 @@ SOLVE_REFUSALS = (TIPS_OVERLAP, NO_PLANE_CUTS, PATCH_BULGES, SETTLED_SINKS, NO_S
 
 def _closest_pair(centres: np.ndarray) -> float:
     """Smallest distance between two of the three fingertip centres (3, 3), m."""
-    d = np.linalg.norm(centres[:, None] - centres[None], axis=2)
-    return float(d[np.triu_indices(3, 1)].min())
+    # in Python floats: the same sums of squares in the same order as np.linalg.norm
+    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = centres.tolist()
+
+    def dist(dx: float, dy: float, dz: float) -> float:
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+    return min(dist(ax - bx, ay - by, az - bz), dist(ax - cx, ay - cy, az - cz), dist(bx - cx, by - cy, bz - cz))
 
 
 # Where along its region each fingertip may be put to keep the spheres apart: fractions of
@@ -880,20 +905,24 @@ def _patch_sets(ctx: _Context, usable: np.ndarray, span: float, triples_of: np.n
     return usable[np.concatenate(out)]
 
 
-def _preferred_sets(N: np.ndarray, cfg: SynthesisConfig) -> np.ndarray:
-    """Whether each normal triple (S, 3, 3) is a preferred configuration (6.2.1): two opposing
-    nearly parallel faces, or two nearly parallel faces opposing a third; (S,) bool."""
-    G = np.einsum("sik,sjk->sij", N, N)
-    score = G.sum(axis=2) - np.einsum("sii->si", G)
-    single = np.argmin(score, axis=1)
-    sign = np.ones(N.shape[:2])
-    sign[np.arange(len(N)), single] = -1.0
-    signed = N * sign[..., None]
-    g = signed.sum(axis=1)
-    g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
-    cosines = np.einsum("sik,sk->si", signed, g)
-    # the largest angle is that of the smallest cosine (arccos falls): one arccos per set
-    return np.degrees(np.arccos(np.clip(cosines.min(axis=1), -1, 1))) <= cfg.nearly_parallel_deg
+def _preferred_sets_gram(g_ab: np.ndarray, g_ac: np.ndarray, g_bc: np.ndarray, cfg: SynthesisConfig) -> np.ndarray:
+    """Whether each unit normal triple, given by its pairwise cosines (S,) each, is a
+    preferred configuration (6.2.1): two opposing nearly parallel faces, or two nearly
+    parallel faces opposing a third; (S,) bool.
+
+    The single finger (the one whose normal agrees least with the other two) gets the sign
+    -1, the others +1; every signed normal must lie within ``nearly_parallel_deg`` of their
+    mean direction g = sum_i s_i n_i.  Without the (S, 3, 3) normals: n_i . g = h_i =
+    sum_j s_j g_ij and |g|^2 = sum_i s_i h_i, so signed normal i's cosine to g is
+    s_i h_i / |g|."""
+    single = np.argmin(np.stack([g_ab + g_ac, g_ab + g_bc, g_ac + g_bc], axis=1), axis=1)  # the first on a tie
+    s_a, s_b, s_c = (np.where(single == k, -1.0, 1.0) for k in range(3))
+    h_a = s_a + s_b * g_ab + s_c * g_ac
+    h_b = s_a * g_ab + s_b + s_c * g_bc
+    h_c = s_a * g_ac + s_b * g_bc + s_c
+    signed = np.minimum(np.minimum(s_a * h_a, s_b * h_b), s_c * h_c)
+    length = np.sqrt(np.maximum(s_a * h_a + s_b * h_b + s_c * h_c, 1e-24))
+    return np.degrees(np.arccos(np.clip(signed / length, -1, 1))) <= cfg.nearly_parallel_deg
 
 
 class _SetQueue:
@@ -979,14 +1008,19 @@ class _SetQueue:
         # The cap test needs each set's three pairwise cosines: looked up in the Gram matrix of
         # the patches the sets use (the same products as per set), not gathered as (S, 3, 3)
         # normals for a few hundred thousand sets.
-        used, local = np.unique(sets, return_inverse=True)
-        local = local.reshape(sets.shape)
+        # (np.unique's sort of every index, by a table over the patches instead: the same
+        # sorted patches and local indices)
+        is_used = np.zeros(len(ctx.exposures), dtype=bool)
+        is_used[sets.ravel()] = True
+        used = np.flatnonzero(is_used)
+        position = np.cumsum(is_used) - 1
+        a, b, c = position[sets[:, 0]], position[sets[:, 1]], position[sets[:, 2]]
         N_used = ctx.normals[used]
         gram = np.einsum("ik,jk->ij", N_used, N_used)
-        a, b, c = local[:, 0], local[:, 1], local[:, 2]
         sines = np.sin(np.arctan(ctx.mus[used]))  # sin(atan mu) rises with mu: the least of a set's is its least mu's
         friction_sine = np.minimum(np.minimum(sines[a], sines[b]), sines[c])
-        opposed = opposition_margins_gram(gram[a, b], gram[a, c], gram[b, c]) < friction_sine
+        g_ab, g_ac, g_bc = gram[a, b], gram[a, c], gram[b, c]
+        opposed = opposition_margins_gram(g_ab, g_ac, g_bc) < friction_sine
         self.n_mult += int(mult.sum())
         n_refused = int(mult[~opposed].sum())
         self._refused = n_refused
@@ -998,7 +1032,8 @@ class _SetQueue:
         enclosed = np.zeros(len(ctx.exposures), dtype=bool)
         enclosed[used] = ctx.enclosed(used)
         ctx.settle_sealed(used)  # at once, before the search asks of them one at a time
-        preferred = _preferred_sets(ctx.normals[sets], self.cfg) & ~enclosed[sets].any(axis=1)
+        preferred = (_preferred_sets_gram(g_ab[opposed], g_ac[opposed], g_bc[opposed], self.cfg)
+                     & ~enclosed[sets].any(axis=1))
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
         order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
