@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import GraspError, ResultCode
-from .geometry import norm3
+from .geometry import cross_rows, norm3
 
 
 class PolyhedronError(GraspError):
@@ -328,7 +328,7 @@ class Polyhedron:
                     out.append(True)
                     continue
                 P = self.vertices[f]
-                turn = np.cross(P - np.roll(P, 1, axis=0), np.roll(P, -1, axis=0) - P) @ n  # (k,) m^2
+                turn = cross_rows(P - np.roll(P, 1, axis=0), np.roll(P, -1, axis=0) - P) @ n  # (k,) m^2
                 scale = float(np.ptp(P, axis=0).max()) ** 2
                 out.append(bool(turn.min() >= -1e-9 * scale))
             cached = np.array(out, dtype=bool)
@@ -383,13 +383,13 @@ class Polyhedron:
         tris = self.triangle_corners()[jj]
         e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
         d = D[ii]
-        pvec = np.cross(d, e2)
+        pvec = cross_rows(d, e2)
         det = np.einsum("nk,nk->n", e1, pvec)
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / det
             tvec = O[ii, kk] - tris[:, 0]
             u = np.einsum("nk,nk->n", tvec, pvec) * inv
-            qvec = np.cross(tvec, e1)
+            qvec = cross_rows(tvec, e1)
             v = np.einsum("nk,nk->n", d, qvec) * inv
             t = np.einsum("nk,nk->n", e2, qvec) * inv
             ok = (np.abs(det) > 1e-18) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)

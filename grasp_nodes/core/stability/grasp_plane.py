@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import cross3
+from ..geometry import cross3, cross_rows
 from ..polyhedron import _plane_basis
 
 RANK_TOL = 1e-6  # relative singular value below which N loses rank
@@ -50,7 +50,7 @@ def natural_orientation(normals: np.ndarray) -> tuple[int, np.ndarray]:
         return 1, u
     if rank == 2:
         pairs = [(0, 1), (0, 2), (1, 2)]
-        crosses = [np.cross(N[i], N[j]) for i, j in pairs]
+        crosses = [cross3(N[i], N[j]) for i, j in pairs]
         k = int(np.argmax([np.linalg.norm(c) for c in crosses]))
         return 2, crosses[k] / np.linalg.norm(crosses[k])
     a = np.linalg.solve(N, np.ones(3))
@@ -109,7 +109,7 @@ def leeway(mu: float, normals: np.ndarray, a: np.ndarray, n_alpha: int = 180) ->
     N = np.asarray(normals, dtype=float)
     axes = np.cos(alphas)[:, None] * e1 + np.sin(alphas)[:, None] * e2  # (A, 3)
     p = N @ a  # (3,) the same at every axis
-    q = np.cross(axes, a) @ N.T  # (A, 3)
+    q = cross_rows(axes, a) @ N.T  # (A, 3)
     R = np.hypot(p, q)  # the same for either sign of the turn (q or -q)
     with np.errstate(invalid="ignore", divide="ignore"):
         w = np.arccos(np.clip(limit / R, -1, 1))
