@@ -93,8 +93,10 @@ class GraspClient:
         try:
             feedback = (lambda m: progress.show(m.feedback)) if progress is not None else None
             sent = self._action.send_goal_async(goal, feedback_callback=feedback)
-            if not self._spin_until(sent.done, 10.0) or not sent.result().accepted:
-                raise RuntimeError("the planner did not accept the goal")
+            if not self._spin_until(sent.done, 10.0):
+                raise RuntimeError(f"the planner did not answer the goal within 10 s ({ifc.PLAN_GRASP_ACTION.name})")
+            if not sent.result().accepted:
+                raise RuntimeError("the planner refused the goal")
             handle = sent.result()
             got = handle.get_result_async()
             self._spin_until(got.done, budget + 15.0, stop=lambda: bool(interrupted))
