@@ -53,54 +53,47 @@ def _meshes(tmp: Path) -> list[tuple[str, Path, int]]:
     return out
 
 
-def run() -> list[Row]:
-    from grasp_nodes.core.cspace.puma_map import load_or_build
+def _contacts_then_plan(robot, cmap, path: Path, label: str) -> tuple[float, float, bool]:
+    """(contacts s, whole plan s, planned) of one scene, each on a fresh load of it."""
     from grasp_nodes.core.pipeline import plan_grasp
-    from grasp_nodes.core.robot import RobotModel
     from grasp_nodes.core.stability import synthesize
     from grasp_nodes.core.world import load_scene
+
+    scene = load_scene(path, robot.lower, robot.upper)
+    t0 = time.perf_counter()
+    found = synthesize(scene, "obj", robot.fingertip_radius)
+    contacts = time.perf_counter() - t0
+    scene = load_scene(path, robot.lower, robot.upper)
+    t0 = time.perf_counter()
+    result = plan_grasp(robot, scene, cmap, "obj")
+    plan = time.perf_counter() - t0
+    print(f"  {label}: contacts {contacts:.2f} s ({len(found.candidates)} candidates), plan {plan:.2f} s "
+          f"({'plan' if result.ok else result.message[:60]})", file=sys.stderr, flush=True)
+    return contacts, plan, bool(result.ok)
+
+
+def run() -> list[Row]:
+    from grasp_nodes.core.cspace.puma_map import load_or_build
+    from grasp_nodes.core.robot import RobotModel
 
     robot = RobotModel.cached()
     cmap = load_or_build(robot, ROOT / "build" / "cache")
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for name, path, n_tri in _meshes(Path(d)):
-            contacts, plans, ok = [], [], 0
-            for _ in range(3):
-                scene = load_scene(path, robot.lower, robot.upper)
-                t0 = time.perf_counter()
-                found = synthesize(scene, "obj", robot.fingertip_radius)
-                contacts.append(time.perf_counter() - t0)
-                scene = load_scene(path, robot.lower, robot.upper)
-                t0 = time.perf_counter()
-                result = plan_grasp(robot, scene, cmap, "obj")
-                plans.append(time.perf_counter() - t0)
-                ok += result.ok
-                print(f"  {name}: contacts {contacts[-1]:.2f} s ({len(found.candidates)} candidates), plan "
-                      f"{plans[-1]:.2f} s ({'plan' if result.ok else result.message[:60]})", file=sys.stderr, flush=True)
+            contacts, plans, ok = zip(*(_contacts_then_plan(robot, cmap, path, name) for _ in range(3)))
             rows.append(Row("12", f"{name} ({n_tri} triangles): contacts, median of 3 fresh loads", statistics.median(contacts),
                             "s", "target", 0.3, "< 0.3 s"))
-            rows.append(Row("12", f"{name} ({n_tri} triangles): whole `grasp plan`, median of 3 ({ok} of 3 planned)",
+            rows.append(Row("12", f"{name} ({n_tri} triangles): whole `grasp plan`, median of 3 ({sum(ok)} of 3 planned)",
                             statistics.median(plans), "s", "target", 2.0, "< 2 s"))
         # The same bumpy sphere with other noise: which candidate the walk reaches first, and so
         # the whole plan's time, moves with details of one mesh.
-        contacts, plans, ok = [], [], 0
-        for seed in OTHER_SEEDS:
-            path = _scene_file(Path(d), f"bumpy_{seed}", _bumpy_sphere(seed), seed)
-            scene = load_scene(path, robot.lower, robot.upper)
-            t0 = time.perf_counter()
-            synthesize(scene, "obj", robot.fingertip_radius)
-            contacts.append(time.perf_counter() - t0)
-            scene = load_scene(path, robot.lower, robot.upper)
-            t0 = time.perf_counter()
-            result = plan_grasp(robot, scene, cmap, "obj")
-            plans.append(time.perf_counter() - t0)
-            ok += result.ok
-            print(f"  bumpy sphere, seed {seed}: contacts {contacts[-1]:.2f} s, plan {plans[-1]:.2f} s "
-                  f"({'plan' if result.ok else result.message[:60]})", file=sys.stderr, flush=True)
+        contacts, plans, ok = zip(*(_contacts_then_plan(robot, cmap, _scene_file(Path(d), f"bumpy_{seed}", _bumpy_sphere(seed),
+                                                                                  seed), f"bumpy sphere, seed {seed}")
+                                    for seed in OTHER_SEEDS))
         seeds = f"{OTHER_SEEDS[0]}-{OTHER_SEEDS[-1]}"
         rows.append(Row("12", f"bumpy spheres of seeds {seeds} (1280 triangles each): contacts, median", statistics.median(contacts),
                         "s", "target", 0.3, "< 0.3 s"))
-        rows.append(Row("12", f"bumpy spheres of seeds {seeds}: whole `grasp plan`, median ({ok} of {len(OTHER_SEEDS)} "
+        rows.append(Row("12", f"bumpy spheres of seeds {seeds}: whole `grasp plan`, median ({sum(ok)} of {len(OTHER_SEEDS)} "
                         f"planned, worst {max(plans):.2f} s)", statistics.median(plans), "s", "target", 2.0, "< 2 s"))
     return rows
