@@ -292,7 +292,7 @@ def rim_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radius
         ends = target.vertices[rim.edges]  # (E, 2, 3)
         offset = float((ends.reshape(-1, 3) @ n).max())
         origin = ends[0, 0] + (offset - float(ends[0, 0] @ n)) * n
-        face = FaceExposure(index, n, offset, origin, u, v, Polygon(), None, grouping.members[index], 0.0, rim=True)
+        face = FaceExposure(index, n, offset, origin, u, v, _EMPTY, None, grouping.members[index], 0.0, rim=True)
         lines = shapely.multilinestrings(list(face.to_2d(ends.reshape(-1, 3)).reshape(-1, 2, 2)))
         try:
             face.polygon = _valid(shapely.buffer(lines, RIM_WIDTH / 2, cap_style="flat"))

@@ -125,13 +125,6 @@ class _PlaneFrame:
         self.origin = through + (offset - float(a @ through)) * a
         self.e1, self.e2 = _plane_basis(a)
 
-    def to_2d(self, x: np.ndarray) -> np.ndarray:
-        d = np.asarray(x) - self.origin
-        return np.array([d @ self.e1, d @ self.e2])
-
-    def vec_2d(self, v: np.ndarray) -> np.ndarray:
-        return np.array([v @ self.e1, v @ self.e2])
-
     def to_3d(self, p: np.ndarray) -> np.ndarray:
         return self.origin + p[0] * self.e1 + p[1] * self.e2
 
