@@ -164,3 +164,50 @@ def test_opposition_margin_by_hand_for_coplanar_and_shared_normals():
     t = np.radians([30.0, 100.0, 170.0])
     shared = opposition_margins_gram(np.ones(3), np.cos(t), np.cos(t))
     np.testing.assert_allclose(shared, np.cos(t / 2), atol=1e-12)
+
+
+def test_a_triangle_on_the_grid_is_the_polygon_geos_snapping_gives():
+    """A single-triangle patch is put on the grid without GEOS: its coordinates rounded as
+    GEOS rounds them (Java's rounding, halves up, the sign of a zero kept) and its ring in
+    the order GEOS's snapping leaves it, checked against shapely's set_precision on random
+    coordinates (with exact halves of the grid and signed zeros among them) and triangles
+    of either winding; a sliver thinner than two grid steps is left to GEOS (which may
+    collapse it), and a fat one never is."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    from grasp_nodes.core.stability.exposure import GRID, _on_grid, _snapped_triangle, _valid
+
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.normal(size=20000) * rng.choice([1e-8, 1e-5, 1e-2, 1.0], size=20000),
+                        (rng.integers(-500, 500, size=5000) + 0.5) * GRID, [0.0, -0.0, 0.5 * GRID, -0.5 * GRID]])
+    snapped = shapely.get_x(shapely.set_precision(shapely.points(x, np.zeros_like(x)), GRID))
+    ours = _on_grid(x)
+    assert np.array_equal(ours, snapped) and np.array_equal(np.signbit(ours), np.signbit(snapped))
+    fat = slivers = 0
+    for k in range(2000):
+        P = rng.normal(size=(3, 2)) * rng.choice([1e-6, 1e-3, 3e-2]) + rng.normal(size=2) * 0.05
+        if k % 5 == 0:  # nearly collinear: the third corner a little off the line of the others
+            P[2] = P[0] + rng.uniform(-2, 3) * (P[1] - P[0]) + rng.normal(size=2) * 1e-7
+        fast = _snapped_triangle(P)
+        if fast is None:
+            slivers += 1
+            continue
+        fat += 1
+        reference = _valid(Polygon(P))
+        assert np.array_equal(np.asarray(fast.exterior.coords), np.asarray(reference.exterior.coords))
+    assert fat > 1500 and slivers > 100
+
+
+def test_heights_along_a_normal_are_those_of_the_batched_product():
+    """The exposure's heights of triangle corners along a unit vector, as one product over
+    the rows, give the same bits as numpy's batched product of the (T, 3, 3) stack."""
+    from grasp_nodes.core.stability.exposure import _along
+
+    rng = np.random.default_rng(12)
+    for size in (1, 7, 130, 1280, 4001):
+        tris = rng.normal(size=(size, 3, 3)) * rng.uniform(1e-3, 1.0) + rng.normal(size=3)
+        v = rng.normal(size=3)
+        v /= np.linalg.norm(v)
+        assert np.array_equal(_along(tris, v), tris @ v)
+        assert np.array_equal(_along(tris - tris[0, 0], v), (tris - tris[0, 0]) @ v)

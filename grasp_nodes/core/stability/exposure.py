@@ -137,6 +137,12 @@ class FaceExposure:
         return self.origin + uv[:, :1] * self.u + uv[:, 1:2] * self.v
 
 
+def _along(X: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """X (..., 3) . v (3,), as one matrix-vector product over the rows: the same bits as
+    ``X @ v``, which numpy works out as a stack of small products ten times slower."""
+    return (np.ascontiguousarray(X).reshape(-1, 3) @ v).reshape(X.shape[:-1])
+
+
 @dataclass
 class PatchGrouping:
     """Faces of a solid grouped into contact patches: ``members`` a list of face index
@@ -413,8 +419,8 @@ def _split_near(tris: np.ndarray, labels: np.ndarray, face: FaceExposure, r: flo
     minx, miny, maxx, maxy = window
     out, out_labels = [], []
     while len(tris):
-        UV = np.stack([(tris - face.origin) @ face.u, (tris - face.origin) @ face.v], axis=-1)
-        H = tris @ face.normal - face.offset
+        UV = np.stack([_along(tris - face.origin, face.u), _along(tris - face.origin, face.v)], axis=-1)
+        H = _along(tris, face.normal) - face.offset
         near = (UV[..., 0].max(1) >= minx - r) & (UV[..., 0].min(1) <= maxx + r) \
             & (UV[..., 1].max(1) >= miny - r) & (UV[..., 1].min(1) <= maxy + r) \
             & (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
@@ -442,14 +448,14 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
         return [Polygon(grown)] if len(grown) >= 3 else []
     tris = solid.triangle_corners()  # (T, 3, 3)
     convex = solid.is_convex()
-    H = tris @ face.normal - face.offset  # (T, 3)
+    H = _along(tris, face.normal) - face.offset  # (T, 3)
     keep = (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
     pieces = []
     if keep.any():
         tri_k, face_k = _split_near(tris[keep], solid.triangle_faces()[keep], face, r, lo, window)
-        H_k = tri_k @ face.normal - face.offset
+        H_k = _along(tri_k, face.normal) - face.offset
         if len(tri_k):
-            uv = np.stack([(tri_k - face.origin) @ face.u, (tri_k - face.origin) @ face.v], axis=-1)
+            uv = np.stack([_along(tri_k - face.origin, face.u), _along(tri_k - face.origin, face.v)], axis=-1)
             G, support = _grown_sections(uv, H_k, r)  # (M, D, 2), (M, D)
             finite = np.isfinite(G).all(axis=(1, 2))
             G, support, face_k = G[finite], support[finite], face_k[finite]
@@ -483,7 +489,7 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
     cross = above.any(axis=1) & ~above.all(axis=1)
     near_cross = False
     if cross.any():
-        UVc = np.stack([(tris[cross] - face.origin) @ face.u, (tris[cross] - face.origin) @ face.v], axis=-1)
+        UVc = np.stack([_along(tris[cross] - face.origin, face.u), _along(tris[cross] - face.origin, face.v)], axis=-1)
         near_cross = bool(np.any((UVc[..., 0].max(1) >= minx - r) & (UVc[..., 0].min(1) <= maxx + r)
                                  & (UVc[..., 1].max(1) >= miny - r) & (UVc[..., 1].min(1) <= maxy + r)))
     if near_cross:
@@ -611,17 +617,23 @@ def _blocked_everywhere(face: FaceExposure, solids: list[Polyhedron], r: float) 
     # the slab 0 < height < 2r in front of it, and near its box
     corners = face.to_3d(np.array([[minx, miny], [maxx, maxy]])) + r * face.normal
     mid, spread = corners.mean(axis=0), 0.5 * float(np.linalg.norm(corners[1] - corners[0]))
-    near = []
+    # (those of every solid in one array: a distance to the nearest of them is the least
+    # over the solids, and one set of numpy calls serves all three)
+    near_corners, near_c, near_rad = [], [], []
     for solid in solids:
         c, rad = solid.triangle_spheres()
-        H = solid.triangle_corners() @ face.normal - face.offset
-        near.append(np.flatnonzero((np.linalg.norm(c - mid, axis=1) <= spread + r + rad)
-                                   & (H.max(axis=1) > 0.0) & (H.min(axis=1) < 2 * r)))
-    if not any(len(n) for n in near):
+        H = _along(solid.triangle_corners(), face.normal) - face.offset
+        keep = np.flatnonzero((np.linalg.norm(c - mid, axis=1) <= spread + r + rad)
+                              & (H.max(axis=1) > 0.0) & (H.min(axis=1) < 2 * r))
+        near_corners.append(solid.triangle_corners()[keep])
+        near_c.append(c[keep])
+        near_rad.append(rad[keep])
+    near = (np.concatenate(near_corners), np.concatenate(near_c), np.concatenate(near_rad))
+    if not len(near[0]):
         return False
     # the point deepest in the patch first: a reachable patch usually fails there
     inner = np.asarray(shapely.get_coordinates(shapely.point_on_surface(face.polygon)))
-    if _nearest_surface(face, solids, near, inner, r, r - s / math.sqrt(2))[0] >= r:
+    if _nearest_surface(face, near, inner, r, r - s / math.sqrt(2))[0] >= r:
         return False
     for level in range(PROOF_LEVELS + 1):
         delta = s / math.sqrt(2)
@@ -630,7 +642,7 @@ def _blocked_everywhere(face: FaceExposure, solids: list[Polyhedron], r: float) 
             return True
         if len(cells) > PROOF_MAX_POINTS:
             return False
-        nearest = _nearest_surface(face, solids, near, cells, r, r - delta)
+        nearest = _nearest_surface(face, near, cells, r, r - delta)
         if np.any(nearest >= r) or level == PROOF_LEVELS:
             return bool(np.all(nearest < r - delta))
         halve = cells[nearest >= r - delta]
@@ -639,27 +651,23 @@ def _blocked_everywhere(face: FaceExposure, solids: list[Polyhedron], r: float) 
     return False
 
 
-def _nearest_surface(face: FaceExposure, solids: list[Polyhedron], near: list[np.ndarray], uv: np.ndarray,
+def _nearest_surface(face: FaceExposure, near: tuple[np.ndarray, np.ndarray, np.ndarray], uv: np.ndarray,
                      r: float, enough: float) -> np.ndarray:
     """Distance (N,) from the fingertip centre r above each patch point ``uv`` (N, 2) to the
-    nearest of the triangles ``near`` (one index array per solid) of ``solids``: exact where
-    it is at least ``enough`` and below r, some value below ``enough`` where the true one is,
-    inf where it is r or more."""
+    nearest of the triangles ``near`` (their corners (T, 3, 3), bounding sphere centres
+    (T, 3) and radii (T,)): exact where it is at least ``enough`` and below r, some value
+    below ``enough`` where the true one is, inf where it is r or more."""
+    corners, c, rad = near
     centres = face.to_3d(uv) + r * face.normal
-    nearest = np.full(len(uv), np.inf)
-    for solid, tri in zip(solids, near):
-        if not len(tri):
-            continue
-        c, rad = solid.triangle_spheres()
-        to_centroid = np.linalg.norm(centres[:, None] - c[tri][None], axis=2)  # (N, T): at least the distance
-        nearest = np.minimum(nearest, np.where(to_centroid.min(axis=1) < enough, to_centroid.min(axis=1), np.inf))
-        # exact distances only for the centres not yet settled, to the triangles whose
-        # bounding sphere comes within r (beyond r, decides nothing more than inf does)
-        ii, jj = np.nonzero((to_centroid - rad[tri][None] < r) & (nearest >= enough)[:, None])
-        if not len(ii):
-            continue
-        corners = solid.triangle_corners()[tri[jj]]
-        q = closest_on_triangles(centres[ii], corners[:, 0], corners[:, 1], corners[:, 2])
+    to_centroid = np.linalg.norm(centres[:, None] - c[None], axis=2)  # (N, T): at least the distance
+    least = to_centroid.min(axis=1)
+    nearest = np.where(least < enough, least, np.inf)
+    # exact distances only for the centres not yet settled, to the triangles whose
+    # bounding sphere comes within r (beyond r, decides nothing more than inf does)
+    ii, jj = np.nonzero((to_centroid - rad[None] < r) & (nearest >= enough)[:, None])
+    if len(ii):
+        tri = corners[jj]
+        q = closest_on_triangles(centres[ii], tri[:, 0], tri[:, 1], tri[:, 2])
         d = np.linalg.norm(q - centres[ii], axis=1)
         np.minimum.at(nearest, ii, np.where(np.isnan(d) | (d >= r), np.inf, d))
     return nearest
@@ -708,7 +716,11 @@ def union_of_polygons(geoms: np.ndarray):
     block nothing, and an overlay given them with polygons fails ("mixed-dimension"; once
     caught by :func:`_reachable`'s handler, it made a prism's end face unreachable)."""
     parts = shapely.get_parts(geoms)
-    parts = parts[shapely.get_type_id(parts) == shapely.GeometryType.POLYGON]
+    return _union_on_grid(parts[shapely.get_type_id(parts) == shapely.GeometryType.POLYGON])
+
+
+def _union_on_grid(parts: np.ndarray):
+    """The union, on the grid, of the valid polygons ``parts`` (M,) (see union_of_polygons)."""
     try:
         # GEOS's robust overlay unites valid polygons without a grid at a third of the
         # snapped union's cost; the result is put on the grid after.
@@ -723,6 +735,37 @@ def union_of_polygons(geoms: np.ndarray):
 
 def _valid(g):
     return shapely.set_precision(shapely.make_valid(g), GRID)
+
+
+_SCALE = round(1 / GRID)  # GEOS snaps x to round(x * scale) / scale
+
+
+def _on_grid(x: np.ndarray) -> np.ndarray:
+    """``x`` snapped to the grid as GEOS snaps a coordinate, to the bit: Java's rounding
+    (halves up, and the sign of a zero kept), then divided by the scale."""
+    v = x * _SCALE
+    n = np.trunc(v)
+    f = np.abs(v - n)  # exact, as C's modf
+    pos = v >= 0
+    rounded = np.where(f < 0.5, np.where(pos, np.floor(v), np.ceil(v)),
+                       np.where(f > 0.5, np.where(pos, np.ceil(v), np.floor(v)), np.where(pos, n + 1.0, n)))
+    return rounded / _SCALE
+
+
+def _snapped_triangle(P: np.ndarray):
+    """The triangle with corners P (3, 2) on the grid, as :func:`_valid` makes it (the same
+    coordinates, and the ring in the order GEOS's snapping gives: clockwise, from the
+    second corner of a clockwise triangle and the third of an anticlockwise one), without
+    the repair and the overlay: a third of a mesh's patches are single triangles.  None
+    for a sliver whose least height is within two grid steps (snap rounding may collapse
+    it to a line: :func:`_valid` decides what is left of it)."""
+    (ax, ay), (bx, by), (cx, cy) = _on_grid(P).tolist()
+    area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    longest = max(math.hypot(bx - ax, by - ay), math.hypot(cx - bx, cy - by), math.hypot(ax - cx, ay - cy))
+    if abs(area2) <= 2 * GRID * longest:  # |area2| / longest is the least height
+        return None
+    ring = [(bx, by), (cx, cy), (ax, ay)] if area2 < 0 else [(cx, cy), (bx, by), (ax, ay)]
+    return Polygon(ring)
 
 
 def patch_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radius: float,
@@ -741,17 +784,17 @@ def patch_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radi
         offset = float((target.vertices[member_verts] @ n).max())
         origin = target.vertices[member_verts[0]] + (offset - float(target.vertices[member_verts[0]] @ n)) * n
         face = FaceExposure(pi, n, offset, origin, u, v, _EMPTY, None, members, float(grouping.spreads[pi]))
-        if len(members) == 1:
-            poly = Polygon(face.to_2d(target.vertices[target.faces[members[0]]]))
-        else:
-            tri = target.vertices[np.concatenate([tri_of_face[f] for f in members])]
-            # GEOS's robust overlay, put on the grid after (the snapped union if it fails): a
-            # third of the snapped union's cost, on every patch of a mesh
-            poly = union_of_polygons(shapely.polygons(face.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)))
         try:
-            # (a union is valid and on the grid already; repairing it again changed no patch
-            # of 5283 on 52 meshes)
-            face.polygon = _valid(poly) if len(members) == 1 else poly
+            if len(members) > 1:
+                tri = target.vertices[np.concatenate([tri_of_face[f] for f in members])]
+                # GEOS's robust overlay, put on the grid after (the snapped union if it fails): a
+                # third of the snapped union's cost, on every patch of a mesh.  (A union is valid
+                # and on the grid already; repairing it again changed no patch of 5283 on 52 meshes.)
+                face.polygon = _union_on_grid(shapely.polygons(face.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)))
+            else:
+                corners = face.to_2d(target.vertices[target.faces[members[0]]])
+                triangle = _snapped_triangle(corners) if len(corners) == 3 else None
+                face.polygon = triangle if triangle is not None else _valid(Polygon(corners))
         except shapely.errors.GEOSException:
             face.polygon = Polygon()
         face._blockers = (target, others, r)

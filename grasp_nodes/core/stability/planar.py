@@ -122,22 +122,21 @@ def focus_exact(edges: list[Edge], bound: float) -> tuple[np.ndarray, float] | N
     choices is the global optimum over the piecewise-linear regions of fig. 2.14.
     ``bound`` (m) boxes the focus in.  Returns (focus (2,), smallest segment).
     """
+    # Each edge's five rows depend only on its side and piece: made once per (side, piece),
+    # in Python floats (the same products and sums, in the same order, as on the 2-vectors).
+    blocks = []
+    for e in edges:
+        Pt, Pm = float(e.P @ e.t), float(e.P @ e.m)  # numpy's dot, as before (not a Python sum: other bits)
+        blocks.append({(sgn, k): _focus_rows(e, Pt, Pm, sgn, k) for sgn in (1.0, -1.0) for k in range(len(e.segs))})
     programs_A, programs_b = [], []
     choices = [range(len(e.segs)) for e in edges]
     for sides in product((1.0, -1.0), repeat=len(edges)):
         for pieces in product(*choices):
             rows, rhs = [], []
-            for e, sgn, k in zip(edges, sides, pieces):
-                a, b = e.segs[k]
-                # u0 = (f - P) . t = ut . f + uc ;  d = sgn (f - P) . m = dt . f + dc
-                ut, uc = e.t, -float(e.P @ e.t)
-                dt, dc = sgn * e.m, -sgn * float(e.P @ e.m)
-                g1 = ut - e.mu * dt  # t <= b - u0 + mu d
-                g2 = -ut - e.mu * dt  # t <= u0 + mu d - a
-                g3 = -2 * e.mu * dt  # t <= 2 mu d
-                rows += [[0.0, 0.0, 1.0], [g1[0], g1[1], 1.0], [g2[0], g2[1], 1.0], [g3[0], g3[1], 1.0],
-                         [-dt[0], -dt[1], 0.0]]  # d >= 0: f on this side of the line
-                rhs += [b - a, b - uc + e.mu * dc, -a + uc + e.mu * dc, 2 * e.mu * dc, dc]
+            for block, sgn, k in zip(blocks, sides, pieces):
+                r_, b_ = block[(sgn, k)]
+                rows += r_
+                rhs += b_
             programs_A.append(rows)
             programs_b.append(rhs)
     vals, Z = maximize_3d_batch(np.array([0.0, 0.0, 1.0]), np.array(programs_A, float), np.array(programs_b, float))
@@ -146,6 +145,25 @@ def focus_exact(edges: list[Edge], bound: float) -> tuple[np.ndarray, float] | N
     if not np.isfinite(vals[k]):
         return None
     return Z[k, :2], float(vals[k])
+
+
+def _focus_rows(e: Edge, Pt: float, Pm: float, sgn: float, k: int) -> tuple[list, list]:
+    """The five rows (5, 3) and right-hand sides (5,) of ``focus_exact``'s program for edge
+    ``e`` (``Pt``, ``Pm``: P . t and P . m) on side ``sgn`` of its line with piece k, as
+    lists of floats."""
+    a, b = (float(x) for x in e.segs[k])
+    (tx, ty), (mx, my) = e.t.tolist(), e.m.tolist()
+    mu = float(e.mu)
+    # u0 = (f - P) . t = ut . f + uc ;  d = sgn (f - P) . m = dt . f + dc
+    uc = -Pt
+    dtx, dty = sgn * mx, sgn * my
+    dc = -sgn * Pm
+    g1 = (tx - mu * dtx, ty - mu * dty)  # t <= b - u0 + mu d
+    g2 = (-tx - mu * dtx, -ty - mu * dty)  # t <= u0 + mu d - a
+    g3 = (-2 * mu * dtx, -2 * mu * dty)  # t <= 2 mu d
+    rows = [[0.0, 0.0, 1.0], [g1[0], g1[1], 1.0], [g2[0], g2[1], 1.0], [g3[0], g3[1], 1.0],
+            [-dtx, -dty, 0.0]]  # d >= 0: f on this side of the line
+    return rows, [b - a, b - uc + mu * dc, -a + uc + mu * dc, 2 * mu * dc, dc]
 
 
 # -------------------------------------------------------------- nearly parallel
