@@ -211,3 +211,29 @@ def test_heights_along_a_normal_are_those_of_the_batched_product():
         v /= np.linalg.norm(v)
         assert np.array_equal(_along(tris, v), tris @ v)
         assert np.array_equal(_along(tris - tris[0, 0], v), (tris - tris[0, 0]) @ v)
+
+
+def _blas_threads(code: str, env: dict) -> int:
+    """OpenBLAS's thread count in a fresh interpreter that runs ``code`` first, as the
+    library numpy loaded reports it."""
+    probe = code + """
+import ctypes, glob, os, numpy
+lib = ctypes.CDLL(glob.glob(os.path.join(os.path.dirname(numpy.__file__) + '.libs', 'libscipy_openblas64_*.so'))[0])
+print(lib.scipy_openblas_get_num_threads64_())
+"""
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=60)
+    assert out.returncode == 0, out.stderr
+    return int(out.stdout.split()[-1])
+
+
+def test_one_blas_thread_unless_the_user_sets_more():
+    """Importing grasp_nodes first leaves OpenBLAS one thread (the planner's products are
+    small; a second thread spins for CPU the other processes need); a user's own
+    OPENBLAS_NUM_THREADS is kept, and so is numpy's default when numpy came first."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    assert _blas_threads("import grasp_nodes", env) == 1
+    assert _blas_threads("import grasp_nodes", env | {"OPENBLAS_NUM_THREADS": "2"}) == 2
+    untouched = _blas_threads("import numpy, grasp_nodes", env)  # OpenBLAS's own default: a thread per core
+    assert untouched == 1 if len(os.sched_getaffinity(0)) == 1 else untouched > 1
