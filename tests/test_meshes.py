@@ -104,6 +104,51 @@ def test_open_and_inverted_meshes_name_the_problem():
         solid_from_mesh(b.vertices, flipped)
 
 
+def test_a_face_exported_twice_is_kept_once_and_a_membrane_is_refused():
+    """A cube whose every triangle the file gives twice (as pybullet_data's toys/cube.obj
+    does) is the cube: trimesh, once its repeated faces are dropped, calls it closed, and
+    the solid has its 6 faces and 64 cm^3.  A triangle given again with the other winding
+    is a membrane through the solid, and the edge it doubles is named."""
+    b = trimesh.creation.box((0.04, 0.04, 0.04))
+    doubled = np.vstack([b.faces, b.faces])
+    check = trimesh.Trimesh(b.vertices, doubled, process=False)
+    assert not check.is_watertight
+    check.update_faces(check.unique_faces())
+    assert check.is_watertight and check.is_winding_consistent
+    poly, rep = solid_from_mesh(b.vertices, doubled)
+    assert len(poly.faces) == 6 and math.isclose(poly.volume(), 0.04 ** 3, rel_tol=1e-9)
+    assert rep.triangles_dropped == 12 and rep.bodies == 1
+    turned = np.roll(b.faces, 1, axis=1)  # the same triangles started at another corner: still repeats
+    poly, rep = solid_from_mesh(b.vertices, np.vstack([b.faces, turned]))
+    assert len(poly.faces) == 6 and rep.triangles_dropped == 12
+    with pytest.raises(MeshError, match=r"edge \d+-\d+ .* runs the same way"):
+        solid_from_mesh(b.vertices, np.vstack([b.faces, b.faces[:1, ::-1]]))
+
+
+def test_a_void_inside_a_solid_is_filled_and_an_inverted_body_apart_is_refused():
+    """A 4 cm cube with a 1 cm cubic void inside (its shell facing inwards, as a moulded
+    screw hole is): trimesh calls it closed and consistently wound, its volume 64 - 1 cm^3.
+    It loads as the 4 cm cube, the void filled (no finger reaches it; the outside is what
+    is grasped), and the report says so; a point in the void is inside the solid.  The same
+    inward shell beside the cube instead of inside it is an inverted body: refused."""
+    outer = trimesh.creation.box((0.04, 0.04, 0.04))
+    inner = trimesh.creation.box((0.01, 0.01, 0.01))
+    inner.apply_translation((0.005, -0.004, 0.003))
+    V = np.vstack([outer.vertices, inner.vertices])
+    F = np.vstack([outer.faces, np.asarray(inner.faces)[:, ::-1] + len(outer.vertices)])
+    hollow = trimesh.Trimesh(V, F, process=False)
+    assert hollow.is_watertight and hollow.is_winding_consistent
+    assert math.isclose(hollow.volume, 0.04 ** 3 - 0.01 ** 3, rel_tol=1e-9)
+    poly, rep = solid_from_mesh(V, F)
+    assert rep.voids_filled == 1 and rep.bodies == 2 and not rep.united
+    assert len(poly.faces) == 6 and math.isclose(poly.volume(), 0.04 ** 3, rel_tol=1e-9)
+    assert poly.contains(np.array([[0.005, -0.004, 0.003]]))[0]
+    apart = V.copy()
+    apart[len(outer.vertices):] += (0.06, 0.0, 0.0)
+    with pytest.raises(MeshError, match="faces inwards .* inverted"):
+        solid_from_mesh(apart, F)
+
+
 def test_near_duplicate_vertices_are_welded():
     b = trimesh.creation.box((0.04, 0.04, 0.04))
     # every triangle with its own vertex copies, moved by 1e-9 m: trimesh calls it open

@@ -6,7 +6,11 @@ are often several closed bodies touching face to face.  :func:`solid_from_mesh`
 accepts every mesh that is closed and consistently wound and refuses the rest with
 the edge that is open or runs the wrong way:
 
-- vertices closer than ``weld`` (1e-6 of the mesh's extent) are welded;
+- vertices closer than ``weld`` (1e-6 of the mesh's extent) are welded, and a triangle
+  repeated with the same winding (a face exported twice) is kept once;
+- a closed body facing inwards inside another body is a void (a screw hole moulded
+  shut, the inside of a hollow part): it is filled, since no finger reaches it and the
+  planner grasps and collides with the outside only;
 - several closed bodies are united into one solid with manifold3d's robust boolean
   union, so the faces where two bodies touch disappear instead of being kept inside
   the solid;
@@ -24,7 +28,7 @@ from typing import cast
 
 import numpy as np
 
-from .polyhedron import Polyhedron, PolyhedronError
+from .polyhedron import Polyhedron, PolyhedronError, winding_numbers
 
 
 class MeshError(PolyhedronError):
@@ -40,6 +44,8 @@ class MeshReport:
     pieces: int
     faces_out: int
     united: bool
+    voids_filled: int = 0  # closed bodies facing inwards inside another, dropped
+    triangles_dropped: int = 0  # given twice with the same winding, or collapsed by the weld
 
 
 def _edge_text(V: np.ndarray, a: int, b: int) -> str:
@@ -89,6 +95,19 @@ def _weld(V: np.ndarray, F: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndar
     return V2, F2[ok]
 
 
+def _without_repeats(F: np.ndarray) -> np.ndarray:
+    """``F`` (T, 3) with each triangle given again with the same winding (the same corners
+    in the same cyclic order) kept once, at its first place.  A closed surface never uses a
+    directed edge twice, so a repeat is an export's doubled face, not geometry; a triangle
+    repeated with the other winding is a membrane and left for the closure check to name."""
+    if not len(F):
+        return F
+    turn = np.argmin(F, axis=1)  # each triangle started at its least corner: one cyclic order
+    rolled = np.stack([F[np.arange(len(F)), (turn + k) % 3] for k in range(3)], axis=1)
+    _, first = np.unique(rolled, axis=0, return_index=True)
+    return F[np.sort(first)]
+
+
 def _bodies(F: np.ndarray) -> list[np.ndarray]:
     """Triangle index sets of the edge-connected components of ``F`` (T, 3)."""
     T = len(F)
@@ -122,6 +141,7 @@ def _closed_bodies(V: np.ndarray, F: np.ndarray, tol: float):
     the whole mesh and the bodies found again.  Raises MeshError naming the edge that is
     still open or inconsistent.
     """
+    F = _without_repeats(F)
     bodies = _bodies(F)
     try:
         for idx in bodies:
@@ -130,6 +150,7 @@ def _closed_bodies(V: np.ndarray, F: np.ndarray, tol: float):
     except MeshError:
         pass
     V, F = _weld(V, F, tol)
+    F = _without_repeats(F)  # welding can make two copies of one face the same triangle
     bodies = _bodies(F)
     for idx in bodies:
         check_closed(V, F[idx])
@@ -179,11 +200,17 @@ def solid_from_mesh(vertices: np.ndarray, triangles: np.ndarray, scale=1.0) -> t
         raise MeshError("all vertices coincide", "file")
     n_in = len(F)
     V, F, bodies = _closed_bodies(V, F, 1e-6 * extent)
+    dropped = n_in - len(F)
+    bodies, voids = _without_voids(V, F, bodies)
+    if voids:
+        F = np.concatenate([F[idx] for idx in bodies])
+        bodies = _bodies(F)
     united = False
     if len(bodies) > 1:
         for idx in bodies:
             if signed_volume(V, F[idx]) <= 0:
-                raise MeshError(f"one of its {len(bodies)} closed bodies faces inwards (negative volume)", "file")
+                raise MeshError(f"one of its {len(bodies)} closed bodies faces inwards (negative volume) and lies inside "
+                                "no other: it is inverted", "file")
         V, F = _union(V, F, bodies)  # manifold3d's output is manifold: no welding after it
         check_closed(V, F)
         united = True
@@ -193,7 +220,28 @@ def solid_from_mesh(vertices: np.ndarray, triangles: np.ndarray, scale=1.0) -> t
                         if vol < 0 else "encloses no volume", "file")
     pieces = len(_bodies(F)) if united else 1
     poly = Polyhedron.from_triangles(V, F)
-    return poly, MeshReport(n_in, len(bodies), pieces, len(poly.faces), united)
+    return poly, MeshReport(n_in, len(bodies) + voids, pieces, len(poly.faces), united, voids, dropped)
+
+
+def _without_voids(V: np.ndarray, F: np.ndarray, bodies: list[np.ndarray]) -> tuple[list[np.ndarray], int]:
+    """The closed bodies less the voids, and how many voids there were: a body facing
+    inwards (negative volume) most of whose corners lie inside a body facing outwards
+    (winding number over one half).  An inward body inside none is left: it is inverted."""
+    if len(bodies) < 2:
+        return bodies, 0
+    volumes = [signed_volume(V, F[idx]) for idx in bodies]
+    outer = [idx for idx, vol in zip(bodies, volumes) if vol > 0]
+    kept, voids = [], 0
+    for idx, vol in zip(bodies, volumes):
+        if vol < 0 and outer:
+            corners = V[np.unique(F[idx])]
+            corners = corners[:: max(1, len(corners) // 64)]  # a few dozen of them decide
+            inside = any(np.median(winding_numbers(V[F[o]], corners)) > 0.5 for o in outer)
+            if inside:
+                voids += 1
+                continue
+        kept.append(idx)
+    return kept, voids
 
 
 def load_mesh_file(path: str, scale=1.0) -> tuple[Polyhedron, MeshReport]:

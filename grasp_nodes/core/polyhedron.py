@@ -131,6 +131,26 @@ def _points_per_block(n_triangles: int) -> int:
     return max(1, PAIRS_PER_BLOCK // max(n_triangles, 1))
 
 
+def winding_numbers(tris: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalised winding number (N,) of the closed triangles ``tris`` (T, 3, 3), wound
+    counter-clockwise from outside, about each of ``points`` (N, 3): 1 inside, 0 outside."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    step = _points_per_block(len(tris))
+    if len(points) > step:
+        return np.concatenate([winding_numbers(tris, points[i:i + step]) for i in range(0, len(points), step)])
+    # corners relative to each point, one (N, T) array per coordinate: the triple product
+    # and the dot products written out (np.cross and einsum cost a third more here)
+    ax, ay, az = (tris[None, :, 0, k] - points[:, None, k] for k in range(3))
+    bx, by, bz = (tris[None, :, 1, k] - points[:, None, k] for k in range(3))
+    cx, cy, cz = (tris[None, :, 2, k] - points[:, None, k] for k in range(3))
+    la, lb, lc = np.sqrt(ax * ax + ay * ay + az * az), np.sqrt(bx * bx + by * by + bz * bz), \
+        np.sqrt(cx * cx + cy * cy + cz * cz)
+    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    den = la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (bx * cx + by * cy + bz * cz) * la \
+        + (cx * ax + cy * ay + cz * az) * lb
+    return np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)  # solid angles (Van Oosterom and Strackee)
+
+
 def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Nearest point (..., 3) to ``p`` of the triangle with corners ``a``, ``b``, ``c``, all
     (..., 3) broadcast together (Ericson, Real-Time Collision Detection 5.1.5); NaN in the
@@ -402,23 +422,7 @@ class Polyhedron:
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Whether each of ``points`` (N, 3) lies inside the solid (generalised winding number)."""
-        tris = self.triangle_corners()  # (T, 3, 3)
-        points = np.asarray(points, dtype=float).reshape(-1, 3)
-        step = _points_per_block(len(tris))
-        if len(points) > step:
-            return np.concatenate([self.contains(points[i:i + step]) for i in range(0, len(points), step)])
-        # corners relative to each point, one (N, T) array per coordinate: the triple product
-        # and the dot products written out (np.cross and einsum cost a third more here)
-        ax, ay, az = (tris[None, :, 0, k] - points[:, None, k] for k in range(3))
-        bx, by, bz = (tris[None, :, 1, k] - points[:, None, k] for k in range(3))
-        cx, cy, cz = (tris[None, :, 2, k] - points[:, None, k] for k in range(3))
-        la, lb, lc = np.sqrt(ax * ax + ay * ay + az * az), np.sqrt(bx * bx + by * by + bz * bz), \
-            np.sqrt(cx * cx + cy * cy + cz * cz)
-        det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-        den = la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (bx * cx + by * cy + bz * cz) * la \
-            + (cx * ax + cy * ay + cz * az) * lb
-        winding = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)  # solid angles (Van Oosterom and Strackee)
-        return winding > 0.5
+        return winding_numbers(self.triangle_corners(), points) > 0.5
 
     def closest_points(self, points: np.ndarray, triangles=None) -> tuple[np.ndarray, np.ndarray]:
         """Nearest surface point (N, 3) to each of ``points`` (N, 3), and the distances (N,).
