@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 DEPS := $(VENV)/.deps.stamp
 MSGS := $(VENV)/.grasp_msgs.stamp
 
-.PHONY: setup demo test test-slow bench eval-objects eval-everyday lint clean
+.PHONY: setup demo test test-slow bench eval-objects eval-everyday eval-others lint clean
 
 setup: $(MSGS)
 
@@ -45,6 +45,11 @@ eval-objects: setup
 # balls, tools, ...), made with trimesh; the table goes to build/eval_everyday/RESULTS.md.
 eval-everyday: setup
 	$(BIN)/python -m bench.eval_objects --everyday --jobs $(EVAL_JOBS)
+
+# The same on every other .obj of pybullet_data (106 robot links, toys and props; the open ones
+# are refused with their edge); the table goes to build/eval_others/RESULTS.md.
+eval-others: setup
+	$(BIN)/python -m bench.eval_objects --others --jobs $(EVAL_JOBS)
 
 # ruff over everything, mypy over the pure core (grasp_nodes/core, see [tool.mypy]).
 lint: setup

@@ -70,6 +70,14 @@ def pybullet_data() -> Path:
     return root
 
 
+def other_meshes(data: Path) -> list[str]:
+    """Every other ``.obj`` of pybullet_data (robot links, toys, props), relative to it: not
+    the blobs, not the named meshes, not the ground planes."""
+    skip = set(NAMED) | {"plane.obj", "plane100.obj", "plane_transparent.obj"}
+    found = sorted(str(p.relative_to(data)) for p in data.rglob("*.obj") if "random_urdfs" not in p.parts)
+    return [m for m in found if m not in skip]
+
+
 def object_set(n: int, seed: int) -> list[str]:
     """``n`` mesh files relative to pybullet_data: the named closed meshes, then seeded blobs."""
     rng = np.random.default_rng(seed)
@@ -410,10 +418,13 @@ def main(argv=None) -> int:
     ap.add_argument("--address", help="plan on this Ray cluster (auto, host:port, ray://host:port) instead of locally")
     ap.add_argument("--resume", action="store_true", help="keep the batch's earlier rows (default: plan every object again)")
     ap.add_argument("--out", help="where the scenes, plans and table go (default build/eval_objects, or "
-                                  "build/eval_everyday with --everyday)")
+                                  "build/eval_everyday with --everyday, build/eval_others with --others)")
     ap.add_argument("--everyday", action="store_true",
                     help="plan instead on 66 everyday items at their true sizes made with trimesh (mugs, a glass, jars, "
                          "bowls, bottles, cans, boxes, fruit, balls, tools, ...), placed as the meshes are")
+    ap.add_argument("--others", action="store_true",
+                    help="plan instead on every other .obj of pybullet_data (106 robot links, toys and props, open ones "
+                         "among them: those are refused with their edge), placed as the meshes are")
     ap.add_argument("--only", type=int, nargs="*", help="run only these object numbers")
     ap.add_argument("--sizes", type=float, nargs=2, default=SIZES, metavar=("LO", "HI"),
                     help="largest side of each object drawn from [LO, HI] m (default 0.04 0.08, the issue's set; "
@@ -423,7 +434,8 @@ def main(argv=None) -> int:
     from grasp_nodes.core.cspace.puma_map import load_or_build
     from grasp_nodes.core.robot import RobotModel
 
-    out = Path(args.out if args.out else REPO / "build" / ("eval_everyday" if args.everyday else "eval_objects"))
+    default = "eval_everyday" if args.everyday else "eval_others" if args.others else "eval_objects"
+    out = Path(args.out if args.out else REPO / "build" / default)
     out.mkdir(parents=True, exist_ok=True)
     load_or_build(RobotModel.cached(), CACHE)  # build the map once, before any worker needs it
     objects, rows = {}, []
@@ -433,7 +445,7 @@ def main(argv=None) -> int:
         data = pybullet_data()
         scenes = [(mesh_rel, make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]),
                                         tuple(args.sizes)))
-                  for k, mesh_rel in enumerate(object_set(args.n, args.seed))]
+                  for k, mesh_rel in enumerate(other_meshes(data) if args.others else object_set(args.n, args.seed))]
     for k, (mesh_rel, path) in enumerate(scenes):
         if not args.only or k in args.only:
             objects[f"{k:03d}"] = (k, mesh_rel, path)
