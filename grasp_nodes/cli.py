@@ -155,6 +155,9 @@ def cmd_contacts(args) -> int:
     sealed = set(result.sealed)
     print(f"object '{target}' in scene '{scene.name}', friction {scene.friction:g}, fingertip radius "
           f"{robot.fingertip_radius * 1000:.1f} mm")
+    report = scene.object(target).mesh_report
+    if report is not None:
+        print(f"mesh '{scene.object(target).source}': {report.summary()}")
     exposed = ", ".join(f"{e.index}:{e.exposed_area * 1e4:.1f}/{e.area * 1e4:.1f}"
                         + (f"/{math.degrees(e.spread):.1f}d" if e.spread > 0 else "") + ("/rim" if e.rim else "")
                         + ("/sealed" if e.index in sealed else "")

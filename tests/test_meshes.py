@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from conftest import TABLE_SCENE, write_scene
+from conftest import TABLE_SCENE, grasp_cmd, write_scene
 from independent import equilibrium_by_linprog, normal_cone_error_deg
 
 from grasp_nodes.core.errors import SceneError
@@ -147,6 +147,38 @@ def test_a_void_inside_a_solid_is_filled_and_an_inverted_body_apart_is_refused()
     apart[len(outer.vertices):] += (0.06, 0.0, 0.0)
     with pytest.raises(MeshError, match="faces inwards .* inverted"):
         solid_from_mesh(apart, F)
+
+
+def test_grasp_contacts_says_what_the_import_made_of_a_hollow_cube(tmp_path):
+    """A 4 cm cube with a 1 cm void, every face given twice, as an OBJ on the table:
+    `grasp contacts` names the file and says the void was filled and the repeats dropped,
+    and ranks contacts on the cube's outside (every contact within 1.5 mm of the outer
+    faces, by trimesh's proximity on the cube without its void)."""
+    outer = trimesh.creation.box((0.04, 0.04, 0.04))
+    inner = trimesh.creation.box((0.01, 0.01, 0.01))
+    F = np.vstack([outer.faces, np.asarray(inner.faces)[:, ::-1] + len(outer.vertices)])
+    F = np.vstack([F, F])
+    V = np.vstack([outer.vertices, inner.vertices])
+    trimesh.Trimesh(V, F, process=False).export(str(tmp_path / "hollow.obj"))
+    scene = write_scene(tmp_path, HEAD + """  - id: m
+    shape: mesh
+    file: hollow.obj
+    pose: {xyz: [0.6, 0.0, 0.4205], rpy: [0, 0, 0.4]}
+""")
+    out = tmp_path / "c.json"
+    r = grasp_cmd("contacts", "--scene", str(scene), "--object", "m", "--json", str(out), timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert ("mesh 'hollow.obj': 48 triangles, 2 closed bodies (1 of them voids inside the others, filled), "
+            "24 triangles dropped (given twice, or collapsed by welding), 6 faces") in r.stdout
+    cands = json.loads(out.read_text())["candidates"]
+    assert cands
+    T = np.eye(4)
+    T[:3, :3] = trimesh.transformations.rotation_matrix(0.4, [0, 0, 1])[:3, :3]
+    T[:3, 3] = (0.6, 0.0, 0.4205)
+    cube = outer.copy()
+    cube.apply_transform(T)
+    points = np.array([p for c in cands for p in c["points"]])
+    assert np.abs(trimesh.proximity.signed_distance(cube, points)).max() < 1.5e-3
 
 
 def test_near_duplicate_vertices_are_welded():

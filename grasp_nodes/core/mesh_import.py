@@ -47,6 +47,18 @@ class MeshReport:
     voids_filled: int = 0  # closed bodies facing inwards inside another, dropped
     triangles_dropped: int = 0  # given twice with the same winding, or collapsed by the weld
 
+    def summary(self) -> str:
+        """One line for a user: what was read and what the import made of it."""
+        bodies = f"{self.bodies} closed bod{'y' if self.bodies == 1 else 'ies'}"
+        if self.voids_filled:
+            bodies += f" ({self.voids_filled} of them voids inside the others, filled)"
+        text = f"{self.triangles_in} triangles, {bodies}"
+        if self.triangles_dropped:
+            text += f", {self.triangles_dropped} triangles dropped (given twice, or collapsed by welding)"
+        if self.united:
+            text += f", united into {self.pieces} piece{'' if self.pieces == 1 else 's'} (one rigid object)"
+        return text + f", {self.faces_out} faces"
+
 
 def _edge_text(V: np.ndarray, a: int, b: int) -> str:
     pa, pb = V[a], V[b]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import yaml
@@ -20,6 +21,9 @@ import yaml
 from .errors import InvalidRequestError, SceneError
 from .geometry import transform_from_xyz_rpy
 from .polyhedron import Polyhedron, PolyhedronError
+
+if TYPE_CHECKING:
+    from .mesh_import import MeshReport  # imported when a mesh is loaded (world files of boxes need none of it)
 
 SCENE_FIELDS = {"name", "friction", "robot", "objects"}
 ROBOT_FIELDS = {"base", "start"}
@@ -43,6 +47,7 @@ class SceneObject:
     T_world_object: np.ndarray
     size: np.ndarray | None = None
     source: str | None = None
+    mesh_report: MeshReport | None = None  # for a mesh: what its import read and made of it
 
     def __post_init__(self) -> None:
         self.solid = self.local.transformed(self.T_world_object)
@@ -225,13 +230,15 @@ def _object(r: _Reader, raw: dict, oid: str, shape: str, T: np.ndarray, path: Pa
             scale = r.vector(scale, 3, oid, "scale", positive=True, limit=MAX_COORDINATE)
         else:
             scale = r.number(scale, oid, "scale", positive=True)
-        return SceneObject(oid, shape, _load_mesh(r, raw["file"], oid, path, scale), T, source=str(raw["file"]))
+        solid, report = _load_mesh(r, raw["file"], oid, path, scale)
+        return SceneObject(oid, shape, solid, T, source=str(raw["file"]), mesh_report=report)
     except PolyhedronError as exc:
         raise r.fail(str(exc), oid, exc.field) from None
 
 
-def _load_mesh(r: _Reader, fname, oid: str, scene_path: Path, scale=1.0) -> Polyhedron:
-    """A closed, consistently wound triangle mesh file as one solid (see core/mesh_import.py)."""
+def _load_mesh(r: _Reader, fname, oid: str, scene_path: Path, scale=1.0) -> tuple[Polyhedron, MeshReport]:
+    """A closed, consistently wound triangle mesh file as one solid (see core/mesh_import.py),
+    with the import's report."""
     if not isinstance(fname, str) or not fname:
         raise r.fail("must be a file name relative to the scene file", oid, "file")
     folder = scene_path.resolve().parent
@@ -245,9 +252,8 @@ def _load_mesh(r: _Reader, fname, oid: str, scene_path: Path, scale=1.0) -> Poly
     from .mesh_import import load_mesh_file
 
     try:
-        solid, _ = load_mesh_file(str(target), scale)
+        return load_mesh_file(str(target), scale)
     except PolyhedronError as exc:
         raise r.fail(f"mesh '{fname}' {exc}", oid, "file") from None
     except Exception as exc:  # trimesh raises a variety of errors for unreadable files
         raise r.fail(f"mesh file '{fname}' cannot be read: {exc}", oid, "file") from None
-    return solid
