@@ -170,3 +170,35 @@ def test_link_inside_a_non_convex_solid_is_found(tmp_path, robot, hand_down):
     tip = [c for c in checker.contacts(hand_down) if c.link == "left_fingertip"]
     assert tip and tip[0].depth > 0.03
     assert checker.in_collision(hand_down)
+
+
+def test_the_bounding_sphere_prefilter_drops_no_contact(tmp_path, robot, hand_down, rng):
+    """Before FCL is asked, a primitive must meet an object's box and its bounding sphere.
+    With the sphere test made vacuous (an infinite radius) every configuration gives the same
+    contacts, link by link and point by point, on a round mesh and a box, for 300 hand poses
+    scattered about them; and the test does skip pairs (a sphere cuts off its box's corners)."""
+    import trimesh
+
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.04)
+    ball.export(str(tmp_path / "ball.stl"))
+    p = _tip(robot, hand_down)
+    text = HEADER + (f"  - id: ball\n    shape: mesh\n    file: ball.stl\n"
+                     f"    pose: {{xyz: {list(map(float, p + [0.0, 0.0, -0.03]))}, rpy: [0, 0, 0]}}\n"
+                     + _box("slab", (0.04, 0.08, 0.02), p + [0.065, 0.0, -0.02]))
+    scene = load_scene(write_scene(tmp_path, text), robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    vacuous = CollisionChecker(robot, scene)
+    vacuous._obj_radius = np.full_like(vacuous._obj_radius, np.inf)
+    skipped, touched = 0, set()
+    for _ in range(300):
+        q = hand_down + rng.normal(scale=[0.08] * 6 + [0.3] * 9)
+        q = np.clip(q, robot.lower, robot.upper)
+        T = checker.primitive_poses(q)
+        skipped += len(vacuous._candidates(T)) - len(checker._candidates(T))
+        ours, theirs = checker.contacts(q), vacuous.contacts(q)
+        touched |= {c.other for c in ours}
+        assert [(c.link, c.other) for c in ours] == [(c.link, c.other) for c in theirs]
+        for a, b in zip(ours, theirs):
+            assert np.array_equal(a.point, b.point) and a.depth == b.depth
+        assert checker.in_collision(q) == vacuous.in_collision(q)
+    assert skipped > 0 and {"ball", "slab"} <= touched  # the poses do touch both

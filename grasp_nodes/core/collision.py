@@ -109,6 +109,11 @@ class CollisionChecker:
             hi.append(o.solid.vertices.max(axis=0))
         self._obj_lo = np.array(lo).reshape(-1, 3)
         self._obj_hi = np.array(hi).reshape(-1, 3)
+        # and a bounding sphere of each (about its box's centre): for a round object it cuts
+        # off the box's corners, where a finger near a sphere-like target often is
+        self._obj_centre = (self._obj_lo + self._obj_hi) / 2
+        self._obj_radius = np.array([np.linalg.norm(o.solid.vertices - c, axis=1).max()
+                                     for o, c in zip(scene.objects, self._obj_centre)]).reshape(-1)
         self._self_pairs = self._self_collision_pairs()
         self.self_pair_joints = robot.joints_between([self.prim_links[i] for i in self._self_pairs[:, 0]],
                                                      [self.prim_links[j] for j in self._self_pairs[:, 1]])
@@ -147,10 +152,14 @@ class CollisionChecker:
         return self.T_world_base @ T[self._prim_link_idx] @ self._T_link_prim
 
     def _candidates(self, T_prims: np.ndarray) -> np.ndarray:
-        """(primitive, object) index pairs whose bounding sphere meets the object's box, (K, 2)."""
+        """(primitive, object) index pairs whose bounding sphere meets both the object's box
+        and its bounding sphere, (K, 2): the others cannot touch (nor hold the primitive's
+        centre inside), so FCL need not be asked."""
         c = T_prims[:, None, :3, 3]  # (P, 1, 3)
         r = self._prim_radius[:, None, None]
         near = ((c + r >= self._obj_lo) & (c - r <= self._obj_hi)).all(axis=2)
+        gap = np.sqrt(((c - self._obj_centre) ** 2).sum(axis=2))  # (P, K)
+        near &= gap <= self._prim_radius[:, None] + self._obj_radius + 1e-9
         return np.argwhere(near)
 
     def _excused(self, target: str | None) -> int:
