@@ -147,6 +147,15 @@ def test_a_void_inside_a_solid_is_filled_and_an_inverted_body_apart_is_refused()
     apart[len(outer.vertices):] += (0.06, 0.0, 0.0)
     with pytest.raises(MeshError, match="faces inwards .* inverted"):
         solid_from_mesh(apart, F)
+    # a void reaching across two overlapping bodies (inside their union, in neither alone):
+    # by hand, the union of 3 x 2 x 2 cm boxes at x in [-2, 1] and [-1, 2] cm is 16 cm^3
+    Vb, Fb = _boxes(((0.03, 0.02, 0.02), (-0.005, 0, 0)), ((0.03, 0.02, 0.02), (0.005, 0, 0)))
+    slot = trimesh.creation.box((0.03, 0.006, 0.006))
+    Vb = np.vstack([Vb, slot.vertices])
+    Fb = np.vstack([Fb, np.asarray(slot.faces)[:, ::-1] + len(Vb) - len(slot.vertices)])
+    poly, rep = solid_from_mesh(Vb, Fb)
+    assert rep.voids_filled == 1 and rep.pieces == 1
+    assert math.isclose(poly.volume(), 16e-6, rel_tol=1e-6)
 
 
 def test_grasp_contacts_says_what_the_import_made_of_a_hollow_cube(tmp_path):

@@ -237,19 +237,22 @@ def solid_from_mesh(vertices: np.ndarray, triangles: np.ndarray, scale=1.0) -> t
 
 def _without_voids(V: np.ndarray, F: np.ndarray, bodies: list[np.ndarray]) -> tuple[list[np.ndarray], int]:
     """The closed bodies less the voids, and how many voids there were: a body facing
-    inwards (negative volume) most of whose corners lie inside a body facing outwards
-    (winding number over one half).  An inward body inside none is left: it is inverted."""
+    inwards (negative volume) most of whose corners lie inside the bodies facing outwards
+    (their winding numbers summed over one half: inside one of them, or where two overlap).
+    An inward body inside none is left: it is inverted."""
     if len(bodies) < 2:
         return bodies, 0
     volumes = [signed_volume(V, F[idx]) for idx in bodies]
     outer = [idx for idx, vol in zip(bodies, volumes) if vol > 0]
+    if not outer:
+        return bodies, 0
+    outside_in = V[F[np.concatenate(outer)]]  # (T, 3, 3) every outward body's triangles
     kept, voids = [], 0
     for idx, vol in zip(bodies, volumes):
-        if vol < 0 and outer:
+        if vol < 0:
             corners = V[np.unique(F[idx])]
             corners = corners[:: max(1, len(corners) // 64)]  # a few dozen of them decide
-            inside = any(np.median(winding_numbers(V[F[o]], corners)) > 0.5 for o in outer)
-            if inside:
+            if np.median(winding_numbers(outside_in, corners)) > 0.5:
                 voids += 1
                 continue
         kept.append(idx)
