@@ -1202,3 +1202,28 @@ def test_a_thin_standing_cylinder_is_held_on_its_sides_with_the_fingers_apart(tm
         assert min(gaps) >= 2 * r - 1e-9
         assert np.allclose(c.centres, c.regions.mean(axis=1), atol=1e-9)
         assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
+
+
+def test_a_convex_mesh_stored_in_single_precision_is_convex(tmp_path, robot):
+    """An STL stores its vertices in single precision, so a capsule's merged faces fit its
+    vertices only to about 1e-8 of its size; it is convex as trimesh says (and is judged so,
+    which spares the searches for concave neighbours and pockets), while a dent of 1e-5 of
+    its size is not."""
+    capsule = trimesh.creation.capsule(height=0.04, radius=0.015, count=[24, 24])
+    assert capsule.is_convex
+    scene = load_scene(_mesh_scene(tmp_path, capsule, 0.43, name="capsule.stl"), robot.lower, robot.upper)
+    solid = scene.object("m").local
+    off = (solid.vertices @ solid.normals.T - solid.offsets).max() / np.ptp(solid.vertices, axis=0).max()
+    assert 1e-10 < off < 1e-7  # the single-precision spread the old tolerance (1e-9) called concave
+    assert solid.is_convex()
+    # a 4 cm box whose top face has a vertex in its middle, pushed in by 0.4 um (1e-5 of its size)
+    V, F = trimesh.remesh.subdivide(*trimesh.remesh.subdivide(trimesh.creation.box((0.04, 0.04, 0.04)).vertices,
+                                                              trimesh.creation.box((0.04, 0.04, 0.04)).faces))
+    middle = int(np.argmin(np.linalg.norm(V - (0.0, 0.0, 0.02), axis=1)))
+    assert np.allclose(V[middle], (0.0, 0.0, 0.02))
+    flat, _ = solid_from_mesh(V, F)
+    assert flat.is_convex()
+    V = V.copy()
+    V[middle, 2] -= 1e-5 * 0.04
+    dented, _ = solid_from_mesh(V, F)
+    assert not dented.is_convex()

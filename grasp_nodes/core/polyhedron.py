@@ -274,9 +274,13 @@ class Polyhedron:
         """Centre of the vertices (3,) (not the centre of mass)."""
         return self.vertices.mean(axis=0)
 
-    def is_convex(self, tol: float = 1e-9) -> bool:
-        """Whether every vertex lies on the inner side of every face plane; computed once per
-        tolerance (V x F work for a convex solid, asked at every approach step)."""
+    def is_convex(self, tol: float = 1e-7) -> bool:
+        """Whether every vertex lies on the inner side of every face plane, to ``tol`` of the
+        solid's size; computed once per tolerance (V x F work for a convex solid, asked at
+        every approach step).  A mesh stored in single precision (every STL) has its vertices
+        up to about 1e-8 of its size off the planes fitted to its merged faces (a 68 mm
+        capsule: 1.3 nm), which 1e-9 called concave; 1e-7 of the size (7 nm on 7 cm) holds
+        no fingertip."""
         cache = self.__dict__.setdefault("_is_convex", {})
         if tol not in cache:
             scale = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
