@@ -622,10 +622,11 @@ def _blocked_everywhere(face: FaceExposure, solids: list[Polyhedron], r: float) 
     near_corners, near_c, near_rad = [], [], []
     for solid in solids:
         c, rad = solid.triangle_spheres()
-        H = _along(solid.triangle_corners(), face.normal) - face.offset
+        tris = solid.triangle_corners()
+        H = _along(tris, face.normal) - face.offset
         keep = np.flatnonzero((np.linalg.norm(c - mid, axis=1) <= spread + r + rad)
                               & (H.max(axis=1) > 0.0) & (H.min(axis=1) < 2 * r))
-        near_corners.append(solid.triangle_corners()[keep])
+        near_corners.append(tris[keep])
         near_c.append(c[keep])
         near_rad.append(rad[keep])
     near = (np.concatenate(near_corners), np.concatenate(near_c), np.concatenate(near_rad))
