@@ -58,6 +58,31 @@ def test_disjoint_bodies_stay_one_rigid_object():
     assert poly.contains(np.array([[0, 0, 0], [0.05, 0, 0], [0.025, 0, 0]])).tolist() == [True, True, False]
 
 
+def test_bodies_are_the_edge_connected_components_in_order_of_their_first_triangle():
+    # 40 boxes and icospheres, their triangles shuffled together: the components are
+    # trimesh's (its face adjacency), listed by their first triangle.  The same on a 20 000-triangle soup whose every triangle has its own
+    # corners, as an STL stores them (20 000 bodies; listing them once took quadratic time).
+    from grasp_nodes.core.mesh_import import _bodies
+
+    rng = np.random.default_rng(11)
+    parts = [trimesh.creation.box(rng.uniform(0.01, 0.03, 3)) if k % 2 else trimesh.creation.icosphere(1, 0.01)
+             for k in range(40)]
+    V, F = [], []
+    for m in parts:
+        F.append(np.asarray(m.faces) + sum(len(v) for v in V))
+        V.append(np.asarray(m.vertices) + rng.uniform(-0.2, 0.2, 3))
+    V, F = np.vstack(V), np.vstack(F)
+    F = F[rng.permutation(len(F))]
+    soup = trimesh.Trimesh(V, F, process=False)
+    expected = sorted((sorted(c.tolist()) for c in trimesh.graph.connected_components(
+        soup.face_adjacency, nodes=np.arange(len(F)), min_len=1)), key=lambda c: c[0])
+    got = _bodies(F)
+    assert [b.tolist() for b in got] == expected and len(got) == 40
+    lone = np.arange(60_000).reshape(-1, 3)
+    bodies = _bodies(lone)
+    assert len(bodies) == 20_000 and all(b.tolist() == [k] for k, b in enumerate(bodies))
+
+
 def test_overlapping_bodies_are_united():
     # A cube and a bar through it: volumes by hand, 8 + 3 x 1 x 1 - 2 x 1 x 1 (the part inside) cm^3
     V, F = _boxes(((0.02, 0.02, 0.02), (0, 0, 0)), ((0.04, 0.01, 0.01), (0.01, 0, 0)))

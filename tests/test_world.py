@@ -295,3 +295,28 @@ def test_inside_and_nearest_a_block_of_points_at_a_time(rng, monkeypatch):
     their = [np.linalg.norm(trimesh.triangles.closest_point(tri, np.repeat(p[None], len(tri), 0)) - p, axis=1).min()
              for p in pts[::5]]
     assert np.allclose(dist[::5], their, atol=1e-12)
+
+
+def test_a_moved_solid_is_the_solid_built_from_its_moved_vertices():
+    # transformed() keeps the checked edges and checks only the geometry again: every plane,
+    # area and edge is what a fresh construction (all checks) gives; geometry given with
+    # edges known is still checked (a warped face is refused).
+    import trimesh
+
+    from grasp_nodes.core.polyhedron import PolyhedronError
+
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
+    solid = Polyhedron(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    c, s = math.cos(0.7), math.sin(0.7)
+    T = np.array([[c, -s, 0, 0.6], [s, c, 0, -0.1], [0, 0, 1, 0.42], [0, 0, 0, 1.0]])
+    moved = solid.transformed(T)
+    fresh = Polyhedron(solid.vertices @ T[:3, :3].T + T[:3, 3], [f.copy() for f in solid.faces])
+    for name in ("vertices", "normals", "offsets", "areas"):
+        assert np.array_equal(getattr(moved, name), getattr(fresh, name)), name
+    assert moved.edge_owners() == fresh.edge_owners()
+    assert math.isclose(moved.volume(), solid.volume(), rel_tol=1e-12)
+    box = Polyhedron.box(np.array([0.02, 0.02, 0.02]))
+    warped = Polyhedron(box.vertices.copy(), box.faces)
+    warped.vertices[7] += [0.0, 0.0, 0.004]
+    with pytest.raises(PolyhedronError, match="not planar"):
+        warped.validate(edge_owners=box.edge_owners())

@@ -121,27 +121,29 @@ def _without_repeats(F: np.ndarray) -> np.ndarray:
 
 
 def _bodies(F: np.ndarray) -> list[np.ndarray]:
-    """Triangle index sets of the edge-connected components of ``F`` (T, 3)."""
+    """Triangle index sets (each increasing) of the edge-connected components of ``F``
+    (T, 3), in the order of their first triangles.  Linear in T but for the sorts: an STL
+    stores every triangle with its own corners, so before welding each is a body of its
+    own, and 300 000 of them once took half a minute to list one at a time."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     T = len(F)
-    parent = np.arange(T)
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    edges: dict[tuple[int, int], int] = {}
-    for t, (a, b, c) in enumerate(F.tolist()):
-        for e in ((a, b), (b, c), (c, a)):
-            k = (min(e), max(e))
-            u = edges.setdefault(k, t)
-            if u != t:
-                ru, rt = find(u), find(t)
-                if ru != rt:
-                    parent[ru] = rt
-    roots = np.array([find(t) for t in range(T)])
-    return [np.flatnonzero(roots == r) for r in np.unique(roots)]
+    if not T:
+        return []
+    ends = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3T, 2) each edge, either way round
+    edge = ends[:, 0] * (int(F.max()) + 1) + ends[:, 1]
+    owner = np.repeat(np.arange(T), 3)
+    order = np.argsort(edge, kind="stable")
+    shared = edge[order[1:]] == edge[order[:-1]]  # neighbours in the sort along one edge
+    a, b = owner[order[:-1]][shared], owner[order[1:]][shared]
+    n, labels = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(T, T)), directed=False)
+    first = np.full(n, T)
+    np.minimum.at(first, labels, np.arange(T))
+    rank = np.empty(n, dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(n)
+    by_body = np.argsort(rank[labels], kind="stable")
+    return np.split(by_body, np.cumsum(np.bincount(rank[labels], minlength=n))[:-1])
 
 
 def _closed_bodies(V: np.ndarray, F: np.ndarray, tol: float):

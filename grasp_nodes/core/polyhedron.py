@@ -209,8 +209,12 @@ class Polyhedron:
         self.validate()
 
     # -------------------------------------------------------------- checks
-    def validate(self) -> None:
-        """Check indices, planarity, closure and orientation; raise PolyhedronError."""
+    def validate(self, edge_owners: dict | None = None) -> None:
+        """Check indices, planarity, closure and orientation; raise PolyhedronError.
+
+        ``edge_owners``: the directed edges of the same faces already checked closed and
+        consistent (a rigid move of a checked solid): the index and edge checks, a Python
+        loop over every face, are not run again; the planes, areas and volume are."""
         V = self.vertices
         if V.ndim != 2 or V.shape[1] != 3 or len(V) < 4:
             raise PolyhedronError("needs at least four vertices of three coordinates each", "vertices")
@@ -226,7 +230,7 @@ class Polyhedron:
         # Each face's checks in turn, the first failure named: its vertex indices first, then
         # (for the faces before it, all at once) its area and planarity.
         bad_indices: tuple[int, str] | None = None
-        for fi, f in enumerate(self.faces):
+        for fi, f in enumerate(self.faces if edge_owners is None else ()):
             fl = f.tolist()
             if f.ndim != 1 or len(f) < 3:
                 bad_indices = fi, f"face {fi} has fewer than three vertices"
@@ -245,7 +249,15 @@ class Polyhedron:
         if bad_indices is not None:
             raise PolyhedronError(bad_indices[1], f"faces[{bad_indices[0]}]")
         areas = 0.5 * area2
-        # Closure and orientation: every directed edge once, its reverse once.
+        self.__dict__["_edge_owners"] = self._closed_edges() if edge_owners is None else edge_owners  # see edge_owners
+        self.normals = np.array(normals)
+        self.offsets = np.array(offsets)
+        self.areas = np.array(areas)
+        if self.volume() <= 0:
+            raise PolyhedronError("faces are clockwise seen from outside (the volume is negative)", "faces")
+
+    def _closed_edges(self) -> dict[tuple[int, int], int]:
+        """Directed edge -> its face, checked: every directed edge once, its reverse once."""
         directed: dict[tuple[int, int], int] = {}
         for fi, f in enumerate(self.faces):
             fl = f.tolist()
@@ -258,12 +270,7 @@ class Polyhedron:
         for (a, b), fi in directed.items():
             if (b, a) not in directed:
                 raise PolyhedronError(f"edge {a}-{b} of face {fi} has no neighbouring face: the surface is open", f"faces[{fi}]")
-        self.__dict__["_edge_owners"] = directed  # see edge_owners
-        self.normals = np.array(normals)
-        self.offsets = np.array(offsets)
-        self.areas = np.array(areas)
-        if self.volume() <= 0:
-            raise PolyhedronError("faces are clockwise seen from outside (the volume is negative)", "faces")
+        return directed
 
     # ------------------------------------------------------------ geometry
     def volume(self) -> float:
@@ -422,7 +429,13 @@ class Polyhedron:
 
     def transformed(self, T: np.ndarray) -> Polyhedron:
         """The same solid moved by the rigid transform T (4, 4)."""
-        return Polyhedron(self.vertices @ T[:3, :3].T + T[:3, 3], [f.copy() for f in self.faces])
+        # The same faces, so the same closed, consistent edges: only the geometry is checked
+        # again (a 300 000-triangle scan's edge checks took 0.5 s per placement).
+        moved = object.__new__(Polyhedron)
+        moved.vertices = self.vertices @ T[:3, :3].T + T[:3, 3]
+        moved.faces = [f.copy() for f in self.faces]
+        moved.validate(edge_owners=dict(self.edge_owners()))
+        return moved
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Whether each of ``points`` (N, 3) lies inside the solid (generalised winding number)."""
