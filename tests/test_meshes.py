@@ -7,6 +7,7 @@ watertightness, volume and proximity code; an LP (HiGHS) for equilibrium.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 
@@ -1252,3 +1253,100 @@ def test_a_convex_mesh_stored_in_single_precision_is_convex(tmp_path, robot):
     V[middle, 2] -= 1e-5 * 0.04
     dented, _ = solid_from_mesh(V, F)
     assert not dented.is_convex()
+
+
+@functools.cache
+def _dense_solid(kind: str):
+    """(trimesh mesh, our solid) of :func:`_dense_mesh`, made once for the tests that read them."""
+    from grasp_nodes.core.mesh_import import solid_from_mesh
+
+    mesh = _dense_mesh(kind)
+    return mesh, solid_from_mesh(mesh.vertices, mesh.faces)[0]
+
+
+def _dense_mesh(kind: str):
+    """Meshes beyond the k-d tree's threshold: a scan-like sphere (5120 triangles, every
+    vertex moved 0.2 mm along its normal), the mug cut to 12 mm triangles (thin walls and a
+    handle), and that sphere with a 20 cm bar beside it, whose long triangles are among
+    many small ones."""
+    rng = np.random.default_rng(8)
+    scan = trimesh.creation.icosphere(subdivisions=4, radius=0.035)
+    scan.vertices += scan.vertex_normals * rng.normal(0, 2e-4, (len(scan.vertices), 1))
+    if kind == "scan":
+        return scan
+    if kind == "mug":
+        mug = _cup(handle=True)
+        return trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(mug.vertices, mug.faces, max_edge=0.012))
+    bar = trimesh.creation.box((0.2, 0.01, 0.01))
+    bar.apply_translation((0.0, 0.06, 0.0))
+    return trimesh.util.concatenate([scan, bar])
+
+
+@pytest.mark.parametrize("kind", ["scan", "mug", "mixed"])
+def test_nearest_points_from_the_tree_are_the_dense_search_s(kind):
+    # Above TREE_TRIANGLES the triangles near a point come from a k-d tree over their
+    # centroids: the same nearest points and distances, to the bit, as the dense test over
+    # every triangle (the `triangles` path), and within 0.1 um of the least of trimesh's
+    # point-triangle distances (the import merges triangles coplanar to 1e-7 of the size).
+    from grasp_nodes.core.polyhedron import TREE_TRIANGLES
+
+    mesh, solid = _dense_solid(kind)
+    assert len(solid.triangles()) > TREE_TRIANGLES
+    rng = np.random.default_rng(3)
+    lo, hi = mesh.bounds
+    points = np.vstack([rng.uniform(lo - 0.05, hi + 0.05, (400, 3)),
+                        mesh.vertices[rng.integers(0, len(mesh.vertices), 400)] + rng.normal(0, 0.003, (400, 3))])
+    q, d = solid.closest_points(points)
+    q_all, d_all = solid.closest_points(points, triangles=np.arange(len(solid.triangles())))
+    assert np.array_equal(q, q_all) and np.array_equal(d, d_all)
+    q1, d1 = solid.closest_points(points[7][None])
+    assert np.array_equal(q1[0], q[7])
+    # trimesh's point-triangle distance (its own code) from 150 of the points to every triangle
+    some = points[::6]
+    pairs = trimesh.triangles.closest_point(np.repeat(mesh.triangles[None], len(some), axis=0).reshape(-1, 3, 3),
+                                            np.repeat(some, len(mesh.faces), axis=0))
+    d_tm = np.linalg.norm(pairs - np.repeat(some, len(mesh.faces), axis=0), axis=1).reshape(len(some), -1).min(axis=1)
+    assert np.abs(d[::6] - d_tm).max() < 1e-7
+
+
+@pytest.mark.parametrize("kind", ["scan", "mug", "mixed"])
+def test_inside_by_pseudo_normals_is_trimesh_s_inside(kind):
+    # Above TREE_TRIANGLES, contains() reads the side of the nearest point's pseudo-normal:
+    # trimesh's ray test (another method) gives the same answer at every point further than
+    # 1 um from the surface, the mug's thin walls and handle included.
+    mesh, solid = _dense_solid(kind)
+    rng = np.random.default_rng(5)
+    lo, hi = mesh.bounds
+    points = np.vstack([rng.uniform(lo - 0.01, hi + 0.01, (1500, 3)),
+                        mesh.vertices[rng.integers(0, len(mesh.vertices), 1500)] + rng.normal(0, 0.002, (1500, 3))])
+    _, d = solid.closest_points(points)
+    points = points[d > 1e-6]
+    ours = solid.contains(points)
+    assert 0.1 < ours.mean() < 0.9
+    assert np.array_equal(ours, mesh.contains(points))
+
+
+def test_a_vertex_where_two_fans_meet_is_left_to_the_winding_number(monkeypatch):
+    # Two cubes meeting at one corner (a closed, consistently wound surface whose shared
+    # vertex is not one fan): near that vertex no single pseudo-normal tells inside from
+    # out, so the winding number decides; inside is inside either cube, by hand.
+    from grasp_nodes.core import polyhedron
+    from grasp_nodes.core.polyhedron import Polyhedron
+
+    monkeypatch.setattr(polyhedron, "TREE_TRIANGLES", 0)  # the tree path on 24 triangles
+    a = trimesh.creation.box((0.02, 0.02, 0.02))
+    a.apply_translation((0.01, 0.01, 0.01))
+    b = trimesh.creation.box((0.02, 0.02, 0.02))
+    b.apply_translation((-0.01, -0.01, -0.01))
+    V = np.vstack([a.vertices, b.vertices])
+    F = np.vstack([a.faces, b.faces + len(a.vertices)])
+    V, inverse = np.unique(np.round(V, 9), axis=0, return_inverse=True)
+    solid = Polyhedron(V, inverse.reshape(-1)[F])
+    _, _, corner_normals = solid._pseudo_normals()
+    shared = int(np.flatnonzero(np.all(np.abs(V) < 1e-12, axis=1))[0])
+    assert np.isnan(corner_normals[shared]).all() and np.isfinite(np.delete(corner_normals, shared, axis=0)).all()
+    rng = np.random.default_rng(2)
+    points = rng.uniform(-0.004, 0.004, (2000, 3))
+    truth = np.all(points > 0, axis=1) | np.all(points < 0, axis=1)
+    assert truth.any() and not truth.all()
+    assert np.array_equal(solid.contains(points), truth)

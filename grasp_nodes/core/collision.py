@@ -49,22 +49,33 @@ def fcl_transform(T: np.ndarray) -> fcl.Transform:
 
 
 def fcl_geometry_of_object(obj: SceneObject) -> tuple[fcl.CollisionGeometry, bool]:
-    """FCL geometry of a scene object in its own frame, and whether it is a solid FCL shape."""
+    """FCL geometry of a scene object in its own frame, and whether it is a solid FCL shape.
+
+    A mesh's geometry is built once per solid and shared by every collision object made
+    of it (the checkers, the approach's direction search): a query reads a geometry and
+    never changes it, and a 20 000-triangle mesh's hierarchy took 22 ms to build, once per
+    approach."""
     if obj.shape == "box":
         return fcl.Box(*np.asarray(obj.size, dtype=float)), True
     poly = obj.local
+    cached = poly.__dict__.get("_fcl_geometry")
+    if cached is not None:
+        return cached
     if poly.is_convex():
         flat = []
         for f in poly.faces:
             flat.append(len(f))
             flat.extend(int(i) for i in f)
-        return fcl.Convex(poly.vertices.copy(), len(poly.faces), np.array(flat, dtype=np.int64)), True
-    model = fcl.BVHModel()
-    tris = poly.triangles()
-    model.beginModel(len(poly.vertices), len(tris))
-    model.addSubModel(poly.vertices.copy(), tris.astype(np.int64))
-    model.endModel()
-    return model, False
+        cached = fcl.Convex(poly.vertices.copy(), len(poly.faces), np.array(flat, dtype=np.int64)), True
+    else:
+        model = fcl.BVHModel()
+        tris = poly.triangles()
+        model.beginModel(len(poly.vertices), len(tris))
+        model.addSubModel(poly.vertices.copy(), tris.astype(np.int64))
+        model.endModel()
+        cached = model, False
+    poly.__dict__["_fcl_geometry"] = cached
+    return cached
 
 
 def _fcl_primitive(kind: str, dims) -> fcl.CollisionGeometry:
