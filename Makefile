@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 DEPS := $(VENV)/.deps.stamp
 MSGS := $(VENV)/.grasp_msgs.stamp
 
-.PHONY: setup demo test test-slow bench eval-objects eval-everyday eval-others lint clean
+.PHONY: setup demo test test-slow bench eval-objects eval-everyday eval-scans eval-others lint clean
 
 setup: $(MSGS)
 
@@ -45,6 +45,12 @@ eval-objects: setup
 # balls, tools, ...), made with trimesh; the table goes to build/eval_everyday/RESULTS.md.
 eval-everyday: setup
 	$(BIN)/python -m bench.eval_objects --everyday --jobs $(EVAL_JOBS)
+
+# The same on those everyday items as a scanner gives them back (cut into triangles of at most
+# 8 mm, every vertex moved 0.2 mm along its normal: thousands of triangles each, none coplanar);
+# the table goes to build/eval_scans/RESULTS.md.
+eval-scans: setup
+	$(BIN)/python -m bench.eval_objects --scans --jobs $(EVAL_JOBS)
 
 # The same on every other .obj of pybullet_data (106 robot links, toys and props; the open ones
 # are refused with their edge); the table goes to build/eval_others/RESULTS.md.

@@ -4,7 +4,10 @@ triangles, made here with trimesh (no download): a bumpy 60 mm sphere (1280 tria
 its meshes (on the default table, a 5 x 5 x 10 cm box beside it).  Each figure is the median over 3 fresh
 loads of the scene (no cache carried from one to the next), against the issue's targets; then
 the bumpy sphere with five other seeds of its noise, once each, since one mesh's plan time
-depends on which candidate its walk reaches first."""
+depends on which candidate its walk reaches first.  Last, a scan-like mug (the evaluation's
+80 mm mug cut into 8 mm triangles, its vertices moved 0.2 mm: 20 672 triangles): one nearest
+point and one inside test by the k-d tree and the pseudo-normals against the dense search
+and the winding number over every triangle, and its whole plan with and without them."""
 
 from __future__ import annotations
 
@@ -96,4 +99,50 @@ def run() -> list[Row]:
                         "s", "target", 0.3, "< 0.3 s"))
         rows.append(Row("12", f"bumpy spheres of seeds {seeds}: whole `grasp plan`, median ({sum(ok)} of {len(OTHER_SEEDS)} "
                         f"planned, worst {max(plans):.2f} s)", statistics.median(plans), "s", "target", 2.0, "< 2 s"))
+        rows.extend(_scan_rows(robot, cmap, Path(d)))
     return rows
+
+
+def _scan_rows(robot, cmap, tmp: Path) -> list[Row]:
+    """The scan-like mug: point queries and the whole plan, the tree and pseudo-normals
+    against the dense search over every triangle (TREE_TRIANGLES raised past the mesh)."""
+    from bench.eval_objects import cup_mesh, scan_like
+    from grasp_nodes.core import polyhedron
+    from grasp_nodes.core.mesh_import import solid_from_mesh
+
+    mesh = scan_like(cup_mesh(0.04, 0.095, handle=True), np.random.default_rng(20))
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+    n_tri = len(mesh.faces)
+    rng = np.random.default_rng(1)
+    points = mesh.vertices[rng.integers(0, len(mesh.vertices), 300)] + rng.normal(0, 0.005, (300, 3))
+    every = np.arange(len(solid.triangles()))
+    solid.closest_points(points[:1]), solid.contains(points[:1])  # the tree and normals are made once per solid
+
+    def per_point(fn) -> float:
+        t0 = time.perf_counter()
+        for p in points:
+            fn(p[None])
+        return (time.perf_counter() - t0) / len(points)
+
+    near_tree = per_point(solid.closest_points)
+    near_dense = per_point(lambda p: solid.closest_points(p, triangles=every))
+    inside_normals = per_point(solid.contains)
+    inside_winding = per_point(lambda p: polyhedron.winding_numbers(solid.triangle_corners(), p) > 0.5)
+    same = bool(np.array_equal(solid.closest_points(points)[1], solid.closest_points(points, triangles=every)[1])
+                and np.array_equal(solid.contains(points), polyhedron.winding_numbers(solid.triangle_corners(), points) > 0.5))
+    path = _scene_file(tmp, "scan_mug", mesh, 9)
+    _, plan, ok = _contacts_then_plan(robot, cmap, path, "scan-like mug")
+    limit = polyhedron.TREE_TRIANGLES
+    polyhedron.TREE_TRIANGLES = 10 ** 9  # every query over every triangle, as before the tree
+    try:
+        _, plan_dense, ok_dense = _contacts_then_plan(robot, cmap, path, "scan-like mug, dense queries")
+    finally:
+        polyhedron.TREE_TRIANGLES = limit
+    return [
+        Row("12", f"scan-like mug ({n_tri} triangles): nearest surface point of one point (300 points; same answers: {same})",
+            near_tree * 1e3, "ms", "dense test over every triangle", near_dense * 1e3, ""),
+        Row("12", f"scan-like mug: inside test of one point (pseudo-normals; same answers: {same})", inside_normals * 1e3, "ms",
+            "winding number over every triangle", inside_winding * 1e3, ""),
+        Row("12", f"scan-like mug: whole `grasp plan`, once ({'planned' if ok else 'no plan'}; dense: "
+            f"{'planned' if ok_dense else 'no plan'})", plan, "s", "the same with dense queries", plan_dense, ""),
+    ]

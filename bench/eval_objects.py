@@ -297,13 +297,33 @@ def everyday_objects() -> dict:
     }
 
 
-def everyday_scenes(out: Path, seed: int) -> list[tuple[str, Path]]:
-    """(name, scene) of each everyday item, its STL written beside its scene."""
+SCAN_EDGE = 0.008  # m: the longest edge a scan-like item's triangles keep
+SCAN_NOISE = 2e-4  # m: the standard deviation of each vertex's move along its normal
+
+
+def scan_like(mesh, rng, edge: float = SCAN_EDGE, noise: float = SCAN_NOISE):
+    """``mesh`` (trimesh) as a scanner gives it back: cut into triangles no longer than
+    ``edge`` and every vertex moved along its normal by a normal draw of ``noise`` (m).
+    The same closed surface, thousands of triangles where the item had hundreds, no two
+    of them coplanar (a box's sides become gently curved patches)."""
+    import trimesh
+
+    v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=edge)
+    out = trimesh.Trimesh(v, f, process=True)
+    out.vertices = out.vertices + out.vertex_normals * rng.normal(0.0, noise, (len(out.vertices), 1))
+    return out
+
+
+def everyday_scenes(out: Path, seed: int, scans: bool = False) -> list[tuple[str, Path]]:
+    """(name, scene) of each everyday item, its STL written beside its scene; with
+    ``scans``, each item as :func:`scan_like` makes it (the same placements)."""
     scenes = []
     for k, (name, make) in enumerate(everyday_objects().items()):
         folder = out / f"{k:03d}"
         folder.mkdir(parents=True, exist_ok=True)
         mesh = make()
+        if scans:
+            mesh = scan_like(mesh, np.random.default_rng([seed, k, 2]))
         mesh.export(str(folder / f"{k:03d}.stl"))
         scenes.append((name, place_scene(k, name, mesh, 1.0, folder / f"{k:03d}.stl", np.random.default_rng([seed, k]))))
     return scenes
@@ -418,10 +438,15 @@ def main(argv=None) -> int:
     ap.add_argument("--address", help="plan on this Ray cluster (auto, host:port, ray://host:port) instead of locally")
     ap.add_argument("--resume", action="store_true", help="keep the batch's earlier rows (default: plan every object again)")
     ap.add_argument("--out", help="where the scenes, plans and table go (default build/eval_objects, or "
-                                  "build/eval_everyday with --everyday, build/eval_others with --others)")
+                                  "build/eval_everyday with --everyday, build/eval_scans with --scans, build/eval_others "
+                                  "with --others)")
     ap.add_argument("--everyday", action="store_true",
                     help="plan instead on 66 everyday items at their true sizes made with trimesh (mugs, a glass, jars, "
                          "bowls, bottles, cans, boxes, fruit, balls, tools, ...), placed as the meshes are")
+    ap.add_argument("--scans", action="store_true",
+                    help="plan instead on the everyday items as a scanner gives them back: cut into triangles of at most "
+                         f"{SCAN_EDGE * 1000:.0f} mm, every vertex moved {SCAN_NOISE * 1000:.1f} mm (sd) along its normal "
+                         "(thousands to 100 000 triangles each), placed as the everyday items are")
     ap.add_argument("--others", action="store_true",
                     help="plan instead on every other .obj of pybullet_data (106 robot links, toys and props, open ones "
                          "among them: those are refused with their edge), placed as the meshes are")
@@ -434,13 +459,14 @@ def main(argv=None) -> int:
     from grasp_nodes.core.cspace.puma_map import load_or_build
     from grasp_nodes.core.robot import RobotModel
 
-    default = "eval_everyday" if args.everyday else "eval_others" if args.others else "eval_objects"
+    default = ("eval_everyday" if args.everyday else "eval_scans" if args.scans else "eval_others" if args.others
+               else "eval_objects")
     out = Path(args.out if args.out else REPO / "build" / default)
     out.mkdir(parents=True, exist_ok=True)
     load_or_build(RobotModel.cached(), CACHE)  # build the map once, before any worker needs it
     objects, rows = {}, []
-    if args.everyday:
-        scenes = everyday_scenes(out / "scenes", args.seed)
+    if args.everyday or args.scans:
+        scenes = everyday_scenes(out / "scenes", args.seed, scans=args.scans)
     else:
         data = pybullet_data()
         scenes = [(mesh_rel, make_scene(k, mesh_rel, data, out / "scenes", np.random.default_rng([args.seed, k]),

@@ -1277,6 +1277,10 @@ def _dense_mesh(kind: str):
     if kind == "mug":
         mug = _cup(handle=True)
         return trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(mug.vertices, mug.faces, max_edge=0.012))
+    if kind == "scanned mug":  # the bench's: its crease at the handle folds through itself
+        from bench.eval_objects import scan_like
+
+        return scan_like(_cup(handle=True), np.random.default_rng(20))
     bar = trimesh.creation.box((0.2, 0.01, 0.01))
     bar.apply_translation((0.0, 0.06, 0.0))
     return trimesh.util.concatenate([scan, bar])
@@ -1309,11 +1313,13 @@ def test_nearest_points_from_the_tree_are_the_dense_search_s(kind):
     assert np.abs(d[::6] - d_tm).max() < 1e-7
 
 
-@pytest.mark.parametrize("kind", ["scan", "mug", "mixed"])
+@pytest.mark.parametrize("kind", ["scan", "mug", "mixed", "scanned mug"])
 def test_inside_by_pseudo_normals_is_trimesh_s_inside(kind):
     # Above TREE_TRIANGLES, contains() reads the side of the nearest point's pseudo-normal:
     # trimesh's ray test (another method) gives the same answer at every point further than
-    # 1 um from the surface, the mug's thin walls and handle included.
+    # 1 um from the surface, the mug's thin walls and handle included, and on a scan-like
+    # mug whose noise folds the crease at its handle through itself (there both triangles
+    # of an edge faced away from a point outside: sharp edges go to the winding number).
     mesh, solid = _dense_solid(kind)
     rng = np.random.default_rng(5)
     lo, hi = mesh.bounds

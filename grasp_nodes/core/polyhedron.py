@@ -474,12 +474,13 @@ class Polyhedron:
         The generalised winding number, V x T work per point.  On a mesh of more than
         TREE_TRIANGLES triangles, the side of the nearest surface point's pseudo-normal
         (Baerentzen and Aanaes, "Signed distance computation using the angle weighted
-        pseudonormal", 2005) instead, which for a closed, consistently wound surface is
-        the same answer: the face's normal in a face, the sum of the two triangles'
-        normals on an edge, their sum weighted by their angles at a corner.  The winding
-        number still decides a point whose nearest surface point is on a zero-area
-        triangle, a fold or a vertex where two fans meet, or within 1e-7 of the solid's
-        size of the surface (where inside and outside are a rounding apart)."""
+        pseudonormal", 2005) instead, which for a closed, consistently wound surface that
+        does not pass through itself is the same answer: the face's normal in a face, the
+        sum of the two triangles' normals on an edge, their sum weighted by their angles at
+        a corner.  The winding number still decides a point whose nearest surface point is
+        on a zero-area triangle, an edge sharper than a right angle, a corner whose
+        triangles are not one fan or do not all face its way, or within 1e-7 of the
+        solid's size of the surface (where inside and outside are a rounding apart)."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         tris = self.triangle_corners()
         if len(tris) <= TREE_TRIANGLES or not len(points):
@@ -499,11 +500,15 @@ class Polyhedron:
             self.__dict__["_size"] = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
         scale = self.__dict__["_size"]
         # Left to the winding number: zero-area triangles and corners with no pseudo-normal (a
-        # vertex whose triangles are not one fan, NaN); a fold (an edge or corner whose
-        # triangles turn back on each other, as a noisy scan has, where the pseudo-normal is
-        # short and its direction a rounding error); points on the surface.
+        # vertex whose triangles are not one fan, or some of which face away from it: NaN);
+        # an edge sharper than a right angle, where a noisy scan's surface may fold through
+        # itself (a mug's crease at its handle did: both triangles faced away from a point
+        # the winding number put outside); a short pseudo-normal (its direction a rounding
+        # error); points on the surface.
+        other = normals[np.maximum(neighbour, 0)]
         unsure = ~np.isfinite(dist) | (dist <= 1e-7 * scale) | (neighbour < 0) \
-            | ~np.isfinite(normals[t]).all(axis=1) | ~np.isfinite(normals[np.maximum(neighbour, 0)]).all(axis=1) \
+            | ~np.isfinite(normals[t]).all(axis=1) | ~np.isfinite(other).all(axis=1) \
+            | ((feature >= FEATURE_AB) & (feature < FEATURE_FACE) & ~(np.einsum("ij,ij->i", normals[t], other) >= 0)) \
             | ~np.isfinite(pseudo).all(axis=1) | (np.linalg.norm(pseudo, axis=1) < 0.1) | (np.abs(side) <= 1e-9 * dist)
         inside = side < 0
         if unsure.any():
@@ -556,7 +561,12 @@ class Polyhedron:
             angle = np.arctan2(np.linalg.norm(np.cross(e1, e2), axis=2), np.einsum("tkj,tkj->tk", e1, e2))  # (T, 3)
             corner_normals = np.zeros((len(self.vertices), 3))
             np.add.at(corner_normals, vertex, (angle[:, :, None] * n[:, None, :]).reshape(-1, 3))
-            corner_normals[fans != 1] = np.nan
+            # A corner some of whose triangles face away from its pseudo-normal (a crease a noisy
+            # scan folds over) is left to the winding number, as a sharp edge is (see contains).
+            unit = corner_normals / np.maximum(np.linalg.norm(corner_normals, axis=1), 1e-300)[:, None]
+            least = np.full(len(self.vertices), np.inf)
+            np.minimum.at(least, vertex, np.einsum("ij,ij->i", np.repeat(n, 3, axis=0), unit[vertex]))
+            corner_normals[(fans != 1) | ~(least >= 0)] = np.nan
             cached = (n, across, corner_normals)
             self.__dict__["_pseudo_normal_arrays"] = cached
         return cached
