@@ -478,7 +478,7 @@ class Polyhedron:
         does not pass through itself is the same answer: the face's normal in a face, the
         sum of the two triangles' normals on an edge, their sum weighted by their angles at
         a corner.  The winding number still decides a point whose nearest surface point is
-        on a zero-area triangle, an edge sharper than a right angle, a corner whose
+        on a zero-area triangle, an edge whose normals turn more than 120 degrees, a corner whose
         triangles are not one fan or do not all face its way, or within 1e-7 of the
         solid's size of the surface (where inside and outside are a rounding apart)."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -501,14 +501,15 @@ class Polyhedron:
         scale = self.__dict__["_size"]
         # Left to the winding number: zero-area triangles and corners with no pseudo-normal (a
         # vertex whose triangles are not one fan, or some of which face away from it: NaN);
-        # an edge sharper than a right angle, where a noisy scan's surface may fold through
-        # itself (a mug's crease at its handle did: both triangles faced away from a point
-        # the winding number put outside); a short pseudo-normal (its direction a rounding
-        # error); points on the surface.
+        # an edge whose triangles' normals turn more than 120 degrees (an edge of a 60-degree
+        # wedge or sharper), where a noisy scan's surface may fold through itself (a mug's
+        # crease at its handle did, its normals 143 degrees apart: both triangles faced away
+        # from a point the winding number put outside); a short pseudo-normal (its direction
+        # a rounding error); points on the surface.  A right-angled rim stays on the fast path.
         other = normals[np.maximum(neighbour, 0)]
         unsure = ~np.isfinite(dist) | (dist <= 1e-7 * scale) | (neighbour < 0) \
             | ~np.isfinite(normals[t]).all(axis=1) | ~np.isfinite(other).all(axis=1) \
-            | ((feature >= FEATURE_AB) & (feature < FEATURE_FACE) & ~(np.einsum("ij,ij->i", normals[t], other) >= 0)) \
+            | ((feature >= FEATURE_AB) & (feature < FEATURE_FACE) & ~(np.einsum("ij,ij->i", normals[t], other) >= -0.5)) \
             | ~np.isfinite(pseudo).all(axis=1) | (np.linalg.norm(pseudo, axis=1) < 0.1) | (np.abs(side) <= 1e-9 * dist)
         inside = side < 0
         if unsure.any():
