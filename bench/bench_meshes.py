@@ -6,8 +6,8 @@ loads of the scene (no cache carried from one to the next), against the issue's 
 the bumpy sphere with five other seeds of its noise, once each, since one mesh's plan time
 depends on which candidate its walk reaches first.  Last, a scan-like mug (the evaluation's
 80 mm mug cut into 8 mm triangles, its vertices moved 0.2 mm: 20 672 triangles): one nearest
-point and one inside test by the k-d tree and the pseudo-normals against the dense search
-and the winding number over every triangle, and its whole plan with and without them."""
+point by the k-d tree against the dense search over every triangle, and its whole plan with
+and without the tree."""
 
 from __future__ import annotations
 
@@ -104,8 +104,8 @@ def run() -> list[Row]:
 
 
 def _scan_rows(robot, cmap, tmp: Path) -> list[Row]:
-    """The scan-like mug: point queries and the whole plan, the tree and pseudo-normals
-    against the dense search over every triangle (TREE_TRIANGLES raised past the mesh)."""
+    """The scan-like mug: nearest points and the whole plan, the k-d tree against the dense
+    search over every triangle (TREE_TRIANGLES raised past the mesh)."""
     from bench.eval_objects import cup_mesh, scan_like
     from grasp_nodes.core import polyhedron
     from grasp_nodes.core.mesh_import import solid_from_mesh
@@ -116,7 +116,7 @@ def _scan_rows(robot, cmap, tmp: Path) -> list[Row]:
     rng = np.random.default_rng(1)
     points = mesh.vertices[rng.integers(0, len(mesh.vertices), 300)] + rng.normal(0, 0.005, (300, 3))
     every = np.arange(len(solid.triangles()))
-    solid.closest_points(points[:1]), solid.contains(points[:1])  # the tree and normals are made once per solid
+    solid.closest_points(points[:1])  # the tree is made once per solid
 
     def per_point(fn) -> float:
         t0 = time.perf_counter()
@@ -126,10 +126,9 @@ def _scan_rows(robot, cmap, tmp: Path) -> list[Row]:
 
     near_tree = per_point(solid.closest_points)
     near_dense = per_point(lambda p: solid.closest_points(p, triangles=every))
-    inside_normals = per_point(solid.contains)
-    inside_winding = per_point(lambda p: polyhedron.winding_numbers(solid.triangle_corners(), p) > 0.5)
-    same = bool(np.array_equal(solid.closest_points(points)[1], solid.closest_points(points, triangles=every)[1])
-                and np.array_equal(solid.contains(points), polyhedron.winding_numbers(solid.triangle_corners(), points) > 0.5))
+    q_tree, d_tree = solid.closest_points(points)
+    q_dense, d_dense = solid.closest_points(points, triangles=every)
+    same = bool(np.array_equal(q_tree, q_dense) and np.array_equal(d_tree, d_dense))
     path = _scene_file(tmp, "scan_mug", mesh, 9)
     _, plan, ok = _contacts_then_plan(robot, cmap, path, "scan-like mug")
     limit = polyhedron.TREE_TRIANGLES
@@ -141,8 +140,6 @@ def _scan_rows(robot, cmap, tmp: Path) -> list[Row]:
     return [
         Row("12", f"scan-like mug ({n_tri} triangles): nearest surface point of one point (300 points; same answers: {same})",
             near_tree * 1e3, "ms", "dense test over every triangle", near_dense * 1e3, ""),
-        Row("12", f"scan-like mug: inside test of one point (pseudo-normals; same answers: {same})", inside_normals * 1e3, "ms",
-            "winding number over every triangle", inside_winding * 1e3, ""),
         Row("12", f"scan-like mug: whole `grasp plan`, once ({'planned' if ok else 'no plan'}; dense: "
             f"{'planned' if ok_dense else 'no plan'})", plan, "s", "the same with dense queries", plan_dense, ""),
     ]

@@ -1277,10 +1277,6 @@ def _dense_mesh(kind: str):
     if kind == "mug":
         mug = _cup(handle=True)
         return trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(mug.vertices, mug.faces, max_edge=0.012))
-    if kind == "scanned mug":  # the bench's: its crease at the handle folds through itself
-        from bench.eval_objects import scan_like
-
-        return scan_like(_cup(handle=True), np.random.default_rng(20))
     bar = trimesh.creation.box((0.2, 0.01, 0.01))
     bar.apply_translation((0.0, 0.06, 0.0))
     return trimesh.util.concatenate([scan, bar])
@@ -1311,48 +1307,3 @@ def test_nearest_points_from_the_tree_are_the_dense_search_s(kind):
                                             np.repeat(some, len(mesh.faces), axis=0))
     d_tm = np.linalg.norm(pairs - np.repeat(some, len(mesh.faces), axis=0), axis=1).reshape(len(some), -1).min(axis=1)
     assert np.abs(d[::6] - d_tm).max() < 1e-7
-
-
-@pytest.mark.parametrize("kind", ["scan", "mug", "mixed", "scanned mug"])
-def test_inside_by_pseudo_normals_is_trimesh_s_inside(kind):
-    # Above TREE_TRIANGLES, contains() reads the side of the nearest point's pseudo-normal:
-    # trimesh's ray test (another method) gives the same answer at every point further than
-    # 1 um from the surface, the mug's thin walls and handle included, and on a scan-like
-    # mug whose noise folds the crease at its handle through itself (there both triangles
-    # of an edge faced away from a point outside: sharp edges go to the winding number).
-    mesh, solid = _dense_solid(kind)
-    rng = np.random.default_rng(5)
-    lo, hi = mesh.bounds
-    points = np.vstack([rng.uniform(lo - 0.01, hi + 0.01, (1500, 3)),
-                        mesh.vertices[rng.integers(0, len(mesh.vertices), 1500)] + rng.normal(0, 0.002, (1500, 3))])
-    _, d = solid.closest_points(points)
-    points = points[d > 1e-6]
-    ours = solid.contains(points)
-    assert 0.1 < ours.mean() < 0.9
-    assert np.array_equal(ours, mesh.contains(points))
-
-
-def test_a_vertex_where_two_fans_meet_is_left_to_the_winding_number(monkeypatch):
-    # Two cubes meeting at one corner (a closed, consistently wound surface whose shared
-    # vertex is not one fan): near that vertex no single pseudo-normal tells inside from
-    # out, so the winding number decides; inside is inside either cube, by hand.
-    from grasp_nodes.core import polyhedron
-    from grasp_nodes.core.polyhedron import Polyhedron
-
-    monkeypatch.setattr(polyhedron, "TREE_TRIANGLES", 0)  # the tree path on 24 triangles
-    a = trimesh.creation.box((0.02, 0.02, 0.02))
-    a.apply_translation((0.01, 0.01, 0.01))
-    b = trimesh.creation.box((0.02, 0.02, 0.02))
-    b.apply_translation((-0.01, -0.01, -0.01))
-    V = np.vstack([a.vertices, b.vertices])
-    F = np.vstack([a.faces, b.faces + len(a.vertices)])
-    V, inverse = np.unique(np.round(V, 9), axis=0, return_inverse=True)
-    solid = Polyhedron(V, inverse.reshape(-1)[F])
-    _, _, corner_normals = solid._pseudo_normals()
-    shared = int(np.flatnonzero(np.all(np.abs(V) < 1e-12, axis=1))[0])
-    assert np.isnan(corner_normals[shared]).all() and np.isfinite(np.delete(corner_normals, shared, axis=0)).all()
-    rng = np.random.default_rng(2)
-    points = rng.uniform(-0.004, 0.004, (2000, 3))
-    truth = np.all(points > 0, axis=1) | np.all(points < 0, axis=1)
-    assert truth.any() and not truth.all()
-    assert np.array_equal(solid.contains(points), truth)

@@ -153,12 +153,10 @@ def winding_numbers(tris: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)  # solid angles (Van Oosterom and Strackee)
 
 
-def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, features: bool = False):
+def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Nearest point (..., 3) to ``p`` of the triangle with corners ``a``, ``b``, ``c``, all
     (..., 3) broadcast together (Ericson, Real-Time Collision Detection 5.1.5); NaN in the
-    interior case of a zero-area triangle.  With ``features``, also the part of the
-    triangle it lies on (...,): FEATURE_A, _B, _C (a corner), FEATURE_AB, _AC, _BC (an
-    edge) or FEATURE_FACE."""
+    interior case of a zero-area triangle."""
     ab, ac, ap = b - a, c - a, p - a
     d1, d2 = np.sum(ab * ap, -1), np.sum(ac * ap, -1)
     bp = p - b
@@ -185,28 +183,21 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
         ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[..., None]),
     ]
     done = np.zeros(q.shape[:-1], dtype=bool)
-    feature = np.full(q.shape[:-1], FEATURE_FACE, dtype=np.int8) if features else None
-    for code, (mask, point) in enumerate(regions):
+    for mask, point in regions:
         take = mask & ~done
         q = np.where(take[..., None], point, q)
         done |= take
-        if feature is not None:
-            feature[take] = code
-    return (q, feature) if features else q
+    return q
 
 
-FEATURE_A, FEATURE_B, FEATURE_C, FEATURE_AB, FEATURE_AC, FEATURE_BC, FEATURE_FACE = range(7)
-
-
-def _nearest_of(points: np.ndarray, tris: np.ndarray, rows: np.ndarray, cols: np.ndarray, features: bool = False):
+def _nearest_of(points: np.ndarray, tris: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nearest point (N, 3) of the triangles ``tris`` (T, 3, 3) to each of ``points`` (N, 3)
     and the distances (N,), over (point, triangle) pairs ``rows``, ``cols`` (K,) sorted by
     point then triangle that hold every triangle nearest to each point (the first nearest
-    triangle's point is the answer); with ``features``, also that triangle (N,) and the
-    part of it the point lies on (N,) (see closest_on_triangles)."""
+    triangle's point is the answer)."""
     p = points[rows]
     corners = tris[cols]
-    q, feature = closest_on_triangles(p, corners[:, 0], corners[:, 1], corners[:, 2], features=True)  # (K, 3)
+    q = closest_on_triangles(p, corners[:, 0], corners[:, 1], corners[:, 2])  # (K, 3)
     dist = np.linalg.norm(q - p, axis=-1)  # (K,)
     # A zero-area triangle (a sliver a mesh may carry) gives 0/0 in its interior
     # case; its edges belong to its neighbours too, so it can simply be skipped.
@@ -216,7 +207,7 @@ def _nearest_of(points: np.ndarray, tris: np.ndarray, rows: np.ndarray, cols: np
     at_nearest = np.flatnonzero(dist == nearest[rows])
     _, first = np.unique(rows[at_nearest], return_index=True)
     k = at_nearest[first]  # per point, its first triangle at the nearest distance
-    return (q[k], dist[k], cols[k], feature[k]) if features else (q[k], dist[k])
+    return q[k], dist[k]
 
 
 @dataclass
@@ -469,108 +460,12 @@ class Polyhedron:
         return moved
 
     def contains(self, points: np.ndarray) -> np.ndarray:
-        """Whether each of ``points`` (N, 3) lies inside the solid.
+        """Whether each of ``points`` (N, 3) lies inside the solid (generalised winding number).
 
-        The generalised winding number, V x T work per point.  On a mesh of more than
-        TREE_TRIANGLES triangles, the side of the nearest surface point's pseudo-normal
-        (Baerentzen and Aanaes, "Signed distance computation using the angle weighted
-        pseudonormal", 2005) instead, which for a closed, consistently wound surface that
-        does not pass through itself is the same answer: the face's normal in a face, the
-        sum of the two triangles' normals on an edge, their sum weighted by their angles at
-        a corner.  The winding number still decides a point whose nearest surface point is
-        on a zero-area triangle, an edge whose normals turn more than 120 degrees, a corner whose
-        triangles are not one fan or do not all face its way, or within 1e-7 of the
-        solid's size of the surface (where inside and outside are a rounding apart)."""
-        points = np.asarray(points, dtype=float).reshape(-1, 3)
-        tris = self.triangle_corners()
-        if len(tris) <= TREE_TRIANGLES or not len(points):
-            return winding_numbers(tris, points) > 0.5
-        rows, cols, to_centroid, upper = self._near_pairs(points)
-        keep = to_centroid - self.triangle_spheres()[1][cols] <= upper[rows] + 1e-9
-        q, dist, t, feature = _nearest_of(points, tris, rows[keep], cols[keep], features=True)
-        normals, across, corner_normals = self._pseudo_normals()
-        edge = np.clip(feature.astype(np.int64) - FEATURE_AB, 0, 2)  # which edge, where it is one
-        corner = self.triangles()[t, np.minimum(feature, FEATURE_C)]  # which vertex, where it is one
-        neighbour = np.where(feature >= FEATURE_AB, across[t, edge], t)
-        pseudo = np.where((feature == FEATURE_FACE)[:, None], normals[t],
-                          np.where((feature >= FEATURE_AB)[:, None], normals[t] + normals[np.maximum(neighbour, 0)],
-                                   corner_normals[corner]))
-        side = np.einsum("ij,ij->i", points - q, pseudo)
-        if "_size" not in self.__dict__:
-            self.__dict__["_size"] = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
-        scale = self.__dict__["_size"]
-        # Left to the winding number: zero-area triangles and corners with no pseudo-normal (a
-        # vertex whose triangles are not one fan, or some of which face away from it: NaN);
-        # an edge whose triangles' normals turn more than 120 degrees (an edge of a 60-degree
-        # wedge or sharper), where a noisy scan's surface may fold through itself (a mug's
-        # crease at its handle did, its normals 143 degrees apart: both triangles faced away
-        # from a point the winding number put outside); a short pseudo-normal (its direction
-        # a rounding error); points on the surface.  A right-angled rim stays on the fast path.
-        other = normals[np.maximum(neighbour, 0)]
-        unsure = ~np.isfinite(dist) | (dist <= 1e-7 * scale) | (neighbour < 0) \
-            | ~np.isfinite(normals[t]).all(axis=1) | ~np.isfinite(other).all(axis=1) \
-            | ((feature >= FEATURE_AB) & (feature < FEATURE_FACE) & ~(np.einsum("ij,ij->i", normals[t], other) >= -0.5)) \
-            | ~np.isfinite(pseudo).all(axis=1) | (np.linalg.norm(pseudo, axis=1) < 0.1) | (np.abs(side) <= 1e-9 * dist)
-        inside = side < 0
-        if unsure.any():
-            inside[unsure] = winding_numbers(tris, points[unsure]) > 0.5
-        return inside
-
-    def _pseudo_normals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Unit normals (T, 3) of :meth:`triangles` (NaN for a zero-area one); for each
-        triangle's edges ab, ac, bc, the triangle across it (T, 3); and each vertex's
-        angle-weighted pseudo-normal (V, 3), NaN where its triangles are not one fan round
-        it (two cones meeting at a point).  Computed once."""
-        cached = self.__dict__.get("_pseudo_normal_arrays")
-        if cached is None:
-            from scipy.sparse import coo_matrix
-            from scipy.sparse.csgraph import connected_components
-
-            tri = self.triangles()
-            P = self.triangle_corners()
-            T = len(tri)
-            n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
-            with np.errstate(invalid="ignore", divide="ignore"):
-                n = n / np.linalg.norm(n, axis=1)[:, None]
-            # Triangle t (a, b, c) owns the directed edges a->b, b->c, c->a; the one across
-            # its edge ab owns b->a, across ac a->c, across bc c->b (closed, consistently wound).
-            width = int(tri.max()) + 1
-            nxt = tri[:, [1, 2, 0]]
-            owned = (tri * width + nxt).reshape(-1)  # corner 3t + k owns the edge from its vertex
-            order = np.argsort(owned, kind="stable")
-            owned_sorted = owned[order]
-
-            def owner_of(keys: np.ndarray) -> np.ndarray:
-                pos = np.minimum(np.searchsorted(owned_sorted, keys), len(owned_sorted) - 1)
-                return np.where(owned_sorted[pos] == keys, order[pos], -1)  # the corner owning each key
-
-            a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-            across_corner = owner_of(np.stack([b * width + a, a * width + c, c * width + b], axis=1))
-            across = np.where(across_corner >= 0, across_corner // 3, -1)
-            # Round a vertex: corner 3t + k's edge out of it, v -> w, is w -> v in the next
-            # triangle, whose corner at v is the one after w's.  A vertex is one fan when its
-            # corners form one cycle of that map.
-            back = owner_of((nxt * width + tri).reshape(-1))  # the corner at w owning w -> v
-            succ = np.where(back >= 0, (back // 3) * 3 + (back % 3 + 1) % 3, np.arange(3 * T))
-            _, cycle = connected_components(coo_matrix((np.ones(3 * T), (np.arange(3 * T), succ)),
-                                                       shape=(3 * T, 3 * T)), directed=False)
-            vertex = tri.reshape(-1)
-            pairs = np.unique(np.stack([vertex, cycle], axis=1), axis=0)
-            fans = np.bincount(pairs[:, 0], minlength=len(self.vertices))
-            e1 = np.roll(P, -1, axis=1) - P  # (T, 3, 3): from each corner to the next
-            e2 = np.roll(P, 1, axis=1) - P  # and to the one before
-            angle = np.arctan2(np.linalg.norm(np.cross(e1, e2), axis=2), np.einsum("tkj,tkj->tk", e1, e2))  # (T, 3)
-            corner_normals = np.zeros((len(self.vertices), 3))
-            np.add.at(corner_normals, vertex, (angle[:, :, None] * n[:, None, :]).reshape(-1, 3))
-            # A corner some of whose triangles face away from its pseudo-normal (a crease a noisy
-            # scan folds over) is left to the winding number, as a sharp edge is (see contains).
-            unit = corner_normals / np.maximum(np.linalg.norm(corner_normals, axis=1), 1e-300)[:, None]
-            least = np.full(len(self.vertices), np.inf)
-            np.minimum.at(least, vertex, np.einsum("ij,ij->i", np.repeat(n, 3, axis=0), unit[vertex]))
-            corner_normals[(fans != 1) | ~(least >= 0)] = np.nan
-            cached = (n, across, corner_normals)
-            self.__dict__["_pseudo_normal_arrays"] = cached
-        return cached
+        Exact for any closed surface, even one that passes through itself (a noisy scan's
+        creases do).  The side of the nearest point's pseudo-normal, tried for dense meshes,
+        was wrong there: docs/real_objects.md, "Dense meshes"."""
+        return winding_numbers(self.triangle_corners(), points) > 0.5
 
     def closest_points(self, points: np.ndarray, triangles=None) -> tuple[np.ndarray, np.ndarray]:
         """Nearest surface point (N, 3) to each of ``points`` (N, 3), and the distances (N,).
