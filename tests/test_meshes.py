@@ -7,7 +7,6 @@ watertightness, volume and proximity code; an LP (HiGHS) for equilibrium.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 
@@ -1255,15 +1254,6 @@ def test_a_convex_mesh_stored_in_single_precision_is_convex(tmp_path, robot):
     assert not dented.is_convex()
 
 
-@functools.cache
-def _dense_solid(kind: str):
-    """(trimesh mesh, our solid) of :func:`_dense_mesh`, made once for the tests that read them."""
-    from grasp_nodes.core.mesh_import import solid_from_mesh
-
-    mesh = _dense_mesh(kind)
-    return mesh, solid_from_mesh(mesh.vertices, mesh.faces)[0]
-
-
 def _dense_mesh(kind: str):
     """Meshes beyond the k-d tree's threshold: a scan-like sphere (5120 triangles, every
     vertex moved 0.2 mm along its normal), the mug cut to 12 mm triangles (thin walls and a
@@ -1288,9 +1278,11 @@ def test_nearest_points_from_the_tree_are_the_dense_search_s(kind):
     # centroids: the same nearest points and distances, to the bit, as the dense test over
     # every triangle (the `triangles` path), and within 0.1 um of the least of trimesh's
     # point-triangle distances (the import merges triangles coplanar to 1e-7 of the size).
+    from grasp_nodes.core.mesh_import import solid_from_mesh
     from grasp_nodes.core.polyhedron import TREE_TRIANGLES
 
-    mesh, solid = _dense_solid(kind)
+    mesh = _dense_mesh(kind)
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
     assert len(solid.triangles()) > TREE_TRIANGLES
     rng = np.random.default_rng(3)
     lo, hi = mesh.bounds

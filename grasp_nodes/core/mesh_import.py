@@ -142,8 +142,8 @@ def _bodies(F: np.ndarray) -> list[np.ndarray]:
     np.minimum.at(first, labels, np.arange(T))
     rank = np.empty(n, dtype=np.int64)
     rank[np.argsort(first)] = np.arange(n)
-    by_body = np.argsort(rank[labels], kind="stable")
-    return np.split(by_body, np.cumsum(np.bincount(rank[labels], minlength=n))[:-1])
+    body = rank[labels]  # (T,) each triangle's body, numbered by first triangle
+    return np.split(np.argsort(body, kind="stable"), np.cumsum(np.bincount(body, minlength=n))[:-1])
 
 
 def _closed_bodies(V: np.ndarray, F: np.ndarray, tol: float):

@@ -452,11 +452,12 @@ class Polyhedron:
     def transformed(self, T: np.ndarray) -> Polyhedron:
         """The same solid moved by the rigid transform T (4, 4)."""
         # The same faces, so the same closed, consistent edges: only the geometry is checked
-        # again (a 300 000-triangle scan's edge checks took 0.5 s per placement).
+        # again (a 300 000-triangle scan's edge checks took 0.5 s per placement).  The edge
+        # table is shared, not copied: it is only ever read.
         moved = object.__new__(Polyhedron)
         moved.vertices = self.vertices @ T[:3, :3].T + T[:3, 3]
         moved.faces = [f.copy() for f in self.faces]
-        moved.validate(edge_owners=dict(self.edge_owners()))
+        moved.validate(edge_owners=self.edge_owners())
         return moved
 
     def contains(self, points: np.ndarray) -> np.ndarray:
