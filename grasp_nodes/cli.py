@@ -11,7 +11,6 @@ an internal error), 130 when cancelled.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -147,23 +146,17 @@ def cmd_contacts(args) -> int:
     """Rank stable fingertip contacts on an object (report chapter 2)."""
     from .core.selection import default_target
     from .core.stability import synthesize
-    from .core.stability.summary import format_table, result_to_dict
+    from .core.stability.summary import format_patches, format_table, result_to_dict
 
     robot, scene = _load(args.scene)
     target = args.object or default_target(robot, scene)
     result = synthesize(scene, target, robot.fingertip_radius, _parse_faces(args.faces))
-    sealed = set(result.sealed)
     print(f"object '{target}' in scene '{scene.name}', friction {scene.friction:g}, fingertip radius "
           f"{robot.fingertip_radius * 1000:.1f} mm")
     report = scene.object(target).mesh_report
     if report is not None:
         print(f"mesh '{scene.object(target).source}': {report.summary()}")
-    exposed = ", ".join(f"{e.index}:{e.exposed_area * 1e4:.1f}/{e.area * 1e4:.1f}"
-                        + (f"/{math.degrees(e.spread):.1f}d" if e.spread > 0 else "") + ("/rim" if e.rim else "")
-                        + ("/sealed" if e.index in sealed else "")
-                        for e in result.exposures)
-    print("contact patches (reachable/total cm^2, normal spread where not planar, rim patches and those sealed off "
-          f"marked): {exposed}")
+    print(format_patches(result))
     print(f"{result.mappings_considered} finger-to-face mappings; weeded: "
           + (", ".join(f"{v} {k}" for k, v in result.weeded.items() if v) or "none")
           + f"; dropped by the equilibrium certificate: {result.dropped_by_certificate}; {result.seconds * 1000:.1f} ms")

@@ -80,3 +80,37 @@ def test_a_candidate_crosses_the_graph_bit_for_bit(robot):
     m = candidate_msg(c)
     m.plane_normal.x, m.plane_normal.y, m.plane_normal.z = 0.0, 0.0, 2.0
     assert np.array_equal(candidate_from_msg(m, "prism").plane_normal, [0.0, 0.0, 1.0])
+
+
+def test_cli_contacts_lists_every_patch_in_wrapped_lines(tmp_path):
+    """`grasp contacts` counts the patches and lists each one, wrapped: block_a is a box
+    resting on the table, so of its 6 faces the one on the table is the one no fingertip
+    can reach; a 642-vertex sphere's hundreds of patches come on lines of at most 100
+    characters, one entry per patch."""
+    import trimesh
+    from conftest import TABLE_SCENE, write_scene
+
+    result = grasp_cmd("contacts", "--object", "block_a")
+    assert result.returncode == 0, result.stderr
+    assert "contact patches: 6 (6 on faces, 0 on rims; 5 reachable by a fingertip, 0 sealed off)" in result.stdout
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    sphere.vertices += np.random.default_rng(3).normal(scale=0.0005, size=sphere.vertices.shape)
+    sphere.export(str(tmp_path / "ball.stl"))
+    scene = write_scene(tmp_path, TABLE_SCENE + """  - id: ball
+    shape: mesh
+    file: ball.stl
+    pose: {xyz: [0.6, 0.0, 0.4305], rpy: [0, 0, 0]}
+""")
+    result = grasp_cmd("contacts", "--scene", str(scene), "--object", "ball", timeout=300)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    head = next(k for k, line in enumerate(lines) if line.startswith("contact patches: "))
+    total = int(lines[head].split()[2])
+    listed = []
+    for line in lines[head + 2:]:
+        if not line.startswith("  ") or ":" not in line:
+            break
+        assert len(line) <= 100
+        listed += line.split()
+    assert [int(e.split(":")[0]) for e in listed] == list(range(total))
+    assert total > 100

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 import numpy as np
 
 from ..types import ContactCandidate
-from .synthesizer import FINGER_ORDER, SynthesisResult
+from .synthesizer import FINGER_ORDER, SynthesisConfig, SynthesisResult
 
 
 def _l(a) -> list:
@@ -69,3 +70,24 @@ def format_table(result: SynthesisResult) -> str:
                      f"{c.smallest_region * 1000:6.1f} {c.smallest_friction:6.3f} {math.degrees(c.leeway):6.1f}d "
                      f"{c.epsilon:6.3f}  ({a[0]:+.2f}, {a[1]:+.2f}, {a[2]:+.2f})")
     return "\n".join(lines)
+
+
+def format_patches(result: SynthesisResult, width: int = 100) -> str:
+    """The contact patches of ``result``: a count line (face and rim patches, how many a
+    fingertip can reach, how many are sealed off), then every patch as
+    ``index:reachable/total cm^2``, its normal spread where it is not planar and ``rim`` or
+    ``sealed`` where it is one, wrapped at ``width`` columns (a mesh has hundreds)."""
+    sealed = set(result.sealed)
+    least = SynthesisConfig().min_reachable_area
+    exposures = result.exposures
+    n_rims = sum(1 for e in exposures if e.rim)
+    reachable = sum(1 for e in exposures if e.exposed_area >= least and e.index not in sealed)
+    head = (f"contact patches: {len(exposures)} ({len(exposures) - n_rims} on faces, {n_rims} on rims; "
+            f"{reachable} reachable by a fingertip, {len(sealed)} sealed off)")
+    entries = [f"{e.index}:{e.exposed_area * 1e4:.1f}/{e.area * 1e4:.1f}"
+               + (f"/{math.degrees(e.spread):.1f}d" if e.spread > 0 else "") + ("/rim" if e.rim else "")
+               + ("/sealed" if e.index in sealed else "") for e in exposures]
+    body = textwrap.fill("  ".join(entries), width=width, initial_indent="  ", subsequent_indent="  ",
+                         break_on_hyphens=False, break_long_words=False)
+    legend = "  (index:reachable/total cm^2, then the normal spread where not planar, rim, sealed)"
+    return "\n".join([head, legend, body]) if entries else head
