@@ -122,7 +122,7 @@ def focus_exact(edges: list[Edge], bound: float) -> tuple[np.ndarray, float] | N
     choices is the global optimum over the piecewise-linear regions of fig. 2.14.
     ``bound`` (m) boxes the focus in.  Returns (focus (2,), smallest segment).
     """
-    # Each edge's five rows depend only on its side and piece: made once per (side, piece),
+    # Each edge's rows depend only on its side and piece: made once per (side, piece),
     # in Python floats (the same products and sums, in the same order, as on the 2-vectors).
     blocks = []
     for e in edges:
@@ -132,9 +132,12 @@ def focus_exact(edges: list[Edge], bound: float) -> tuple[np.ndarray, float] | N
     choices = [range(len(e.segs)) for e in edges]
     for sides in product((1.0, -1.0), repeat=len(edges)):
         for pieces in product(*choices):
-            rows, rhs = [], []
+            # t <= b - a for every edge's piece is one row, t <= the shortest piece: the same
+            # feasible set with 13 rows instead of 15 (286 vertices to try instead of 455).
+            rows, rhs = [[0.0, 0.0, 1.0]], [math.inf]
             for block, sgn, k in zip(blocks, sides, pieces):
-                r_, b_ = block[(sgn, k)]
+                piece, r_, b_ = block[(sgn, k)]
+                rhs[0] = min(rhs[0], piece)
                 rows += r_
                 rhs += b_
             programs_A.append(rows)
@@ -147,10 +150,10 @@ def focus_exact(edges: list[Edge], bound: float) -> tuple[np.ndarray, float] | N
     return Z[k, :2], float(vals[k])
 
 
-def _focus_rows(e: Edge, Pt: float, Pm: float, sgn: float, k: int) -> tuple[list, list]:
-    """The five rows (5, 3) and right-hand sides (5,) of ``focus_exact``'s program for edge
-    ``e`` (``Pt``, ``Pm``: P . t and P . m) on side ``sgn`` of its line with piece k, as
-    lists of floats."""
+def _focus_rows(e: Edge, Pt: float, Pm: float, sgn: float, k: int) -> tuple[float, list, list]:
+    """(b - a, rows (4, 3), right-hand sides (4,)) of ``focus_exact``'s program for edge
+    ``e`` (``Pt``, ``Pm``: P . t and P . m) on side ``sgn`` of its line with piece k [a, b],
+    as floats and lists of floats; the row t <= b - a is shared by the three edges."""
     a, b = (float(x) for x in e.segs[k])
     (tx, ty), (mx, my) = e.t.tolist(), e.m.tolist()
     mu = float(e.mu)
@@ -161,9 +164,9 @@ def _focus_rows(e: Edge, Pt: float, Pm: float, sgn: float, k: int) -> tuple[list
     g1 = (tx - mu * dtx, ty - mu * dty)  # t <= b - u0 + mu d
     g2 = (-tx - mu * dtx, -ty - mu * dty)  # t <= u0 + mu d - a
     g3 = (-2 * mu * dtx, -2 * mu * dty)  # t <= 2 mu d
-    rows = [[0.0, 0.0, 1.0], [g1[0], g1[1], 1.0], [g2[0], g2[1], 1.0], [g3[0], g3[1], 1.0],
+    rows = [[g1[0], g1[1], 1.0], [g2[0], g2[1], 1.0], [g3[0], g3[1], 1.0],
             [-dtx, -dty, 0.0]]  # d >= 0: f on this side of the line
-    return rows, [b - a, b - uc + mu * dc, -a + uc + mu * dc, 2 * mu * dc, dc]
+    return b - a, rows, [b - uc + mu * dc, -a + uc + mu * dc, 2 * mu * dc, dc]
 
 
 # -------------------------------------------------------------- nearly parallel
