@@ -398,3 +398,49 @@ def test_a_flat_frustum_cannot_be_held_and_the_reason_says_why():
     result = synthesize(scene, "frustum", 0.01)
     assert result.candidates == []
     assert "none was left to solve" in result.reason and "cannot oppose" in result.reason, result.reason
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_exact_focus_is_the_best_focus_of_a_dense_grid(seed):
+    """The exact focus (fig. 2.14) against a search over a 0.5 mm grid of foci, each edge's
+    contact segment worked out here from the definition (the potential segment u0 +- mu d
+    about the foot of the focus, cut by the edge's pieces): the value returned is the
+    smallest segment at the focus returned, and no grid focus does better."""
+    from grasp_nodes.core.stability.planar import Edge, focus_exact
+
+    rng = np.random.default_rng(seed)
+    edges = []
+    for k in range(3):  # three lines about the origin, outward normals about 120 degrees apart
+        ang = 2 * math.pi * k / 3 + rng.uniform(-0.4, 0.4)
+        m = np.array([math.cos(ang), math.sin(ang)])
+        t = np.array([-m[1], m[0]])
+        P = rng.uniform(0.01, 0.03) * m
+        lo, hi = -rng.uniform(0.01, 0.04), rng.uniform(0.01, 0.04)
+        if rng.random() < 0.5:  # a non-convex face: two pieces with a gap
+            cut = rng.uniform(lo + 0.004, hi - 0.004)
+            segs = np.array([[lo, cut - 0.002], [cut + 0.002, hi]])
+        else:
+            segs = np.array([[lo, hi]])
+        edges.append(Edge(P, t, m, segs, float(rng.uniform(0.2, 0.7))))
+
+    def smallest(F):  # F (N, 2) foci -> (N,) smallest contact segment
+        out = np.full(len(F), np.inf)
+        for e in edges:
+            rel = F - e.P
+            u0, d = rel @ e.t, np.abs(rel @ e.m)
+            size = np.zeros(len(F))
+            for a, b in e.segs:
+                size = np.maximum(size, np.minimum(b, u0 + e.mu * d) - np.maximum(a, u0 - e.mu * d))
+            out = np.minimum(out, np.maximum(size, 0.0))
+        return out
+
+    bound = 0.1
+    found = focus_exact(edges, bound)
+    g = np.linspace(-bound, bound, 401)
+    grid = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    best_on_grid = float(smallest(grid).max())
+    assert found is not None and best_on_grid > 0
+    focus, value = found
+    assert np.abs(focus).max() <= bound + 1e-12
+    assert value == pytest.approx(float(smallest(focus[None])[0]), abs=1e-9)
+    assert value >= best_on_grid - 1e-9
