@@ -222,13 +222,14 @@ def nearly_parallel_contacts(edges: list[Edge], single: int) -> ParallelSolution
                 # variables (x, y, t): first finger in [a1, min(b1, x)], single in
                 # [max(a3, x), min(b3, y)], second in [max(a2, y), b2]; lengths scaled by c.
                 # No bounding box is needed: t is bounded above and the rows span R^3.
+                # (t below each finger's whole span is one row, t below the least of them.)
                 A = [[0, 0, 1], [-c1, 0, 1],
-                     [0, 0, 1], [c3, 0, 1], [0, -c3, 1], [c3, -c3, 1],
-                     [0, 0, 1], [0, c2, 1],
+                     [c3, 0, 1], [0, -c3, 1], [c3, -c3, 1],
+                     [0, c2, 1],
                      [1, -1, 0]]
-                b = [c1 * (b1 - a1), -c1 * a1,
-                     c3 * (b3 - a3), c3 * b3, -c3 * a3, 0.0,
-                     c2 * (b2 - a2), c2 * b2,
+                b = [min(c1 * (b1 - a1), c3 * (b3 - a3), c2 * (b2 - a2)), -c1 * a1,
+                     c3 * b3, -c3 * a3, 0.0,
+                     c2 * b2,
                      0.0]
                 programs.append((A, b))
                 layouts.append((first, second, spans))
