@@ -1299,3 +1299,35 @@ def test_nearest_points_from_the_tree_are_the_dense_search_s(kind):
                                             np.repeat(some, len(mesh.faces), axis=0))
     d_tm = np.linalg.norm(pairs - np.repeat(some, len(mesh.faces), axis=0), axis=1).reshape(len(some), -1).min(axis=1)
     assert np.abs(d[::6] - d_tm).max() < 1e-7
+
+
+@pytest.mark.parametrize("kind", ["scan", "mug", "mixed"])
+def test_rays_from_the_tree_meet_what_the_dense_test_and_trimesh_meet(kind, monkeypatch):
+    """Above TREE_TRIANGLES the triangles near each ray come from the k-d tree (samples
+    along the ray, not every triangle per bundle): bundles of 5 rays from inside, outside
+    and on the surface (as the sealed test starts them, a fingertip radius out along the
+    normal) meet the same triangles as by the dense test and as by trimesh's ray caster."""
+    from trimesh.ray.ray_triangle import RayMeshIntersector
+
+    import grasp_nodes.core.polyhedron as polyhedron
+    from grasp_nodes.core.mesh_import import solid_from_mesh
+
+    mesh = _dense_mesh(kind)
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+    assert len(solid.triangles()) > polyhedron.TREE_TRIANGLES
+    rng = np.random.default_rng(5)
+    lo, hi = mesh.bounds
+    on_surface = rng.integers(0, len(mesh.faces), 300)
+    starts = np.concatenate([rng.uniform(lo - 0.03, hi + 0.03, (300, 1, 3)),
+                             (mesh.triangles_center[on_surface] + R * mesh.face_normals[on_surface])[:, None]])
+    starts = starts + rng.uniform(-0.004, 0.004, (600, 5, 3))
+    back = np.where(np.arange(300) % 2, 1.0, -1.0)[:, None]  # half of them back towards the surface
+    dirs = np.concatenate([rng.normal(size=(300, 3)), back * mesh.face_normals[on_surface] + rng.normal(0, 0.3, (300, 3))])
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    ours = solid.rays_hit(starts, dirs)
+    monkeypatch.setattr(polyhedron, "TREE_TRIANGLES", 10 ** 9)
+    dense = solid.rays_hit(starts, dirs)
+    theirs = RayMeshIntersector(mesh).intersects_any(starts.reshape(-1, 3), np.repeat(dirs, 5, axis=0))
+    assert 0.1 < ours.mean() < 0.9
+    assert np.array_equal(ours, dense)
+    assert np.array_equal(ours.ravel(), theirs)

@@ -190,6 +190,22 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
     return q
 
 
+def _ray_meets_triangle(o: np.ndarray, d: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Whether each ray o[i] + t d[i], t > 0, meets triangle tris[i] (its edges included),
+    (M,) bool, o and d (M, 3), tris (M, 3, 3): Moller-Trumbore, row by row."""
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    pvec = cross_rows(d, e2)
+    det = np.einsum("nk,nk->n", e1, pvec)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        tvec = o - tris[:, 0]
+        u = np.einsum("nk,nk->n", tvec, pvec) * inv
+        qvec = cross_rows(tvec, e1)
+        v = np.einsum("nk,nk->n", d, qvec) * inv
+        t = np.einsum("nk,nk->n", e2, qvec) * inv
+        return (np.abs(det) > 1e-18) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+
+
 def _nearest_of(points: np.ndarray, tris: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nearest point (N, 3) of the triangles ``tris`` (T, 3, 3) to each of ``points`` (N, 3)
     and the distances (N,), over (point, triangle) pairs ``rows``, ``cols`` (K,) sorted by
@@ -413,10 +429,19 @@ class Polyhedron:
 
         A bundle keeps the triangles whose bounding sphere comes within its rays' spread of
         its first ray, in front of it; its rays are tested exactly against those
-        (Moller-Trumbore, the triangle's edges included)."""
+        (Moller-Trumbore, the triangle's edges included).  On a mesh of more than
+        TREE_TRIANGLES triangles the triangles near each ray come from the k-d tree of
+        their centroids instead (:meth:`_ray_pairs`): the same answer."""
         O = np.asarray(origins, dtype=float).reshape(len(origins), -1, 3)
         D = np.asarray(directions, dtype=float).reshape(-1, 3)
+        K = O.shape[1]
+        hit = np.zeros((len(O), K), dtype=bool)
         c, rad = self.triangle_spheres()
+        if len(c) > TREE_TRIANGLES and len(O):
+            rays, jj = self._ray_pairs(O.reshape(-1, 3), np.repeat(D, K, axis=0))
+            ok = _ray_meets_triangle(O.reshape(-1, 3)[rays], D[rays // K], self.triangle_corners()[jj])
+            hit.reshape(-1)[rays[ok]] = True
+            return hit
         step = max(1, (1 << 20) // max(len(c), 1))  # bundles a block: (N, T) arrays of a million entries
         if len(O) > step:
             return np.concatenate([self.rays_hit(O[i:i + step], D[i:i + step]) for i in range(0, len(O), step)])
@@ -428,26 +453,54 @@ class Polyhedron:
         perp2 = (c * c).sum(axis=1)[None] - 2.0 * (o @ c.T) + (o * o).sum(axis=1)[:, None] - along ** 2
         reach = spread[:, None] + rad[None]
         ii, jj = np.nonzero((along > -reach) & (perp2 <= reach ** 2))
-        K = O.shape[1]
-        hit = np.zeros((len(O), K), dtype=bool)
         if not len(ii):
             return hit
         ii, kk, jj = np.repeat(ii, K), np.tile(np.arange(K), len(jj)), np.repeat(jj, K)
-        tris = self.triangle_corners()[jj]
-        e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
-        d = D[ii]
-        pvec = cross_rows(d, e2)
-        det = np.einsum("nk,nk->n", e1, pvec)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / det
-            tvec = O[ii, kk] - tris[:, 0]
-            u = np.einsum("nk,nk->n", tvec, pvec) * inv
-            qvec = cross_rows(tvec, e1)
-            v = np.einsum("nk,nk->n", d, qvec) * inv
-            t = np.einsum("nk,nk->n", e2, qvec) * inv
-            ok = (np.abs(det) > 1e-18) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        ok = _ray_meets_triangle(O[ii, kk], D[ii], self.triangle_corners()[jj])
         hit[ii[ok], kk[ok]] = True
         return hit
+
+    def _ray_pairs(self, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ray, triangle) pairs (M,), (M,) holding every triangle each ray o[i] + t d[i],
+        t > 0, can meet (o, d (R, 3), d unit), from the k-d tree of the centroids.
+
+        A ray meets the triangles only inside the ball about the vertices' box centre that
+        holds them all, so it is sampled every h = the tree's largest triangle radius
+        r_max from its origin to where it leaves the ball; a point where it meets a triangle
+        lies within h / 2 of a sample and within the triangle's radius of its centroid, so
+        the centroid lies within h / 2 + r_max of a sample.  The pairs found so are kept
+        where the ray passes within the triangle's radius of the centroid, in front of it,
+        as the dense test keeps them; the few large triangles go with every ray."""
+        tree, in_tree, r_max, large = self._centroid_tree()
+        centroids, radii = self.triangle_spheres()
+        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        R0 = float(np.linalg.norm(self.vertices - centre, axis=1).max()) * (1 + 1e-9) + 1e-12
+        w = o - centre
+        b = (w * d).sum(axis=1)
+        disc = b * b - ((w * w).sum(axis=1) - R0 * R0)
+        t_exit = np.where(disc >= 0, -b + np.sqrt(np.maximum(disc, 0.0)), -1.0)
+        h = max(r_max, 1e-6)
+        n = np.where(t_exit > 0, np.ceil(t_exit / h).astype(np.int64) + 1, 0)
+        ray_of = np.repeat(np.arange(len(o)), n)
+        k = np.arange(len(ray_of)) - np.repeat(np.cumsum(n) - n, n)
+        samples = o[ray_of] + (k * h)[:, None] * d[ray_of]
+        rays, cols = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        if len(samples):
+            from scipy.spatial import cKDTree
+
+            near = cKDTree(samples).sparse_distance_matrix(tree, 0.5 * h + r_max + 1e-9, output_type="ndarray")
+            key = np.unique(ray_of[near["i"]] * len(centroids) + in_tree[near["j"]])
+            rays, cols = key // len(centroids), key % len(centroids)
+        if len(large):
+            rays = np.concatenate([rays, np.repeat(np.arange(len(o)), len(large))])
+            cols = np.concatenate([cols, np.tile(large, len(o))])
+        rel = centroids[cols] - o[rays]
+        along = (rel * d[rays]).sum(axis=1)
+        perp2 = (rel * rel).sum(axis=1) - along ** 2
+        reach = radii[cols] * (1 + 1e-9) + 1e-12
+        keep = (along > -reach) & (perp2 <= reach ** 2)
+        return rays[keep], cols[keep]
 
     def transformed(self, T: np.ndarray) -> Polyhedron:
         """The same solid moved by the rigid transform T (4, 4)."""
@@ -509,6 +562,22 @@ class Polyhedron:
         rows, cols = np.nonzero(to_centroid - radii <= least_upper[:, None] + 1e-9)  # row-major: cols ascending per row
         return _nearest_of(points, tris, rows, cols)
 
+    def _centroid_tree(self):
+        """(k-d tree, the triangles in it (T1,), their largest radius, the others (T2,)): a
+        tree over the centroids of the triangles up to ``TREE_RADIUS_FACTOR`` times the
+        median radius; the few larger ones (a cylinder's long sides) are kept out of it, to
+        be tested against every query.  Built once."""
+        cached = self.__dict__.get("_centroid_kdtree")
+        if cached is None:
+            from scipy.spatial import cKDTree
+
+            centroids, radii = self.triangle_spheres()
+            small = radii <= TREE_RADIUS_FACTOR * float(np.median(radii))
+            in_tree, large = np.flatnonzero(small), np.flatnonzero(~small)
+            cached = (cKDTree(centroids[in_tree]), in_tree, float(radii[in_tree].max()), large)
+            self.__dict__["_centroid_kdtree"] = cached
+        return cached
+
     def _near_pairs(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(point, triangle) pairs (K,), (K,), sorted by point then triangle, holding every
         triangle whose bounding sphere comes within an upper bound (N,) of each point's
@@ -519,15 +588,7 @@ class Polyhedron:
         centroid (a dense scan's nearest triangle is usually that one or a neighbour)."""
         tris = self.triangle_corners()
         centroids, radii = self.triangle_spheres()
-        cached = self.__dict__.get("_centroid_tree")
-        if cached is None:
-            from scipy.spatial import cKDTree
-
-            small = radii <= TREE_RADIUS_FACTOR * float(np.median(radii))
-            in_tree, large = np.flatnonzero(small), np.flatnonzero(~small)
-            cached = (cKDTree(centroids[in_tree]), in_tree, float(radii[in_tree].max()), large)
-            self.__dict__["_centroid_tree"] = cached
-        tree, in_tree, r_max, large = cached
+        tree, in_tree, r_max, large = self._centroid_tree()
         d_first, i_first = tree.query(points)
         first = in_tree[i_first]
         q = closest_on_triangles(points, tris[first, 0], tris[first, 1], tris[first, 2])
