@@ -1331,3 +1331,46 @@ def test_rays_from_the_tree_meet_what_the_dense_test_and_trimesh_meet(kind, monk
     assert 0.1 < ours.mean() < 0.9
     assert np.array_equal(ours, dense)
     assert np.array_equal(ours.ravel(), theirs)
+
+
+@pytest.mark.parametrize("kind", ["scan", "mug"])
+def test_reachable_parts_on_a_dense_mesh_are_those_found_over_every_triangle(kind, tmp_path, robot, monkeypatch):
+    """Beyond TREE_TRIANGLES a patch's blocked set and its proof of being blocked everywhere
+    look only at the triangles the k-d tree finds near it: a scan-like sphere (small
+    patches, its noise's creases blocking some) and the mug cut to 12 mm triangles (large
+    patches, its inside wall), on the table with the box beside them, give 80 of their
+    patches the same reachable part (exactly, as a geometry) as with every triangle tested."""
+    import shapely
+
+    import grasp_nodes.core.polyhedron as polyhedron
+    from grasp_nodes.core.stability.synthesizer import _context
+
+    mesh = _dense_mesh(kind)
+    mesh.apply_translation(-mesh.bounds[0] - [0.5 * mesh.extents[0], 0.5 * mesh.extents[1], 0.0])
+    scene_file = write_scene(tmp_path, HEAD + """  - id: m
+    shape: mesh
+    file: m.stl
+    pose: {xyz: [0.55, 0.0, 0.4005], rpy: [0, 0, 0.4]}
+  - id: box
+    shape: box
+    size: [0.05, 0.05, 0.1]
+    pose: {xyz: [0.55, 0.11, 0.45], rpy: [0, 0, 0.2]}
+""")
+    mesh.export(str(tmp_path / "m.stl"))
+
+    threshold = polyhedron.TREE_TRIANGLES
+
+    def exposures():
+        scene = load_scene(scene_file, robot.lower, robot.upper)
+        assert len(scene.object("m").solid.triangles()) > threshold
+        return _context(scene, "m", R, SynthesisConfig()).exposures
+
+    near = exposures()
+    chosen = np.random.default_rng(2).choice(len(near), size=min(80, len(near)), replace=False)
+    with_tree = [near[k].exposed for k in chosen]
+    monkeypatch.setattr(polyhedron, "TREE_TRIANGLES", 10 ** 9)
+    every = exposures()
+    over_all = [every[k].exposed for k in chosen]
+    kinds = {("empty" if a.is_empty else "whole" if a.equals(near[k].polygon) else "cut") for a, k in zip(with_tree, chosen)}
+    assert kinds == {"empty", "whole", "cut"}
+    assert all(shapely.equals_exact(a, b, tolerance=0.0) for a, b in zip(with_tree, over_all))

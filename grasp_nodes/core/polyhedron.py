@@ -578,6 +578,18 @@ class Polyhedron:
             self.__dict__["_centroid_kdtree"] = cached
         return cached
 
+    def triangles_near(self, point: np.ndarray, radius: float) -> np.ndarray | None:
+        """Every triangle (sorted indices) whose bounding sphere may come within ``radius``
+        (m) of ``point`` (3,), and more; None on a mesh of TREE_TRIANGLES triangles or
+        fewer (test them all).  A caller filters these as it would filter every triangle,
+        in the same order, and gets the same ones: a blocked set near one patch of a
+        100 000-triangle scan need not look at the other end of it."""
+        if len(self.triangle_spheres()[0]) <= TREE_TRIANGLES:
+            return None
+        tree, in_tree, r_max, large = self._centroid_tree()
+        found = in_tree[np.asarray(tree.query_ball_point(point, radius + r_max + 1e-9), dtype=np.int64)]
+        return np.sort(np.concatenate([found, large]))
+
     def _near_pairs(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(point, triangle) pairs (K,), (K,), sorted by point then triangle, holding every
         triangle whose bounding sphere comes within an upper bound (N,) of each point's

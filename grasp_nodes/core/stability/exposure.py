@@ -449,9 +449,17 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
     tris = solid.triangle_corners()  # (T, 3, 3)
     convex = solid.is_convex()
     H = _along(tris, face.normal) - face.offset  # (T, 3)
-    keep = (H.max(axis=1) > lo) & (H.min(axis=1) <= 2 * r)
+    # On a dense mesh only the triangles near the window can block it: those whose section
+    # could reach it lie within its half-diagonal and 2r of its centre r above it (4 of the
+    # tree's largest radii more, for the crossings below).  The same ones, in the same order.
+    centre = face.to_3d(np.array([[(minx + maxx) / 2, (miny + maxy) / 2]]))[0] + r * face.normal
+    some = solid.triangles_near(centre, 0.5 * math.hypot(maxx - minx, maxy - miny) + 2 * r
+                                + 3 * solid.triangle_spheres()[1].max(initial=0.0))
+    H_near = H if some is None else H[some]
+    in_slab = (H_near.max(axis=1) > lo) & (H_near.min(axis=1) <= 2 * r)
+    keep = np.flatnonzero(in_slab) if some is None else some[in_slab]
     pieces = []
-    if keep.any():
+    if len(keep):
         tri_k, face_k = _split_near(tris[keep], solid.triangle_faces()[keep], face, r, lo, window)
         H_k = _along(tri_k, face.normal) - face.offset
         if len(tri_k):
@@ -485,21 +493,22 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
                 rest = ~on_convex
                 if rest.any():
                     pieces.extend(shapely.polygons(G[rest][_undominated(support[rest])]).tolist())
-    above = H > r
-    cross = above.any(axis=1) & ~above.all(axis=1)
+    above = H_near > r
+    crosses = above.any(axis=1) & ~above.all(axis=1)
+    crossing = np.flatnonzero(crosses) if some is None else some[crosses]
     near_cross = False
-    if cross.any():
-        UVc = np.stack([_along(tris[cross] - face.origin, face.u), _along(tris[cross] - face.origin, face.v)], axis=-1)
+    if len(crossing):
+        UVc = np.stack([_along(tris[crossing] - face.origin, face.u), _along(tris[crossing] - face.origin, face.v)],
+                       axis=-1)
         near_cross = bool(np.any((UVc[..., 0].max(1) >= minx - r) & (UVc[..., 0].min(1) <= maxx + r)
                                  & (UVc[..., 1].max(1) >= miny - r) & (UVc[..., 1].min(1) <= maxy + r)))
     if near_cross:
         inside = _slice_loops(tris, H, r, face)
         if inside is not None:
             pieces.append(inside)
-    elif cross.any():
+    elif ((H > r).any(axis=1) & ~(H > r).all(axis=1)).any():
         # No boundary of the section comes near the patch: the patch's centres are all
         # inside the solid or all outside it; one point decides.
-        centre = face.to_3d(np.array([[(minx + maxx) / 2, (miny + maxy) / 2]]))[0] + r * face.normal
         if solid.contains(centre[None])[0]:
             pieces.append(shapely.box(minx - r, miny - r, maxx + r, maxy + r))
     if pieces and convex:
@@ -623,6 +632,9 @@ def _blocked_everywhere(face: FaceExposure, solids: list[Polyhedron], r: float) 
     for solid in solids:
         c, rad = solid.triangle_spheres()
         tris = solid.triangle_corners()
+        some = solid.triangles_near(mid, spread + r)  # a dense mesh's triangles near the box; None: all
+        if some is not None:
+            c, rad, tris = c[some], rad[some], tris[some]
         H = _along(tris, face.normal) - face.offset
         keep = np.flatnonzero((np.linalg.norm(c - mid, axis=1) <= spread + r + rad)
                               & (H.max(axis=1) > 0.0) & (H.min(axis=1) < 2 * r))
