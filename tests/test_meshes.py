@@ -1374,3 +1374,45 @@ def test_reachable_parts_on_a_dense_mesh_are_those_found_over_every_triangle(kin
     kinds = {("empty" if a.is_empty else "whole" if a.equals(near[k].polygon) else "cut") for a, k in zip(with_tree, chosen)}
     assert kinds == {"empty", "whole", "cut"}
     assert all(shapely.equals_exact(a, b, tolerance=0.0) for a, b in zip(with_tree, over_all))
+
+
+@pytest.mark.parametrize("kind", ["scan", "mug", "washer", "bumpy"])
+def test_patch_outlines_traced_along_their_boundary_are_geos_unions(kind):
+    """A patch of several faces gets its polygon from its boundary edges chained into loops
+    and snapped (not GEOS's union of its triangles and snapping): on a scan-like sphere, the
+    cut mug, a washer (flat patches with a hole) and a bumpy sphere, every outline covers
+    the same points as GEOS's union of the patch's projected triangles put on the grid, and
+    a traced one has its corners among the mesh's, snapped as GEOS snaps them (GEOS leaves
+    out a corner where the outline runs straight on; a patch the tracing cannot take, one
+    whose boundary passes through a corner twice, is GEOS's union)."""
+    import shapely
+
+    from grasp_nodes.core.mesh_import import solid_from_mesh
+    from grasp_nodes.core.stability.exposure import _boundary_loops, _on_grid, _union_on_grid, group_patches, patch_exposures
+
+    if kind == "washer":
+        mesh = trimesh.creation.annulus(r_min=0.01, r_max=0.03, height=0.01, sections=48)
+    elif kind == "bumpy":
+        mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+        mesh.vertices += np.random.default_rng(12).normal(scale=0.0005, size=mesh.vertices.shape)
+    else:
+        mesh = _dense_mesh(kind)
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+    grouping = group_patches(solid, math.radians(10.0))
+    exposures = patch_exposures(solid, [], R, grouping)
+    tri_of_face = solid.face_triangles()
+    traced = holes = 0
+    for e in exposures:
+        if len(e.faces) < 2:
+            continue
+        tri = solid.vertices[np.concatenate([tri_of_face[f] for f in e.faces])]
+        union = _union_on_grid(shapely.polygons(e.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)))
+        assert e.polygon.equals(union) and abs(e.polygon.area - union.area) <= 1e-12 * union.area
+        loops = _boundary_loops(solid, e.faces)
+        traced += loops is not None
+        holes += loops is not None and len(loops) > 1
+        if loops is not None:  # its corners are the mesh's, snapped as GEOS snaps them
+            corners = np.vstack([_on_grid(e.to_2d(solid.vertices[loop])) for loop in loops])
+            ring_corners = np.vstack([np.asarray(r.coords) for r in [e.polygon.exterior, *e.polygon.interiors]])
+            assert {tuple(p) for p in ring_corners.tolist()} <= {tuple(p) for p in corners.tolist()}
+    assert traced > 0 and (kind != "washer" or holes > 0)

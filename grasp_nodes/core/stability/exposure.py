@@ -791,26 +791,127 @@ def patch_exposures(target: Polyhedron, others: list[Polyhedron], fingertip_radi
     tri_of_face = target.face_triangles()
     out = []
     n_faces = grouping.n_faces
+    traced: list[tuple[FaceExposure, list[list[int]]]] = []
     for pi, (members, n) in enumerate(zip(grouping.members[:n_faces], grouping.normals[:n_faces])):
         u, v = _plane_basis(n)
         member_verts = np.unique(np.concatenate([target.faces[f] for f in members]))
         offset = float((target.vertices[member_verts] @ n).max())
         origin = target.vertices[member_verts[0]] + (offset - float(target.vertices[member_verts[0]] @ n)) * n
         face = FaceExposure(pi, n, offset, origin, u, v, _EMPTY, None, members, float(grouping.spreads[pi]))
-        try:
-            if len(members) > 1:
-                tri = target.vertices[np.concatenate([tri_of_face[f] for f in members])]
-                # GEOS's robust overlay, put on the grid after (the snapped union if it fails): a
-                # third of the snapped union's cost, on every patch of a mesh.  (A union is valid
-                # and on the grid already; repairing it again changed no patch of 5283 on 52 meshes.)
-                face.polygon = _union_on_grid(shapely.polygons(face.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)))
-            else:
-                corners = face.to_2d(target.vertices[target.faces[members[0]]])
-                triangle = _snapped_triangle(corners) if len(corners) == 3 else None
-                face.polygon = triangle if triangle is not None else _valid(Polygon(corners))
-        except shapely.errors.GEOSException:
-            face.polygon = Polygon()
         face._blockers = (target, others, r)
         out.append(face)
+        if len(members) > 1:
+            loops = _boundary_loops(target, members)
+            if loops is not None:
+                traced.append((face, loops))  # projected, snapped and checked below, all at once
+                continue
+        face.polygon = _patch_polygon(target, tri_of_face, members, face)
+    for (face, _), outline in zip(traced, _traced_outlines(target, traced)):
+        face.polygon = outline if outline is not None else _patch_polygon(target, tri_of_face, face.faces, face)
     return out
 
+
+def _patch_polygon(target: Polyhedron, tri_of_face: list[np.ndarray], members: np.ndarray, face: FaceExposure):
+    """The patch of faces ``members`` projected onto ``face``'s plane and put on the grid,
+    by GEOS (valid whatever the projection: overlapping or pinched triangles included)."""
+    try:
+        if len(members) > 1:
+            tri = target.vertices[np.concatenate([tri_of_face[f] for f in members])]
+            # GEOS's robust overlay, put on the grid after (the snapped union if it fails): a
+            # third of the snapped union's cost.  (A union is valid and on the grid already;
+            # repairing it again changed no patch of 5283 on 52 meshes.)
+            return _union_on_grid(shapely.polygons(face.to_2d(tri.reshape(-1, 3)).reshape(-1, 3, 2)))
+        corners = face.to_2d(target.vertices[target.faces[members[0]]])
+        triangle = _snapped_triangle(corners) if len(corners) == 3 else None
+        return triangle if triangle is not None else _valid(Polygon(corners))
+    except shapely.errors.GEOSException:
+        return Polygon()
+
+
+def _boundary_loops(target: Polyhedron, members: np.ndarray) -> list[list[int]] | None:
+    """The boundary of the patch of faces ``members``: the edges of its faces whose other
+    face lies outside it, chained into loops of vertex indices (anticlockwise from outside
+    for the outer loop, clockwise for a hole); None where the boundary passes through a
+    corner twice (the caller unites the faces with GEOS)."""
+    owner = target.edge_owners()
+    inside = set(members.tolist())
+    after: dict[int, int] = {}
+    for f in members.tolist():
+        ring = target.faces[f].tolist()
+        for a, b in zip(ring, ring[1:] + ring[:1]):
+            if owner[(b, a)] not in inside:
+                if a in after:
+                    return None
+                after[a] = b
+    loops = []
+    while after:
+        start, b = after.popitem()
+        loop = [start]
+        while b != start:
+            loop.append(b)
+            b = after.pop(b, None)
+            if b is None:
+                return None
+        loops.append(loop)
+    return loops
+
+
+def _traced_outlines(target: Polyhedron, traced: list[tuple[FaceExposure, list[list[int]]]]) -> list:
+    """For each (patch, boundary loops) of ``traced``, its polygon on its plane and on the
+    grid, or None where the caller must unite its faces with GEOS.
+
+    Each corner is projected onto the patch's plane as :meth:`FaceExposure.to_2d` projects
+    it and snapped as GEOS snaps it (:func:`_on_grid`), corners the grid made one are
+    merged, and the outer loop is given clockwise, the holes anticlockwise, as GEOS's union
+    gives them.  That is the union of the faces wherever their projections do not overlap;
+    where they do (or the grid folds the outline, or a patch has several outer loops) the
+    polygon is not valid and None is returned.  All patches at once: on a scan of a hundred
+    thousand triangles, most patches two or three of them, GEOS's union and snapping cost
+    80 us a patch, a few numpy calls over every loop a few us."""
+    if not traced:
+        return []
+    loops = [loop for _, patch_loops in traced for loop in patch_loops]
+    patch_of_loop = np.repeat(np.arange(len(traced)), [len(ls) for _, ls in traced])
+    sizes = np.array([len(loop) for loop in loops])
+    corners = np.fromiter((c for loop in loops for c in loop), dtype=np.int64, count=int(sizes.sum()))
+    loop_of = np.repeat(np.arange(len(loops)), sizes)
+    patch_of = patch_of_loop[loop_of]
+    origins = np.array([f.origin for f, _ in traced])
+    U, V = np.array([f.u for f, _ in traced]), np.array([f.v for f, _ in traced])
+    d = target.vertices[corners] - origins[patch_of]
+    uv = _on_grid(np.stack([np.einsum("ij,ij->i", d, U[patch_of]), np.einsum("ij,ij->i", d, V[patch_of])], axis=1))
+    first = np.cumsum(sizes) - sizes
+    previous = np.arange(len(corners)) - 1
+    previous[first] = first + sizes - 1  # each loop's first corner follows its last
+    kept = np.any(uv != uv[previous], axis=1) | (sizes[loop_of] == 1)
+    uv, loop_of = uv[kept], loop_of[kept]
+    sizes = np.bincount(loop_of, minlength=len(loops))
+    first = np.cumsum(sizes) - sizes
+    nxt = np.arange(len(uv)) + 1
+    nxt[first + sizes - 1] = first  # wrapping round each loop (an empty loop has no corners)
+    area2 = np.bincount(loop_of, weights=uv[:, 0] * uv[nxt, 1] - uv[nxt, 0] * uv[:, 1], minlength=len(loops))
+    outer = area2 > 0
+    n_loops = np.array([len(ls) for _, ls in traced])
+    first_loop = np.cumsum(n_loops) - n_loops
+    n_outer = np.bincount(patch_of_loop, weights=outer.astype(float), minlength=len(traced))
+    n_bad = np.bincount(patch_of_loop, weights=((sizes < 3) | (area2 == 0)).astype(float), minlength=len(traced))
+    usable = (n_outer == 1) & (n_bad == 0)
+    # every loop reversed in place: clockwise outer loops, anticlockwise holes
+    reverse = (first + sizes - 1)[loop_of] - (np.arange(len(uv)) - first[loop_of])
+    uv = uv[reverse]
+    out: list = [None] * len(traced)
+    whole = np.flatnonzero(sizes >= 3)  # the loops a usable patch has (each at least a triangle)
+    rings = np.empty(len(loops), dtype=object)
+    in_whole = np.isin(loop_of, whole)
+    if len(whole):
+        rings[whole] = shapely.linearrings(uv[in_whole], indices=np.searchsorted(whole, loop_of[in_whole]))
+    simple = np.flatnonzero(usable & (n_loops == 1))
+    if len(simple):
+        for k, poly in zip(simple.tolist(), shapely.polygons(rings[first_loop[simple]]).tolist()):
+            out[k] = poly
+    for k in np.flatnonzero(usable & (n_loops > 1)).tolist():
+        js = range(first_loop[k], first_loop[k] + n_loops[k])
+        shell = next(rings[j] for j in js if outer[j])
+        out[k] = Polygon(shell, [rings[j] for j in js if not outer[j]])
+    valid = shapely.is_valid(np.array([g if g is not None else Polygon() for g in out], dtype=object))
+    return [g if g is not None and ok else None for g, ok in zip(out, valid.tolist())]
