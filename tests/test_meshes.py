@@ -1416,3 +1416,67 @@ def test_patch_outlines_traced_along_their_boundary_are_geos_unions(kind):
             ring_corners = np.vstack([np.asarray(r.coords) for r in [e.polygon.exterior, *e.polygon.interiors]])
             assert {tuple(p) for p in ring_corners.tolist()} <= {tuple(p) for p in corners.tolist()}
     assert traced > 0 and (kind != "washer" or holes > 0)
+
+
+def test_convexity_and_adjacency_by_their_definitions():
+    """Polyhedron.is_convex (a reflex corner across an edge first, then every plane) against
+    its definition worked out here (every vertex inside every face plane, to 1e-7 of the
+    size), and face_adjacency against the faces found sharing each edge by a set per face:
+    on convex hulls of random points, the same with one vertex pushed in (a dent) and the
+    scan-like sphere."""
+    from grasp_nodes.core.mesh_import import solid_from_mesh
+    from grasp_nodes.core.stability.exposure import face_adjacency
+
+    rng = np.random.default_rng(4)
+    meshes = []
+    for k in range(6):
+        hull = trimesh.convex.convex_hull(rng.normal(size=(40, 3)) * 0.02)
+        meshes.append(hull)
+        dented = hull.copy()
+        v = int(rng.integers(len(dented.vertices)))
+        dented.vertices[v] *= 0.6 if k % 2 else 0.95
+        meshes.append(dented)
+    meshes.append(_dense_mesh("scan"))
+    seen = set()
+    for mesh in meshes:
+        solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+        scale = max(float(np.ptp(solid.vertices, axis=0).max()), 1e-3)
+        truth = bool((solid.vertices @ solid.normals.T - solid.offsets).max() <= 1e-7 * scale + 1e-12)
+        assert solid.is_convex() == truth
+        seen.add(truth)
+        owner = solid.edge_owners()
+        shared = [set() for _ in solid.faces]
+        for (a, b), f in owner.items():
+            if owner[(b, a)] != f:
+                shared[f].add(owner[(b, a)])
+        assert face_adjacency(solid) == [sorted(s) for s in shared]
+    assert seen == {True, False}
+
+
+@pytest.mark.parametrize("kind", ["scan", "mug", "mixed"])
+def test_inside_tests_by_rays_are_the_winding_numbers(kind, monkeypatch):
+    """Beyond TREE_TRIANGLES a point is inside by the crossings of one ray, counted with
+    their signs: the same answer as the generalised winding number over every triangle for
+    points all over the box, 0.1 mm and 1 um off the surface either way, and on its
+    vertices and edges (where the ray's count is doubtful and the winding number decides)."""
+    import grasp_nodes.core.polyhedron as polyhedron
+    from grasp_nodes.core.mesh_import import solid_from_mesh
+
+    mesh = _dense_mesh(kind)
+    solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
+    assert len(solid.triangles()) > polyhedron.TREE_TRIANGLES
+    rng = np.random.default_rng(9)
+    lo, hi = mesh.bounds
+    at = rng.integers(0, len(mesh.faces), 300)
+    on = mesh.triangles_center[at]
+    n = mesh.face_normals[at]
+    edge_mid = mesh.vertices[mesh.edges_unique[rng.integers(0, len(mesh.edges_unique), 100)]].mean(axis=1)
+    points = np.vstack([rng.uniform(lo - 0.01, hi + 0.01, (600, 3)), on + 1e-4 * n, on - 1e-4 * n, on + 1e-6 * n,
+                        on - 1e-6 * n, mesh.vertices[rng.integers(0, len(mesh.vertices), 100)], edge_mid])
+    ours = solid.contains(points)
+    theirs = polyhedron.winding_numbers(solid.triangle_corners(), points) > 0.5
+    assert np.array_equal(ours, theirs)
+    assert 0.1 < ours.mean() < 0.9
+    if kind != "mug":  # (where the mug's handle meets its wall, 0.1 mm off a sub-millimetre triangle is inside)
+        # by hand: 0.1 mm out along a face's normal from its centre is outside, 0.1 mm in inside
+        assert not ours[600:900].any() and ours[900:1200].all()

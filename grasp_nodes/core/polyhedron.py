@@ -127,6 +127,7 @@ PLANES_PER_BLOCK = 256  # face planes is_convex tests at once
 DENSE_TRIANGLES = 32  # closest_points tests this few triangles exactly without bounding them first
 TREE_TRIANGLES = 2048  # closest_points finds the triangles near a point in a k-d tree beyond this many
 TREE_RADIUS_FACTOR = 4.0  # triangles larger than this many median radii are tested densely, not in the tree
+RAY_TILT = np.array([0.0123, 0.0171, 0.0097])  # tilts the rays of inside tests off the axes (and a CAD mesh's edges)
 
 
 def _points_per_block(n_triangles: int) -> int:
@@ -330,10 +331,13 @@ class Polyhedron:
         if tol not in cache:
             scale = max(float(np.ptp(self.vertices, axis=0).max()), 1e-3)
             limit = tol * scale + 1e-12
-            # Face planes a block at a time: a non-convex mesh shows a vertex outside one of
-            # the first few (the whole (V, F) product of a 9000-face scan took 2 s and 300 MB).
-            convex = True
-            for start in range(0, len(self.normals), PLANES_PER_BLOCK):
+            # First the corner of each face just past each edge against the plane of the face
+            # across that edge: a reflex edge shows one outside, and a mesh with none is tested
+            # whole.  Then face planes a block at a time: a non-convex mesh shows a vertex
+            # outside one of the first few (the whole (V, F) product of a 9000-face scan took
+            # 2 s and 300 MB; a convex bottle's neck, 100 000 faces in, took 0.4 s to find).
+            convex = not self._reflex_corner(limit)
+            for start in range(0, len(self.normals), PLANES_PER_BLOCK) if convex else ():
                 end = start + PLANES_PER_BLOCK
                 dist = self.vertices @ self.normals[start:end].T - self.offsets[start:end]
                 if dist.max() > limit:
@@ -341,6 +345,27 @@ class Polyhedron:
                     break
             cache[tol] = convex
         return cache[tol]
+
+    def _reflex_corner(self, limit: float) -> bool:
+        """Whether, across some edge, the corner of the next face just past the edge lies
+        more than ``limit`` (m) outside the face's plane: then some vertex does, and the
+        solid is not convex.  One sort of the directed edges."""
+        sizes = np.array([len(f) for f in self.faces])
+        a = np.concatenate(self.faces).astype(np.int64)
+        first = np.cumsum(sizes) - sizes
+        pos = np.arange(len(a)) - np.repeat(first, sizes)
+        face = np.repeat(np.arange(len(self.faces)), sizes)
+        b = a[np.repeat(first, sizes) + (pos + 1) % np.repeat(sizes, sizes)]
+        c = a[np.repeat(first, sizes) + (pos + 2) % np.repeat(sizes, sizes)]
+        n = int(a.max()) + 1
+        code = a * n + b
+        order = np.argsort(code)
+        at = np.searchsorted(code[order], b * n + a)
+        ok = at < len(code)
+        ok[ok] = code[order][at[ok]] == (b * n + a)[ok]
+        past = c[order][at[ok]]  # across edge (a, b) of a face: its neighbour's corner after a
+        dist = (self.vertices[past] * self.normals[face[ok]]).sum(axis=1) - self.offsets[face[ok]]
+        return bool(len(dist) and dist.max() > limit)
 
     def face_triangles(self) -> list[np.ndarray]:
         """Triangulation of each face, a (k, 3) array of vertex indices per face,
@@ -460,6 +485,17 @@ class Polyhedron:
         hit[ii[ok], kk[ok]] = True
         return hit
 
+    def _box_and_ball(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """(least corner (3,), greatest corner (3,), the box's centre (3,), the radius about
+        it holding every vertex, a little over), m; computed once."""
+        cached = self.__dict__.get("_box_ball")
+        if cached is None:
+            lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+            centre = 0.5 * (lo + hi)
+            cached = (lo, hi, centre, float(np.linalg.norm(self.vertices - centre, axis=1).max()) * (1 + 1e-9) + 1e-12)
+            self.__dict__["_box_ball"] = cached
+        return cached
+
     def _ray_pairs(self, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ray, triangle) pairs (M,), (M,) holding every triangle each ray o[i] + t d[i],
         t > 0, can meet (o, d (R, 3), d unit), from the k-d tree of the centroids.
@@ -473,9 +509,7 @@ class Polyhedron:
         as the dense test keeps them; the few large triangles go with every ray."""
         tree, in_tree, r_max, large = self._centroid_tree()
         centroids, radii = self.triangle_spheres()
-        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
-        centre = 0.5 * (lo + hi)
-        R0 = float(np.linalg.norm(self.vertices - centre, axis=1).max()) * (1 + 1e-9) + 1e-12
+        _, _, centre, R0 = self._box_and_ball()
         w = o - centre
         b = (w * d).sum(axis=1)
         disc = b * b - ((w * w).sum(axis=1) - R0 * R0)
@@ -518,8 +552,56 @@ class Polyhedron:
 
         Exact for any closed surface, even one that passes through itself (a noisy scan's
         creases do).  The side of the nearest point's pseudo-normal, tried for dense meshes,
-        was wrong there: docs/real_objects.md, "Dense meshes"."""
+        was wrong there: docs/real_objects.md, "Dense meshes".  Beyond TREE_TRIANGLES the
+        winding number is counted along a ray instead (:meth:`_winding_by_rays`), the same
+        integer away from the surface, and worked out in full near it."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if len(self.triangle_spheres()[0]) > TREE_TRIANGLES and len(points):
+            return self._winding_by_rays(points) > 0.5
         return winding_numbers(self.triangle_corners(), points) > 0.5
+
+    def _winding_by_rays(self, points: np.ndarray) -> np.ndarray:
+        """The winding number (N,) of the closed surface about each of ``points`` (N, 3), as
+        the signed count of its crossings of one ray from the point (+1 where the ray leaves
+        through a triangle, -1 where it enters): for a closed, consistently wound surface
+        that is the generalised winding number wherever the point is off the surface, an
+        integer.  Each ray leaves through the nearest side of the mesh's box, tilted off the
+        axes, its triangles from the k-d tree (:meth:`_ray_pairs`).  Where a ray passes
+        within 1e-9 of a triangle's edge (in its barycentric coordinates), grazes a triangle
+        or starts within 1 nm of one, the count could go either way, and the point's
+        winding number is worked out in full (:func:`winding_numbers`): a fingertip centre
+        asks of a 100 000-triangle scan in 1 ms instead of 20."""
+        lo, hi, _, _ = self._box_and_ball()
+        side = np.argmin(np.concatenate([points - lo, hi - points], axis=1), axis=1)  # -x -y -z +x +y +z
+        d = np.zeros_like(points)
+        d[np.arange(len(points)), side % 3] = np.where(side < 3, -1.0, 1.0)
+        d += RAY_TILT
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        rays, cols = self._ray_pairs(points, d)
+        tris = self.triangle_corners()[cols]
+        o, dd = points[rays], d[rays]
+        e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+        pvec = cross_rows(dd, e2)
+        det = np.einsum("nk,nk->n", e1, pvec)
+        scale = np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            tvec = o - tris[:, 0]
+            u = np.einsum("nk,nk->n", tvec, pvec) * inv
+            qvec = cross_rows(tvec, e1)
+            v = np.einsum("nk,nk->n", dd, qvec) * inv
+            t = np.einsum("nk,nk->n", e2, qvec) * inv
+        grazing = ~(np.abs(det) > 1e-9 * scale)
+        eps = 1e-9
+        across = (u > -eps) & (v > -eps) & (u + v < 1 + eps) & (t > -1e-9)
+        doubtful = grazing | (across & ((u < eps) | (v < eps) | (u + v > 1 - eps) | (t < 1e-9)))
+        hit = ~grazing & across & ~doubtful
+        w = np.bincount(rays[hit], weights=-np.sign(det[hit]), minlength=len(points))
+        redo = np.zeros(len(points), dtype=bool)
+        redo[rays[doubtful]] = True
+        if redo.any():
+            w[redo] = winding_numbers(self.triangle_corners(), points[redo])
+        return w
 
     def closest_points(self, points: np.ndarray, triangles=None) -> tuple[np.ndarray, np.ndarray]:
         """Nearest surface point (N, 3) to each of ``points`` (N, 3), and the distances (N,).

@@ -507,6 +507,38 @@ def _diameter(face: FaceExposure, exposed: bool = False) -> float:
     return _farthest_apart(P, P) if len(P) >= 2 else 0.0
 
 
+def _diameters(exposures: list[FaceExposure]) -> np.ndarray:
+    """:func:`_diameter` of every patch (P,), m, in a few numpy calls over all their corners
+    (a scan's forty thousand patches one by one took a second).  A hole's corners lie inside
+    the outline's hull, so taking them too changes no largest distance."""
+    if not exposures:
+        return np.zeros(0)
+    polygons = np.array([e.polygon for e in exposures], dtype=object)
+    xy, owner = shapely.get_coordinates(polygons, return_index=True)
+    counts = np.bincount(owner, minlength=len(exposures))
+    # (lines left by a repair, and outlines of many corners, one at a time as before)
+    alone = ~np.isin(shapely.get_type_id(polygons), (shapely.GeometryType.POLYGON, shapely.GeometryType.MULTIPOLYGON))
+    alone |= counts > 64
+    keep = ~alone[owner]
+    xy, owner = xy[keep], owner[keep]
+    counts = np.bincount(owner, minlength=len(exposures))
+    first = np.cumsum(counts) - counts
+    # every ordered pair of corners of one patch: (sum of counts^2) pairs
+    pairs_of = np.repeat(np.arange(len(exposures)), counts * counts)
+    start = np.repeat(np.cumsum(counts * counts) - counts * counts, counts * counts)
+    k = np.arange(len(pairs_of)) - start
+    c = counts[pairs_of]
+    i, j = first[pairs_of] + k // np.maximum(c, 1), first[pairs_of] + k % np.maximum(c, 1)
+    d = np.sqrt(((xy[i] - xy[j]) ** 2).sum(-1))
+    out = np.zeros(len(exposures))
+    if len(d):
+        np.maximum.at(out, pairs_of, d)
+    out[counts < 2] = 0.0
+    for f in np.flatnonzero(alone).tolist():
+        out[f] = _diameter(exposures[f])
+    return out
+
+
 def _farthest_apart(A: np.ndarray, B: np.ndarray) -> float:
     """The largest distance between a point of A (K, d) and one of B (L, d); 0 when either is empty."""
     if not len(A) or not len(B):
@@ -1206,7 +1238,7 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
     def reachable(f: int) -> bool:
         return exposures[f].exposed_area >= min_area and not ctx.sealed(f)
 
-    diameters = np.array([_diameter(e) for e in exposures])
+    diameters = _diameters(exposures)
     queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only,
                       enumerations=enumerations)
 
