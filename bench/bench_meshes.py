@@ -6,8 +6,9 @@ loads of the scene (no cache carried from one to the next), against the issue's 
 the bumpy sphere with five other seeds of its noise, once each, since one mesh's plan time
 depends on which candidate its walk reaches first.  Last, a scan-like mug (the evaluation's
 80 mm mug cut into 8 mm triangles, its vertices moved 0.2 mm: 20 672 triangles): one nearest
-point by the k-d tree against the dense search over every triangle, and its whole plan with
-and without the tree."""
+point by the k-d tree against the dense search over every triangle, one inside test by the
+crossings of a ray against the winding number, and its contacts and whole plan with and
+without the tree's queries (TREE_TRIANGLES raised past the mesh)."""
 
 from __future__ import annotations
 
@@ -129,17 +130,24 @@ def _scan_rows(robot, cmap, tmp: Path) -> list[Row]:
     q_tree, d_tree = solid.closest_points(points)
     q_dense, d_dense = solid.closest_points(points, triangles=every)
     same = bool(np.array_equal(q_tree, q_dense) and np.array_equal(d_tree, d_dense))
+    corners = solid.triangle_corners()
+    inside_rays = per_point(solid.contains)
+    inside_winding = per_point(lambda p: polyhedron.winding_numbers(corners, p) > 0.5)
+    same_inside = bool(np.array_equal(solid.contains(points), polyhedron.winding_numbers(corners, points) > 0.5))
     path = _scene_file(tmp, "scan_mug", mesh, 9)
-    _, plan, ok = _contacts_then_plan(robot, cmap, path, "scan-like mug")
+    contacts, plan, ok = _contacts_then_plan(robot, cmap, path, "scan-like mug")
     limit = polyhedron.TREE_TRIANGLES
     polyhedron.TREE_TRIANGLES = 10 ** 9  # every query over every triangle, as before the tree
     try:
-        _, plan_dense, ok_dense = _contacts_then_plan(robot, cmap, path, "scan-like mug, dense queries")
+        contacts_dense, plan_dense, ok_dense = _contacts_then_plan(robot, cmap, path, "scan-like mug, dense queries")
     finally:
         polyhedron.TREE_TRIANGLES = limit
     return [
         Row("12", f"scan-like mug ({n_tri} triangles): nearest surface point of one point (300 points; same answers: {same})",
             near_tree * 1e3, "ms", "dense test over every triangle", near_dense * 1e3, ""),
+        Row("12", f"scan-like mug: inside test of one point, crossings of a ray (same answers: {same_inside})",
+            inside_rays * 1e3, "ms", "winding number over every triangle", inside_winding * 1e3, ""),
+        Row("12", "scan-like mug: contacts, once", contacts, "s", "the same with dense queries", contacts_dense, ""),
         Row("12", f"scan-like mug: whole `grasp plan`, once ({'planned' if ok else 'no plan'}; dense: "
             f"{'planned' if ok_dense else 'no plan'})", plan, "s", "the same with dense queries", plan_dense, ""),
     ]

@@ -191,6 +191,50 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
     return q
 
 
+def _coplanar_regions(tris: np.ndarray, n: np.ndarray, off: np.ndarray, sliver: np.ndarray, host: np.ndarray,
+                      scale: float) -> list[list[int]]:
+    """The regions of :meth:`Polyhedron.from_triangles`: triangles (T, 3) joined across each
+    edge whose two triangles have unit normals ``n`` (T, 3) within 1e-9 of each other (as a
+    cosine) and plane offsets ``off`` (T,) within 1e-7 of ``scale`` (slivers joining none
+    that way), and each sliver with its ``host``; as lists of triangle indices, ascending,
+    the regions in the order of their first triangle.  One sort of the directed edges and
+    scipy's connected components (a 300 000-triangle scan's loop over its edges took 4 s);
+    a directed edge given twice counts once, by its last triangle, as a dict of them would."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    T = len(tris)
+    a = tris.reshape(-1)
+    b = tris[:, [1, 2, 0]].reshape(-1)
+    owner = np.repeat(np.arange(T), 3)
+    nv = int(tris.max()) + 1 if T else 1
+    code = a.astype(np.int64) * nv + b
+    order = np.argsort(code, kind="stable")
+    sorted_code = code[order]
+    last = np.r_[sorted_code[1:] != sorted_code[:-1], True]  # the last triangle of each directed edge
+    keys, by = sorted_code[last], owner[order][last]
+    t = by
+    rev = (keys % nv) * nv + keys // nv
+    at = np.minimum(np.searchsorted(keys, rev), len(keys) - 1)
+    found = keys[at] == rev
+    t, u = t[found], by[at[found]]
+    ok = ~sliver[t] & ~sliver[u]
+    t, u = t[ok], u[ok]
+    joined = (np.einsum("ij,ij->i", n[t], n[u]) > 1 - 1e-9) & (np.abs(off[t] - off[u]) < 1e-7 * scale)
+    rows = np.concatenate([t[joined], np.arange(T)])
+    cols = np.concatenate([u[joined], host])
+    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(T, T))
+    _, labels = connected_components(graph, directed=False)
+    first = np.full(labels.max() + 1 if T else 0, T)
+    np.minimum.at(first, labels, np.arange(T))
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    by_region = np.argsort(rank[labels], kind="stable")
+    bounds = np.searchsorted(rank[labels][by_region], np.arange(len(first) + 1))
+    members = by_region.tolist()
+    return [members[bounds[k]:bounds[k + 1]] for k in range(len(first))]
+
+
 def _ray_meets_triangle(o: np.ndarray, d: np.ndarray, tris: np.ndarray) -> np.ndarray:
     """Whether each ray o[i] + t d[i], t > 0, meets triangle tris[i] (its edges included),
     (M,) bool, o and d (M, 3), tris (M, 3, 3): Moller-Trumbore, row by row."""
@@ -734,13 +778,13 @@ class Polyhedron:
         sliver = norms <= 1e-12 * scale * scale
         n = nvec / np.where(sliver, 1.0, norms)[:, None]
         off = np.einsum("ij,ij->i", n, V[tris[:, 0]])
-        edge_owner: dict[tuple[int, int], int] = {}
-        for t, (a, b, c) in enumerate(tris.tolist()):
-            for e in ((a, b), (b, c), (c, a)):
-                edge_owner[e] = t
         # host[t]: the non-sliver triangle a sliver t is attached to (itself otherwise)
         host = list(range(len(tris)))
         pending = [t for t in np.flatnonzero(sliver).tolist()]
+        edge_owner: dict[tuple[int, int], int] = {}
+        for t, (a, b, c) in enumerate(tris.tolist() if pending else ()):  # (needed only for slivers)
+            for e in ((a, b), (b, c), (c, a)):
+                edge_owner[e] = t
         for _ in range(len(pending) + 1):
             if not pending:
                 break
@@ -760,26 +804,7 @@ class Polyhedron:
             pending = left
         if pending:
             raise PolyhedronError(f"triangle {pending[0]} has no area and no neighbour with area", f"faces[{pending[0]}]")
-        parent = list(range(len(tris)))
-
-        def find(i: int) -> int:
-            while parent[i] != i:
-                parent[i] = parent[parent[i]]
-                i = parent[i]
-            return i
-
-        for t in range(len(tris)):
-            if host[t] != t:
-                parent[find(t)] = find(host[t])
-        for (a, b), t in edge_owner.items():
-            u = edge_owner.get((b, a))
-            if u is None or sliver[t] or sliver[u]:
-                continue
-            if n[t] @ n[u] > 1 - 1e-9 and abs(off[t] - off[u]) < 1e-7 * scale:
-                parent[find(t)] = find(u)
-        groups: dict[int, list[int]] = {}
-        for t in range(len(tris)):
-            groups.setdefault(find(t), []).append(t)
+        groups = _coplanar_regions(tris, n, off, sliver, np.array(host), scale)
 
         def outline(members: list[int]) -> list[int] | None:
             """The boundary of the triangles as one simple loop of vertex indices, or None."""
@@ -816,10 +841,11 @@ class Polyhedron:
             return out
 
         merged: list[list[int]] = []
-        for members in groups.values():
-            loop = outline(members) if len(members) > 1 else list(map(int, tris[members[0]]))
+        corners = tris.tolist()
+        for members in groups:
+            loop = outline(members) if len(members) > 1 else corners[members[0]]
             merged.extend([loop] if loop is not None else cells(members))
         try:
             return cls(V, merged)
         except PolyhedronError:
-            return cls(V, [f for members in groups.values() for f in cells(members)])
+            return cls(V, [f for members in groups for f in cells(members)])
