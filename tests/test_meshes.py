@@ -1315,6 +1315,8 @@ def test_rays_from_the_tree_meet_what_the_dense_test_and_trimesh_meet(kind, monk
     mesh = _dense_mesh(kind)
     solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
     assert len(solid.triangles()) > polyhedron.TREE_TRIANGLES
+    # the cut mug's merged faces leave triangles 4 cm long: it keeps the dense test
+    assert solid._rays_by_tree() == (kind != "mug")
     rng = np.random.default_rng(5)
     lo, hi = mesh.bounds
     on_surface = rng.integers(0, len(mesh.faces), 300)
@@ -1465,6 +1467,7 @@ def test_inside_tests_by_rays_are_the_winding_numbers(kind, monkeypatch):
     mesh = _dense_mesh(kind)
     solid, _ = solid_from_mesh(mesh.vertices, mesh.faces)
     assert len(solid.triangles()) > polyhedron.TREE_TRIANGLES
+    assert solid._rays_by_tree() == (kind != "mug")  # (the mug keeps the winding number over every triangle)
     rng = np.random.default_rng(9)
     lo, hi = mesh.bounds
     at = rng.integers(0, len(mesh.faces), 300)

@@ -498,15 +498,15 @@ class Polyhedron:
 
         A bundle keeps the triangles whose bounding sphere comes within its rays' spread of
         its first ray, in front of it; its rays are tested exactly against those
-        (Moller-Trumbore, the triangle's edges included).  On a mesh of more than
-        TREE_TRIANGLES triangles the triangles near each ray come from the k-d tree of
-        their centroids instead (:meth:`_ray_pairs`): the same answer."""
+        (Moller-Trumbore, the triangle's edges included).  On a dense mesh (see
+        :meth:`_rays_by_tree`) the triangles near each ray come from the k-d tree of their
+        centroids instead (:meth:`_ray_pairs`): the same answer."""
         O = np.asarray(origins, dtype=float).reshape(len(origins), -1, 3)
         D = np.asarray(directions, dtype=float).reshape(-1, 3)
         K = O.shape[1]
         hit = np.zeros((len(O), K), dtype=bool)
         c, rad = self.triangle_spheres()
-        if len(c) > TREE_TRIANGLES and len(O):
+        if self._rays_by_tree() and len(O):
             rays, jj = self._ray_pairs(O.reshape(-1, 3), np.repeat(D, K, axis=0))
             ok = _ray_meets_triangle(O.reshape(-1, 3)[rays], D[rays // K], self.triangle_corners()[jj])
             hit.reshape(-1)[rays[ok]] = True
@@ -540,6 +540,24 @@ class Polyhedron:
             self.__dict__["_box_ball"] = cached
         return cached
 
+    def _rays_by_tree(self) -> bool:
+        """Whether rays are better cut from the k-d tree than tested against every triangle:
+        beyond TREE_TRIANGLES, when a ray's samples (every r_max along about the ball's
+        diameter 2 R0, each holding the centroids within 1.5 r_max: on a surface about
+        1.1 T r_max / R0 pairs in all) and the large triangles, tested with every ray, come
+        to under an eighth of the mesh.  A scan's even triangles pass (the pitcher: 3 400 of
+        84 000); a hull of a few large triangles (r_max a third of R0) or a body with
+        thousands of large ones beside small ones does not, and keeps the dense test."""
+        cached = self.__dict__.get("_rays_tree")
+        if cached is None:
+            cached = False
+            if len(self.triangle_spheres()[0]) > TREE_TRIANGLES:
+                _, in_tree, r_max, large = self._centroid_tree()
+                per_ray = 1.1 * len(in_tree) * r_max / self._box_and_ball()[3] + len(large)
+                cached = 8 * per_ray < len(self.triangle_spheres()[0])
+            self.__dict__["_rays_tree"] = cached
+        return cached
+
     def _ray_pairs(self, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ray, triangle) pairs (M,), (M,) holding every triangle each ray o[i] + t d[i],
         t > 0, can meet (o, d (R, 3), d unit), from the k-d tree of the centroids.
@@ -568,17 +586,19 @@ class Polyhedron:
             from scipy.spatial import cKDTree
 
             near = cKDTree(samples).sparse_distance_matrix(tree, 0.5 * h + r_max + 1e-9, output_type="ndarray")
-            key = np.unique(ray_of[near["i"]] * len(centroids) + in_tree[near["j"]])
-            rays, cols = key // len(centroids), key % len(centroids)
+            rays, cols = ray_of[near["i"]], in_tree[near["j"]]
         if len(large):
             rays = np.concatenate([rays, np.repeat(np.arange(len(o)), len(large))])
             cols = np.concatenate([cols, np.tile(large, len(o))])
+        # the dense test's sphere filter first (a sample's ball holds many triangles the ray
+        # passes far from), then each pair once
         rel = centroids[cols] - o[rays]
-        along = (rel * d[rays]).sum(axis=1)
-        perp2 = (rel * rel).sum(axis=1) - along ** 2
+        along = np.einsum("ij,ij->i", rel, d[rays])
+        perp2 = np.einsum("ij,ij->i", rel, rel) - along ** 2
         reach = radii[cols] * (1 + 1e-9) + 1e-12
         keep = (along > -reach) & (perp2 <= reach ** 2)
-        return rays[keep], cols[keep]
+        key = np.unique(rays[keep] * len(centroids) + cols[keep])
+        return key // len(centroids), key % len(centroids)
 
     def transformed(self, T: np.ndarray) -> Polyhedron:
         """The same solid moved by the rigid transform T (4, 4)."""
@@ -596,11 +616,12 @@ class Polyhedron:
 
         Exact for any closed surface, even one that passes through itself (a noisy scan's
         creases do).  The side of the nearest point's pseudo-normal, tried for dense meshes,
-        was wrong there: docs/real_objects.md, "Dense meshes".  Beyond TREE_TRIANGLES the
-        winding number is counted along a ray instead (:meth:`_winding_by_rays`), the same
-        integer away from the surface, and worked out in full near it."""
+        was wrong there: docs/real_objects.md, "Dense meshes".  On a dense mesh (see
+        :meth:`_rays_by_tree`) the winding number is counted along a ray instead
+        (:meth:`_winding_by_rays`), the same integer away from the surface, and worked out
+        in full near it."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
-        if len(self.triangle_spheres()[0]) > TREE_TRIANGLES and len(points):
+        if self._rays_by_tree() and len(points):
             return self._winding_by_rays(points) > 0.5
         return winding_numbers(self.triangle_corners(), points) > 0.5
 
