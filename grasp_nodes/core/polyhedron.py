@@ -235,9 +235,11 @@ def _coplanar_regions(tris: np.ndarray, n: np.ndarray, off: np.ndarray, sliver: 
     return [members[bounds[k]:bounds[k + 1]] for k in range(len(first))]
 
 
-def _ray_meets_triangle(o: np.ndarray, d: np.ndarray, tris: np.ndarray) -> np.ndarray:
-    """Whether each ray o[i] + t d[i], t > 0, meets triangle tris[i] (its edges included),
-    (M,) bool, o and d (M, 3), tris (M, 3, 3): Moller-Trumbore, row by row."""
+def _moller_trumbore(o: np.ndarray, d: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(det, u, v, t), each (M,), of each ray o[i] + t d[i] against triangle tris[i] (o and d
+    (M, 3), tris (M, 3, 3)), row by row: the ray meets the plane at barycentric (u, v),
+    parameter t; det = -d . (e1 x e2), positive where the ray enters through the triangle's
+    front (NaN and inf where det is 0)."""
     e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
     pvec = cross_rows(d, e2)
     det = np.einsum("nk,nk->n", e1, pvec)
@@ -248,6 +250,14 @@ def _ray_meets_triangle(o: np.ndarray, d: np.ndarray, tris: np.ndarray) -> np.nd
         qvec = cross_rows(tvec, e1)
         v = np.einsum("nk,nk->n", d, qvec) * inv
         t = np.einsum("nk,nk->n", e2, qvec) * inv
+    return det, u, v, t
+
+
+def _ray_meets_triangle(o: np.ndarray, d: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Whether each ray o[i] + t d[i], t > 0, meets triangle tris[i] (its edges included),
+    (M,) bool, o and d (M, 3), tris (M, 3, 3): Moller-Trumbore, row by row."""
+    det, u, v, t = _moller_trumbore(o, d, tris)
+    with np.errstate(invalid="ignore"):
         return (np.abs(det) > 1e-18) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
 
 
@@ -644,22 +654,13 @@ class Polyhedron:
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         rays, cols = self._ray_pairs(points, d)
         tris = self.triangle_corners()[cols]
-        o, dd = points[rays], d[rays]
-        e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
-        pvec = cross_rows(dd, e2)
-        det = np.einsum("nk,nk->n", e1, pvec)
-        scale = np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / det
-            tvec = o - tris[:, 0]
-            u = np.einsum("nk,nk->n", tvec, pvec) * inv
-            qvec = cross_rows(tvec, e1)
-            v = np.einsum("nk,nk->n", dd, qvec) * inv
-            t = np.einsum("nk,nk->n", e2, qvec) * inv
-        grazing = ~(np.abs(det) > 1e-9 * scale)
+        det, u, v, t = _moller_trumbore(points[rays], d[rays], tris)
+        scale = np.linalg.norm(tris[:, 1] - tris[:, 0], axis=1) * np.linalg.norm(tris[:, 2] - tris[:, 0], axis=1)
         eps = 1e-9
-        across = (u > -eps) & (v > -eps) & (u + v < 1 + eps) & (t > -1e-9)
-        doubtful = grazing | (across & ((u < eps) | (v < eps) | (u + v > 1 - eps) | (t < 1e-9)))
+        with np.errstate(invalid="ignore"):
+            grazing = ~(np.abs(det) > 1e-9 * scale)
+            across = (u > -eps) & (v > -eps) & (u + v < 1 + eps) & (t > -1e-9)
+            doubtful = grazing | (across & ((u < eps) | (v < eps) | (u + v > 1 - eps) | (t < 1e-9)))
         hit = ~grazing & across & ~doubtful
         w = np.bincount(rays[hit], weights=-np.sign(det[hit]), minlength=len(points))
         redo = np.zeros(len(points), dtype=bool)
