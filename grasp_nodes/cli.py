@@ -156,7 +156,7 @@ def cmd_contacts(args) -> int:
     report = scene.object(target).mesh_report
     if report is not None:
         print(f"mesh '{scene.object(target).source}': {report.summary()}")
-    print(format_patches(result))
+    print(format_patches(result, every=True if args.all_patches else None))
     print(f"{result.mappings_considered} finger-to-face mappings; weeded: "
           + (", ".join(f"{v} {k}" for k, v in result.weeded.items() if v) or "none")
           + f"; dropped by the equilibrium certificate: {result.dropped_by_certificate}; {result.seconds * 1000:.1f} ms")
@@ -170,7 +170,8 @@ def cmd_contacts(args) -> int:
     else:
         print(f"no candidate: {result.reason}")
     if args.json:
-        _write_json(args.json, result_to_dict(result, scene.name, scene.friction, robot.fingertip_radius))
+        _write_json(args.json, result_to_dict(result, scene.name, scene.friction, robot.fingertip_radius,
+                                              every=True if args.all_patches else None))
         print(f"wrote {args.json}")
     if args.png and result.candidates:
         from .viz.contacts_plot import draw_candidate
@@ -572,6 +573,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     target_job("contacts", "rank stable fingertip contacts on an object (report ch. 2)",
                "write the ranked candidates as JSON", "draw the best candidate", cmd_contacts)
+    sub.choices["contacts"].add_argument(
+        "--all-patches", action="store_true",
+        help="work out every patch's reachable part for the listing and the JSON (default: on a mesh of more than "
+             "500 patches, only those the search reached)")
     target_job("approach", "contacts, a feasible grasp and the approach into it (report ch. 4)",
                "write the approach as JSON", "draw the hand frames, the clear-distance map and the plots", cmd_approach)
     target_job("wrist", "a feasible wrist and hand configuration for the best contacts (report ch. 3)",

@@ -85,8 +85,10 @@ def test_a_candidate_crosses_the_graph_bit_for_bit(robot):
 def test_cli_contacts_lists_every_patch_in_wrapped_lines(tmp_path):
     """`grasp contacts` counts the patches and lists each one, wrapped: block_a is a box
     resting on the table, so of its 6 faces the one on the table is the one no fingertip
-    can reach; a 642-vertex sphere's hundreds of patches come on lines of at most 100
-    characters, one entry per patch."""
+    can reach; a bumpy sphere's hundreds of patches come on lines of at most 100
+    characters, one entry per patch.  Beyond 500 patches only those the search reached have
+    their reachable part worked out ('?' and null in the JSON for the rest, which on a scan
+    would take minutes); --all-patches works out every one, the same where both have it."""
     import trimesh
     from conftest import TABLE_SCENE, write_scene
 
@@ -101,16 +103,28 @@ def test_cli_contacts_lists_every_patch_in_wrapped_lines(tmp_path):
     file: ball.stl
     pose: {xyz: [0.6, 0.0, 0.4305], rpy: [0, 0, 0]}
 """)
-    result = grasp_cmd("contacts", "--scene", str(scene), "--object", "ball", timeout=300)
-    assert result.returncode == 0, result.stderr
-    lines = result.stdout.splitlines()
-    head = next(k for k, line in enumerate(lines) if line.startswith("contact patches: "))
-    total = int(lines[head].split()[2])
-    listed = []
-    for line in lines[head + 2:]:
-        if not line.startswith("  ") or ":" not in line:
-            break
-        assert len(line) <= 100
-        listed += line.split()
-    assert [int(e.split(":")[0]) for e in listed] == list(range(total))
-    assert total > 100
+
+    def listing(*extra):
+        out = tmp_path / "c.json"
+        result = grasp_cmd("contacts", "--scene", str(scene), "--object", "ball", "--json", str(out), *extra, timeout=300)
+        assert result.returncode == 0, result.stderr
+        lines = result.stdout.splitlines()
+        head = next(k for k, line in enumerate(lines) if line.startswith("contact patches: "))
+        entries = []
+        for line in lines[head + 2:]:
+            if not line.startswith("  ") or ":" not in line:
+                break
+            assert len(line) <= 100
+            entries += line.split()
+        return lines[head], entries, json.loads(out.read_text())["faces"]
+
+    head, some, faces = listing()
+    total = int(head.split()[2])
+    assert total > 500 and [int(e.split(":")[0]) for e in some] == list(range(total))
+    unknown = [e for e in some if e.split(":")[1].startswith("?")]
+    assert 0 < len(unknown) < total and f"worked out for the {total - len(unknown)} the search reached" in head
+    assert [f["index"] for f in faces if f["exposed_area"] is None] == [int(e.split(":")[0]) for e in unknown]
+    head_all, every, faces_all = listing("--all-patches")
+    assert not [e for e in every if "?" in e] and all(f["exposed_area"] is not None for f in faces_all)
+    assert all(a == b for a, b in zip(some, every) if "?" not in a)
+    assert all(f["exposed_area"] == g["exposed_area"] for f, g in zip(faces, faces_all) if f["exposed_area"] is not None)

@@ -42,7 +42,27 @@ def candidate_to_dict(c: ContactCandidate) -> dict:
     }
 
 
-def result_to_dict(result: SynthesisResult, scene_name: str, friction: float, fingertip_radius: float) -> dict:
+PATCHES_WORKED_OUT_WHOLE = 500  # up to this many patches every one's reachable part is worked out for a listing
+
+
+def _every(result: SynthesisResult, every: bool | None) -> bool:
+    """Whether a listing works out every patch's reachable part: asked for, or a mesh of at
+    most PATCHES_WORKED_OUT_WHOLE patches.  (A scan's tens of thousands take 20 ms each;
+    the search works out only those it reaches.)"""
+    return len(result.exposures) <= PATCHES_WORKED_OUT_WHOLE if every is None else every
+
+
+def _exposed_area(e, every: bool) -> float | None:
+    """The patch's reachable area, m^2, or None where it was not worked out and need not be."""
+    return e.exposed_area if every or e._exposed is not None else None
+
+
+def result_to_dict(result: SynthesisResult, scene_name: str, friction: float, fingertip_radius: float,
+                   every: bool | None = None) -> dict:
+    """The result as plain data; each face's ``exposed_area`` is null where the search did not
+    work it out, on a mesh of more than PATCHES_WORKED_OUT_WHOLE patches (``every`` to have
+    them all)."""
+    every = _every(result, every)
     return {
         "scene": scene_name,
         "object": result.object_id,
@@ -54,7 +74,8 @@ def result_to_dict(result: SynthesisResult, scene_name: str, friction: float, fi
         "reason": result.reason,
         "seconds": round(result.seconds, 6),
         "faces": [{"index": e.index, "normal": _l(e.normal), "area": round(e.area, 9),
-                   "exposed_area": round(e.exposed_area, 9)} for e in result.exposures],
+                   "exposed_area": None if (a := _exposed_area(e, every)) is None else round(a, 9)}
+                  for e in result.exposures],
         "candidates": [candidate_to_dict(c) for c in result.candidates],
     }
 
@@ -72,21 +93,30 @@ def format_table(result: SynthesisResult) -> str:
     return "\n".join(lines)
 
 
-def format_patches(result: SynthesisResult, width: int = 100) -> str:
+def format_patches(result: SynthesisResult, width: int = 100, every: bool | None = None) -> str:
     """The contact patches of ``result``: a count line (face and rim patches, how many a
     fingertip can reach, how many are sealed off), then every patch as
     ``index:reachable/total cm^2``, its normal spread where it is not planar and ``rim`` or
-    ``sealed`` where it is one, wrapped at ``width`` columns (a mesh has hundreds)."""
+    ``sealed`` where it is one, wrapped at ``width`` columns (a mesh has hundreds).  On a
+    mesh of more than PATCHES_WORKED_OUT_WHOLE patches only those the search worked out show
+    their reachable area (``?`` for the rest), unless ``every``."""
+    every = _every(result, every)
     sealed = set(result.sealed)
     least = SynthesisConfig().min_reachable_area
     exposures = result.exposures
+    areas = [_exposed_area(e, every) for e in exposures]
+    known = [a for a in areas if a is not None]
     n_rims = sum(1 for e in exposures if e.rim)
-    reachable = sum(1 for e in exposures if e.exposed_area >= least and e.index not in sealed)
-    head = (f"contact patches: {len(exposures)} ({len(exposures) - n_rims} on faces, {n_rims} on rims; "
-            f"{reachable} reachable by a fingertip, {len(sealed)} sealed off)")
-    entries = [f"{e.index}:{e.exposed_area * 1e4:.1f}/{e.area * 1e4:.1f}"
+    reachable = sum(1 for e, a in zip(exposures, areas) if a is not None and a >= least and e.index not in sealed)
+    head = f"contact patches: {len(exposures)} ({len(exposures) - n_rims} on faces, {n_rims} on rims; "
+    if len(known) < len(exposures):
+        head += (f"reachable parts worked out for the {len(known)} the search reached, {reachable} of them reachable "
+                 f"by a fingertip; {len(sealed)} sealed off; --all-patches works out every one, slow on a dense mesh)")
+    else:
+        head += f"{reachable} reachable by a fingertip, {len(sealed)} sealed off)"
+    entries = [f"{e.index}:" + ("?" if a is None else f"{a * 1e4:.1f}") + f"/{e.area * 1e4:.1f}"
                + (f"/{math.degrees(e.spread):.1f}d" if e.spread > 0 else "") + ("/rim" if e.rim else "")
-               + ("/sealed" if e.index in sealed else "") for e in exposures]
+               + ("/sealed" if e.index in sealed else "") for e, a in zip(exposures, areas)]
     body = textwrap.fill("  ".join(entries), width=width, initial_indent="  ", subsequent_indent="  ",
                          break_on_hyphens=False, break_long_words=False)
     legend = "  (index:reachable/total cm^2, then the normal spread where not planar, rim, sealed)"
