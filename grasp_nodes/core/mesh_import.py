@@ -28,7 +28,7 @@ from typing import cast
 
 import numpy as np
 
-from .polyhedron import Polyhedron, PolyhedronError, winding_numbers
+from .polyhedron import Polyhedron, PolyhedronError, components_in_order, winding_numbers
 
 
 class MeshError(PolyhedronError):
@@ -125,9 +125,6 @@ def _bodies(F: np.ndarray) -> list[np.ndarray]:
     (T, 3), in the order of their first triangles.  Linear in T but for the sorts: an STL
     stores every triangle with its own corners, so before welding each is a body of its
     own, and 300 000 of them once took half a minute to list one at a time."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     T = len(F)
     if not T:
         return []
@@ -136,14 +133,8 @@ def _bodies(F: np.ndarray) -> list[np.ndarray]:
     owner = np.repeat(np.arange(T), 3)
     order = np.argsort(edge, kind="stable")
     shared = edge[order[1:]] == edge[order[:-1]]  # neighbours in the sort along one edge
-    a, b = owner[order[:-1]][shared], owner[order[1:]][shared]
-    n, labels = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(T, T)), directed=False)
-    first = np.full(n, T)
-    np.minimum.at(first, labels, np.arange(T))
-    rank = np.empty(n, dtype=np.int64)
-    rank[np.argsort(first)] = np.arange(n)
-    body = rank[labels]  # (T,) each triangle's body, numbered by first triangle
-    return np.split(np.argsort(body, kind="stable"), np.cumsum(np.bincount(body, minlength=n))[:-1])
+    nodes, bounds = components_in_order(T, owner[order[:-1]][shared], owner[order[1:]][shared])
+    return np.split(nodes, bounds[1:-1])
 
 
 def _closed_bodies(V: np.ndarray, F: np.ndarray, tol: float):

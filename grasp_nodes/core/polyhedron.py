@@ -191,6 +191,46 @@ def closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndar
     return q
 
 
+def components_in_order(n: int, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The connected components of the graph on ``n`` nodes with edges a[i] - b[i] (each
+    (E,)), numbered in the order of their least node: (nodes (n,) sorted by component and
+    ascending within one, bounds (C + 1,)), component k being nodes[bounds[k]:bounds[k + 1]].
+    scipy's connected components; linear but for the sorts."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if not n:
+        return np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    count, labels = connected_components(coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(n, n)),
+                                         directed=False)
+    first = np.full(count, n)
+    np.minimum.at(first, labels, np.arange(n))
+    rank = np.empty(count, dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(count)
+    component = rank[labels]
+    return np.argsort(component, kind="stable"), np.searchsorted(np.sort(component), np.arange(count + 1))
+
+
+def reverse_edges(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For directed edges a[i] -> b[i] (E,) of vertex indices: the index (E,) of the last
+    edge b[i] -> a[i] among them (-1 where there is none), and whether each edge is the last
+    with its own ends (E,) bool (a surface that is closed and consistently wound has each
+    once).  One sort of the edges."""
+    a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+    if not len(a):
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
+    n = int(max(a.max(), b.max())) + 1
+    code = a * n + b
+    order = np.argsort(code, kind="stable")
+    sorted_code = code[order]
+    last_sorted = np.r_[sorted_code[1:] != sorted_code[:-1], True]
+    is_last = np.zeros(len(a), dtype=bool)
+    is_last[order[last_sorted]] = True
+    keys, at_key = sorted_code[last_sorted], order[last_sorted]  # each pair of ends once, by its last edge
+    at = np.minimum(np.searchsorted(keys, b * n + a), len(keys) - 1)
+    return np.where(keys[at] == b * n + a, at_key[at], -1), is_last
+
+
 def _coplanar_regions(tris: np.ndarray, n: np.ndarray, off: np.ndarray, sliver: np.ndarray, host: np.ndarray,
                       scale: float) -> list[list[int]]:
     """The regions of :meth:`Polyhedron.from_triangles`: triangles (T, 3) joined across each
@@ -198,41 +238,18 @@ def _coplanar_regions(tris: np.ndarray, n: np.ndarray, off: np.ndarray, sliver: 
     cosine) and plane offsets ``off`` (T,) within 1e-7 of ``scale`` (slivers joining none
     that way), and each sliver with its ``host``; as lists of triangle indices, ascending,
     the regions in the order of their first triangle.  One sort of the directed edges and
-    scipy's connected components (a 300 000-triangle scan's loop over its edges took 4 s);
-    a directed edge given twice counts once, by its last triangle, as a dict of them would."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
+    scipy's connected components (a 300 000-triangle scan's loop over its edges took 4 s)."""
     T = len(tris)
-    a = tris.reshape(-1)
-    b = tris[:, [1, 2, 0]].reshape(-1)
     owner = np.repeat(np.arange(T), 3)
-    nv = int(tris.max()) + 1 if T else 1
-    code = a.astype(np.int64) * nv + b
-    order = np.argsort(code, kind="stable")
-    sorted_code = code[order]
-    last = np.r_[sorted_code[1:] != sorted_code[:-1], True]  # the last triangle of each directed edge
-    keys, by = sorted_code[last], owner[order][last]
-    t = by
-    rev = (keys % nv) * nv + keys // nv
-    at = np.minimum(np.searchsorted(keys, rev), len(keys) - 1)
-    found = keys[at] == rev
-    t, u = t[found], by[at[found]]
+    across, is_last = reverse_edges(tris.reshape(-1), tris[:, [1, 2, 0]].reshape(-1))
+    pair = is_last & (across >= 0)  # each directed edge once, by its last triangle, as a dict of them would
+    t, u = owner[pair], owner[across[pair]]
     ok = ~sliver[t] & ~sliver[u]
     t, u = t[ok], u[ok]
     joined = (np.einsum("ij,ij->i", n[t], n[u]) > 1 - 1e-9) & (np.abs(off[t] - off[u]) < 1e-7 * scale)
-    rows = np.concatenate([t[joined], np.arange(T)])
-    cols = np.concatenate([u[joined], host])
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(T, T))
-    _, labels = connected_components(graph, directed=False)
-    first = np.full(labels.max() + 1 if T else 0, T)
-    np.minimum.at(first, labels, np.arange(T))
-    rank = np.empty(len(first), dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-    by_region = np.argsort(rank[labels], kind="stable")
-    bounds = np.searchsorted(rank[labels][by_region], np.arange(len(first) + 1))
-    members = by_region.tolist()
-    return [members[bounds[k]:bounds[k + 1]] for k in range(len(first))]
+    nodes, bounds = components_in_order(T, np.concatenate([t[joined], np.arange(T)]), np.concatenate([u[joined], host]))
+    members = nodes.tolist()
+    return [members[bounds[k]:bounds[k + 1]] for k in range(len(bounds) - 1)]
 
 
 def _moller_trumbore(o: np.ndarray, d: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -404,22 +421,21 @@ class Polyhedron:
         """Whether, across some edge, the corner of the next face just past the edge lies
         more than ``limit`` (m) outside the face's plane: then some vertex does, and the
         solid is not convex.  One sort of the directed edges."""
-        sizes = np.array([len(f) for f in self.faces])
-        a = np.concatenate(self.faces).astype(np.int64)
-        first = np.cumsum(sizes) - sizes
-        pos = np.arange(len(a)) - np.repeat(first, sizes)
-        face = np.repeat(np.arange(len(self.faces)), sizes)
-        b = a[np.repeat(first, sizes) + (pos + 1) % np.repeat(sizes, sizes)]
-        c = a[np.repeat(first, sizes) + (pos + 2) % np.repeat(sizes, sizes)]
-        n = int(a.max()) + 1
-        code = a * n + b
-        order = np.argsort(code)
-        at = np.searchsorted(code[order], b * n + a)
-        ok = at < len(code)
-        ok[ok] = code[order][at[ok]] == (b * n + a)[ok]
-        past = c[order][at[ok]]  # across edge (a, b) of a face: its neighbour's corner after a
+        a, b, face, after = self.directed_edges()
+        across, _ = reverse_edges(a, b)
+        ok = across >= 0
+        past = after[across[ok]]  # across edge (a, b) of a face: its neighbour's corner after a
         dist = (self.vertices[past] * self.normals[face[ok]]).sum(axis=1) - self.offsets[face[ok]]
         return bool(len(dist) and dist.max() > limit)
+
+    def directed_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every face's edges as arrays (E,) each: from vertex a to vertex b, counter-clockwise
+        from outside, of face ``face``, whose next corner after b is ``after``."""
+        sizes = np.array([len(f) for f in self.faces])
+        a = np.concatenate(self.faces).astype(np.int64)
+        start, size = np.repeat(np.cumsum(sizes) - sizes, sizes), np.repeat(sizes, sizes)
+        pos = np.arange(len(a)) - start
+        return a, a[start + (pos + 1) % size], np.repeat(np.arange(len(self.faces)), sizes), a[start + (pos + 2) % size]
 
     def face_triangles(self) -> list[np.ndarray]:
         """Triangulation of each face, a (k, 3) array of vertex indices per face,
@@ -726,16 +742,16 @@ class Polyhedron:
             self.__dict__["_centroid_kdtree"] = cached
         return cached
 
-    def triangles_near(self, point: np.ndarray, radius: float) -> np.ndarray | None:
+    def triangles_near(self, point: np.ndarray, radius: float, radii: int = 0) -> np.ndarray | None:
         """Every triangle (sorted indices) whose bounding sphere may come within ``radius``
-        (m) of ``point`` (3,), and more; None on a mesh of TREE_TRIANGLES triangles or
-        fewer (test them all).  A caller filters these as it would filter every triangle,
-        in the same order, and gets the same ones: a blocked set near one patch of a
-        100 000-triangle scan need not look at the other end of it."""
+        (m) and ``radii`` times its own radius of ``point`` (3,), and more; None on a mesh of
+        TREE_TRIANGLES triangles or fewer (test them all).  A caller filters these as it
+        would filter every triangle, in the same order, and gets the same ones: a blocked set
+        near one patch of a 100 000-triangle scan need not look at the other end of it."""
         if len(self.triangle_spheres()[0]) <= TREE_TRIANGLES:
             return None
-        tree, in_tree, r_max, large = self._centroid_tree()
-        found = in_tree[np.asarray(tree.query_ball_point(point, radius + r_max + 1e-9), dtype=np.int64)]
+        tree, in_tree, r_max, large = self._centroid_tree()  # (the large ones are always taken)
+        found = in_tree[np.asarray(tree.query_ball_point(point, radius + (1 + radii) * r_max + 1e-9), dtype=np.int64)]
         return np.sort(np.concatenate([found, large]))
 
     def _near_pairs(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -44,7 +44,7 @@ import shapely.errors
 from shapely.geometry import Polygon
 
 from ..geometry import norm3
-from ..polyhedron import Polyhedron, _plane_basis, closest_on_triangles
+from ..polyhedron import Polyhedron, _plane_basis, closest_on_triangles, reverse_edges
 
 GRID = 1e-7  # m: snapping grid of every 2-D boolean
 SLAB_EPS = 1e-6  # m: what lies this close in front of the patch plane counts as lying on it
@@ -176,23 +176,11 @@ class RimPatch:
 
 def face_adjacency(solid: Polyhedron) -> list[list[int]]:
     """For each face, the faces sharing an edge with it (sorted)."""
-    owner = solid.edge_owners()
-    if not owner:
-        return [[] for _ in solid.faces]
-    # One sort of the directed edges instead of a set per face (a 100 000-face scan: 0.5 s).
-    keys = np.fromiter((k for edge in owner for k in edge), dtype=np.int64, count=2 * len(owner)).reshape(-1, 2)
-    faces = np.fromiter(owner.values(), dtype=np.int64, count=len(owner))
-    n = int(keys.max()) + 1
-    code = keys[:, 0] * n + keys[:, 1]
-    order = np.argsort(code, kind="stable")
-    reverse = keys[:, 1] * n + keys[:, 0]
-    at = np.searchsorted(code[order], reverse)
-    found = at < len(code)
-    found[found] = code[order][at[found]] == reverse[found]
-    other = np.full(len(code), -1)
-    other[found] = faces[order][at[found]]
-    keep = (other >= 0) & (other != faces)
-    pairs = np.unique(faces[keep] * len(solid.faces) + other[keep])  # sorted by face, then neighbour
+    a, b, face, _ = solid.directed_edges()
+    across, _ = reverse_edges(a, b)
+    other = np.where(across >= 0, face[across], -1)
+    keep = (other >= 0) & (other != face)
+    pairs = np.unique(face[keep] * len(solid.faces) + other[keep])  # sorted by face, then neighbour
     first, second = pairs // len(solid.faces), pairs % len(solid.faces)
     bounds = np.searchsorted(first, np.arange(len(solid.faces) + 1))
     second = second.tolist()
@@ -452,6 +440,12 @@ def _split_near(tris: np.ndarray, labels: np.ndarray, face: FaceExposure, r: flo
     return np.concatenate(out), np.concatenate(out_labels)
 
 
+def _crosses(H: np.ndarray, r: float) -> np.ndarray:
+    """Which triangles (T,) with corner heights ``H`` (T, 3) cross the height r."""
+    above = H > r
+    return np.asarray(above.any(axis=1) & ~above.all(axis=1))
+
+
 def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window) -> list:
     """Convex pieces (shapely) of the plane r above ``face`` where a fingertip centre lies
     within r of ``solid`` or inside it."""
@@ -468,8 +462,7 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
     # could reach it lie within its half-diagonal and 2r of its centre r above it (4 of the
     # tree's largest radii more, for the crossings below).  The same ones, in the same order.
     centre = face.to_3d(np.array([[(minx + maxx) / 2, (miny + maxy) / 2]]))[0] + r * face.normal
-    some = solid.triangles_near(centre, 0.5 * math.hypot(maxx - minx, maxy - miny) + 2 * r
-                                + 3 * solid.triangle_spheres()[1].max(initial=0.0))
+    some = solid.triangles_near(centre, 0.5 * math.hypot(maxx - minx, maxy - miny) + 2 * r, radii=3)
     H_near = H if some is None else H[some]
     in_slab = (H_near.max(axis=1) > lo) & (H_near.min(axis=1) <= 2 * r)
     keep = np.flatnonzero(in_slab) if some is None else some[in_slab]
@@ -508,8 +501,7 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
                 rest = ~on_convex
                 if rest.any():
                     pieces.extend(shapely.polygons(G[rest][_undominated(support[rest])]).tolist())
-    above = H_near > r
-    crosses = above.any(axis=1) & ~above.all(axis=1)
+    crosses = _crosses(H_near, r)
     crossing = np.flatnonzero(crosses) if some is None else some[crosses]
     near_cross = False
     if len(crossing):
@@ -521,7 +513,7 @@ def _blocked(solid: Polyhedron, face: FaceExposure, r: float, lo: float, window)
         inside = _slice_loops(tris, H, r, face)
         if inside is not None:
             pieces.append(inside)
-    elif ((H > r).any(axis=1) & ~(H > r).all(axis=1)).any():
+    elif (crosses if some is None else _crosses(H, r)).any():
         # No boundary of the section comes near the patch: the patch's centres are all
         # inside the solid or all outside it; one point decides.
         if solid.contains(centre[None])[0]:
