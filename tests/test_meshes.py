@@ -403,7 +403,7 @@ def test_bounded_patch_search_ranks_as_the_unbounded_one(tmp_path, robot, monkey
     # every candidate's patches can be touched, though most patches were never checked
     for c in full.candidates:
         assert all(full.exposures[f].exposed_area >= 1e-6 for f in c.faces)
-    checked = sum(e._exposed is not None for e in full.exposures)
+    checked = sum(e.worked_out for e in full.exposures)
     assert checked < len(full.exposures)
     assert full.weeded["patches whose reachability was never needed (no set on them came up)"] > 0
 
@@ -957,7 +957,7 @@ def test_a_patch_whose_geometry_fails_is_unreachable_and_counted(robot, monkeypa
     assert failed and result.weeded[GEOMETRY_FAILED] == len(failed)
     assert all(e.exposed.is_empty for e in failed)
     # the block's faces beside the table are blocked by it; those the union never reached stay whole
-    assert any(not e.geometry_failed and e.exposed_area > 0 for e in result.exposures if e._exposed is not None)
+    assert any(not e.geometry_failed and e.exposed_area > 0 for e in result.exposures if e.worked_out)
 
 
 def test_rays_meet_the_surface_where_trimesh_says():

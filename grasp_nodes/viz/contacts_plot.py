@@ -67,7 +67,7 @@ def _reachable_polygons(exposures, lift: float, patches=None) -> list[np.ndarray
     show above the faces."""
     out = []
     for e in exposures:
-        if e._exposed is None or (patches is not None and e.index not in patches):
+        if not e.worked_out or (patches is not None and e.index not in patches):
             continue  # never computed (the ranking did not need this patch), or not asked for
         for g in getattr(e.exposed, "geoms", [e.exposed]):
             if g.geom_type == "Polygon" and not g.is_empty:

@@ -89,6 +89,11 @@ class FaceExposure:
         return self._exposed
 
     @property
+    def worked_out(self) -> bool:
+        """Whether the reachable part has been worked out (reading ``exposed`` works it out)."""
+        return self._exposed is not None
+
+    @property
     def area(self) -> float:
         return float(self.polygon.area)
 

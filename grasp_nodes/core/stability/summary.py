@@ -54,7 +54,7 @@ def _every(result: SynthesisResult, every: bool | None) -> bool:
 
 def _exposed_area(e, every: bool) -> float | None:
     """The patch's reachable area, m^2, or None where it was not worked out and need not be."""
-    return e.exposed_area if every or e._exposed is not None else None
+    return e.exposed_area if every or e.worked_out else None
 
 
 def result_to_dict(result: SynthesisResult, scene_name: str, friction: float, fingertip_radius: float,

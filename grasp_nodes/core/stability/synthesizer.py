@@ -1188,7 +1188,7 @@ class _SetQueue:
         if self.given:
             self.result.mappings_considered += self.n_mult
             return
-        examined = sum(e._exposed is not None for e in self.ctx.exposures)
+        examined = sum(e.worked_out for e in self.ctx.exposures)
         P, T = self.k_pairs, self.k_triples
         n_all = P * (P - 1) * 3 + T * (T - 1) * (T - 2)
         n_far = n_all - self.n_mult
