@@ -114,6 +114,7 @@ def serve_single_process(scene_path: str, bag_dir: str | None = None) -> None:
     for e in GRAPH:
         if e.params_file.is_file():
             args += ["--params-file", str(e.params_file)]
+    args += ["-p", "walker_processes:=false"]  # one process: the planner's walks on its own threads
     if bag_dir:
         args += ["-p", f"bag_dir:={Path(bag_dir).resolve()}"]
     rclpy.init(args=["grasp", *args])

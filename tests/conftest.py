@@ -194,6 +194,26 @@ def start_graph(graph, tmp_path: Path, scene: Path | None = None, **planner_valu
     return procs, cli
 
 
+def walker_pids(pid: int) -> list[int]:
+    """The walker processes (grasp_nodes/nodes/walkers.py) of the planner process ``pid``,
+    in start order: its children started by multiprocessing's spawn, not its resource tracker."""
+    kids = []
+    for task in Path(f"/proc/{pid}/task").iterdir():  # a child is listed under the thread that started it
+        try:
+            kids += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass  # the thread ended meanwhile
+    kids.sort()
+    out = []
+    for c in kids:
+        try:
+            if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text():
+                out.append(c)
+        except OSError:
+            pass  # gone meanwhile
+    return out
+
+
 def plan_request(**fields):
     """A grasp_msgs/srv/PlanGrasp request."""
     from grasp_nodes import interfaces as ifc

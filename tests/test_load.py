@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, plan_request, start_graph
+from conftest import REPO, plan_request, start_graph, walker_pids
 from graph_load_client import plan_digest
 
 pytestmark = pytest.mark.slow
@@ -32,6 +32,17 @@ def _rss_mb(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024.0
     raise AssertionError(f"no VmRSS for pid {pid}")
+
+
+def _memory(procs) -> dict[str, float]:
+    """Resident memory (MB) of every node's process and of each process it started (the
+    planner's walkers, by start order), by name."""
+    out = {}
+    for name, p in procs.items():
+        out[name] = _rss_mb(p.proc.pid)
+        for k, child in enumerate(walker_pids(p.proc.pid)):
+            out[f"{name} walker {k}"] = _rss_mb(child)
+    return out
 
 
 def _clients(env, n: int, calls: int, concurrent: bool, tmp_path: Path, timeout: float) -> list[dict]:
@@ -76,14 +87,15 @@ def test_fifty_concurrent_calls_then_five_hundred_in_a_row(graph, tmp_path, ros_
 
     for _ in range(WARMUP):
         assert g.call(cli, plan_request(object_id="block_a", time_budget=60.0), timeout=70.0).error_code == 1
-    before = {n: _rss_mb(p.proc.pid) for n, p in procs.items()}
+    before = _memory(procs)
     t0 = time.monotonic()
     records = _clients(ros_env, 1, 500, False, tmp_path, timeout=1500.0)
     lines.append(_report("500 sequential calls", records, time.monotonic() - t0))
-    after = {n: _rss_mb(p.proc.pid) for n, p in procs.items()}
-    growth = {n: after[n] - before[n] for n in procs}
+    after = _memory(procs)
+    assert after.keys() == before.keys()  # no walker died and was started again
+    growth = {n: after[n] - before[n] for n in before}
     lines.append("resident memory (MB) before -> after 500 calls: " + ", ".join(
-        f"{n} {before[n]:.0f} -> {after[n]:.0f}" for n in procs))
+        f"{n} {before[n]:.0f} -> {after[n]:.0f}" for n in before))
     print(lines[-1])
     (REPO / "build").mkdir(exist_ok=True)
     (REPO / "build" / "load_figures.txt").write_text("\n".join(lines) + "\n")

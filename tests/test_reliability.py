@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO, NodeProcess, grasp_cmd, plan_request, planner_params, start_graph
+from conftest import REPO, NodeProcess, grasp_cmd, plan_request, planner_params, start_graph, walker_pids
 from test_plan_cli import _read_bag
 
 from grasp_nodes import interfaces as ifc
@@ -276,3 +276,53 @@ def test_planner_killed_while_recording_leaves_every_bag_whole(graph, tmp_path):
     assert ans.error_code == 1, ans.message
     assert not list(bags.glob(".*.partial"))
     assert set(_read_bag(Path(ans.bag_path))) == {t.name for t in ifc.PLAN_TOPICS}
+
+
+@pytest.mark.slow
+def test_a_walker_killed_mid_walk_is_answered_for_and_started_again(graph, tmp_path):
+    """grasp_planner's walker processes (nodes/walkers.py): with the contact synthesizer
+    frozen (SIGSTOP) so that a request's walk waits on it, every walker is killed; the request
+    is answered at once, INTERNAL, saying its walker died, not after the stage timeout.  The
+    walkers are started again and the next request gives the first one's plan.  A planner
+    killed with SIGKILL takes its walkers with it."""
+    procs, cli = start_graph(graph, tmp_path, bag_dir=str(tmp_path / "bags"))
+    g = graph.client
+    first = g.call(cli, plan_request(object_id="block_a", time_budget=60.0), timeout=70.0)
+    assert first.error_code == 1, first.message
+    planner = procs["grasp_planner"].proc.pid
+    walkers = walker_pids(planner)
+    assert len(walkers) == 3  # max_in_flight
+    synthesizer = procs["contact_synthesizer"].proc.pid
+    os.kill(synthesizer, signal.SIGSTOP)
+    try:
+        future = cli.call_async(plan_request(object_id="block_a", time_budget=60.0))
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:  # the request reaches a walker, which calls the frozen stage
+            g.executor.spin_once(timeout_sec=0.05)
+        t0 = time.monotonic()
+        for pid in walkers:
+            os.kill(pid, signal.SIGKILL)
+        g.executor.spin_until_future_complete(future, timeout_sec=15.0)
+        took = time.monotonic() - t0
+        assert future.done()
+        ans = future.result()
+        assert ans.error_code == ResultCode.INTERNAL and "walker" in ans.message and "died" in ans.message, ans.message
+        assert took < 5.0, took  # at once, not after the 20 s stage timeout
+    finally:
+        os.kill(synthesizer, signal.SIGCONT)
+    again = g.call(cli, plan_request(object_id="block_a", time_budget=90.0), timeout=100.0)
+    assert again.error_code == 1, again.message
+    assert again.final_state.position.tolist() == first.final_state.position.tolist()
+    end = time.monotonic() + 60
+    while len(walker_pids(planner)) < 3 and time.monotonic() < end:
+        time.sleep(0.2)
+    restarted = walker_pids(planner)
+    assert len(restarted) == 3 and not set(restarted) & set(walkers)
+    procs["grasp_planner"].proc.send_signal(signal.SIGKILL)
+    procs["grasp_planner"].proc.wait(timeout=10)
+    end = time.monotonic() + 10
+    while any(Path(f"/proc/{pid}").exists() for pid in restarted) and time.monotonic() < end:
+        time.sleep(0.1)
+    left = [pid for pid in restarted if Path(f"/proc/{pid}").exists()
+            and Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+    assert not left, left

@@ -43,7 +43,8 @@ def config_from(node, config_class, **fields):
     return config_class(**values, **fields)
 
 
-def declare_string(node, name: str, default: str, description: str, read_only: bool = True) -> None:
+def declare_value(node, name: str, default: str | bool, description: str, read_only: bool = True) -> None:
+    """Declare a string or bool parameter that no config dataclass holds (the ROS layer's own)."""
     node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=read_only))
 
 
@@ -57,7 +58,7 @@ class GraphNode:
     def setup(self, scene_path: str | None, **defaults) -> None:
         from ..core.files import DEFAULT_SCENE
 
-        declare_string(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file (config/scenes schema)")
+        declare_value(self, "scene", scene_path or str(DEFAULT_SCENE), "scene YAML file (config/scenes schema)")
         for cls in self.config_classes:
             declare_config(self, cls, **defaults)
 
@@ -151,6 +152,9 @@ def run(factory, *args, threads: int | None = None) -> None:
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
     rclpy.init(args=["grasp", *ROS_ARGS] if ROS_ARGS else None)
+    # A node serves for long: it takes qhull now, not after working out its first requests'
+    # qualities by facet enumeration (20 ms each), which only a cold command gains from.
+    import scipy.spatial  # noqa: F401
     try:
         node = factory(*args)
         if threads is None:

@@ -21,7 +21,7 @@ from ..core.cspace.planner import ArmPlanner, PathConfig
 from ..core.cspace.puma_map import load_or_build
 from ..core.errors import GraspError, PathError, ResultCode, message_of
 from ..core.files import REPO_ROOT
-from .common import GraphNode, config_from, declare_string, publish_soon, run
+from .common import GraphNode, config_from, declare_value, publish_soon, run
 
 
 class CSpacePlannerNode(GraphNode, LifecycleNode):
@@ -31,7 +31,7 @@ class CSpacePlannerNode(GraphNode, LifecycleNode):
         LifecycleNode.__init__(self, "cspace_planner")
         self.setup(scene_path)
         # Both read at configure: a change takes effect at the next configure.
-        declare_string(self, "cache_dir", str(REPO_ROOT / "build" / "cache"), "where the precomputed map is cached",
+        declare_value(self, "cache_dir", str(REPO_ROOT / "build" / "cache"), "where the precomputed map is cached",
                        read_only=False)
         self.declare_parameter("build_map", True, ParameterDescriptor(
             description="build (and cache) the map when it is missing or damaged; if false, configure fails instead"))

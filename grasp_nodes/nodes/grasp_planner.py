@@ -24,9 +24,9 @@ records no bag.
 
 from __future__ import annotations
 
-import math
 import threading
 import time
+import traceback
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -36,69 +36,15 @@ from rclpy.node import Node
 
 from .. import interfaces as ifc
 from ..bag import plan_bag_path, record_plan, sweep_partial_bags
-from ..convert import candidate_from_msg, candidate_msg, joint_state_from_q, plan_messages, rejection_msg
+from ..convert import plan_messages, rejection_msg
 from ..core.collision import CollisionChecker
-from ..core.errors import GraspError, InvalidRequestError, ResultCode, StageTimeout, code_of, message_of
-from ..core.feasibility import WristGrasp
+from ..core.errors import GraspError, InvalidRequestError, ResultCode, code_of, message_of
 from ..core.files import BAGS_DIR, bag_file_in
 from ..core.pipeline import check_request, check_start
-from ..core.types import Rejection
-from ..core.walk import JointPath, PlannerConfig, walk
-from .common import BoundedCallbackGroup, GraphNode, declare_string, publish_soon, run
-
-STAGE_SERVICES = {"contacts": ifc.SYNTHESIZE_CONTACTS, "wrist": ifc.WRIST_FEASIBILITY, "approach": ifc.PLAN_APPROACH,
-                  "path": ifc.PLAN_ARM_PATH}
-
-
-class GraphStages:
-    """The walk's four stages as calls to the stage nodes' services (messages in and out)."""
-
-    def __init__(self, node: GraspPlannerNode):
-        self.node, self.robot = node, node.robot
-        self.types = {stage: ifc.interface_class(s.type) for stage, s in STAGE_SERVICES.items()}
-
-    def _answer(self, stage: str, ans, reason: str | None = None):
-        if ans.error_code == ResultCode.INVALID_REQUEST:  # a stage refusing what we sent it is our bug, said plainly
-            raise InvalidRequestError(f"the {stage} stage refused the request: {ans.message}")
-        return Rejection(stage, int(ans.error_code), reason or ans.message)
-
-    def contacts(self, target, faces, max_candidates, deadline):
-        ans = self.node.call("contacts", self.types["contacts"].Request(object_id=target, faces=list(faces or []),
-                                                        max_candidates=max_candidates), deadline)
-        if ans.error_code != ResultCode.SUCCESS:
-            return self._answer("contacts", ans)
-        return [candidate_from_msg(m, target) for m in ans.candidates]
-
-    def wrist(self, target, realisation, deadline):
-        h = realisation.hold
-        sent = candidate_msg(realisation.candidate, quality=False)  # the wrist stage does not read it
-        ans = self.node.call("wrist", self.types["wrist"].Request(object_id=target, candidate=sent,
-                                                     palm_turn=h.palm_turn, height_fraction=h.height_fraction,
-                                                     arm_branch=h.arm_branch), deadline)
-        if ans.error_code != ResultCode.SUCCESS:
-            return self._answer("wrist", ans)
-        q = np.array(ans.state.position)
-        T_world_palm = self.node.scene.T_world_base @ self.robot.fk(q)[self.robot.link_index["palm"]]
-        held = candidate_from_msg(ans.candidate, target)
-        if math.isnan(held.known_epsilon):  # the contacts as sent (not turned by 3.4): their quality, worked out once
-            held.known_epsilon = realisation.candidate.epsilon
-        return WristGrasp(q, held, realisation.q0, T_world_palm, [], float(ans.fingertip_error))
-
-    def approach(self, target, grasp, deadline):
-        ans = self.node.call("approach", self.types["approach"].Request(object_id=target, candidate=candidate_msg(grasp.candidate),
-                                                        final_state=joint_state_from_q(grasp.q, self.robot.joint_names)),
-                             deadline)
-        if ans.error_code != ResultCode.SUCCESS:
-            return self._answer("approach", ans)
-        return JointPath(np.array([p.positions for p in ans.approach.points]))
-
-    def path(self, q_start, q_goal, deadline):
-        names = self.robot.joint_names
-        ans = self.node.call("path", self.types["path"].Request(start=joint_state_from_q(q_start, names),
-                                                    goal=joint_state_from_q(q_goal, names)), deadline)
-        if ans.error_code != ResultCode.SUCCESS:
-            return self._answer("path", ans, f"{ans.failure}: {ans.message}")
-        return JointPath(np.array([p.positions for p in ans.path.points]))
+from ..core.walk import PlannerConfig, walk
+from . import common
+from .common import BoundedCallbackGroup, GraphNode, declare_value, publish_soon, run
+from .walkers import GraphStages, StageCaller, WalkerPool
 
 
 class GraspPlannerNode(GraphNode, Node):
@@ -107,13 +53,20 @@ class GraspPlannerNode(GraphNode, Node):
     def __init__(self, scene_path: str | None = None, max_in_flight: int | None = None):
         Node.__init__(self, "grasp_planner")
         self.setup(scene_path, max_in_flight=max_in_flight)
-        declare_string(self, "bag_dir", str(BAGS_DIR), "where plans are recorded")
+        declare_value(self, "bag_dir", str(BAGS_DIR), "where plans are recorded")
         self.load_world(checker=False)
         self._local = threading.local()  # a collision checker per executor thread (FCL objects are not shared)
-        clients = ReentrantCallbackGroup()
-        self._stage_clients = {s: ifc.client(self, srv, callback_group=clients) for s, srv in STAGE_SERVICES.items()}
         self._pubs = {t: ifc.publisher(self, t) for t in ifc.PLAN_TOPICS}
         self.in_flight = self.get_parameter("max_in_flight").value
+        declare_value(self, "walker_processes", True, "with more than one request in flight, walk each in a walker "
+                     "process of its own (false: on this process's threads, as `grasp serve --single-process` does)")
+        self._walkers = None
+        if self.in_flight > 1 and self.get_parameter("walker_processes").value:  # see nodes/walkers.py
+            self.get_logger().info(f"starting {self.in_flight} walker processes ...")
+            self._walkers = WalkerPool(self.in_flight, self.get_parameter("scene").value, common.ROS_ARGS,
+                                       self.get_logger())
+        else:  # one request at a time: its walk runs here, its stage answers on their own group
+            self._caller = StageCaller(self, callback_group=ReentrantCallbackGroup())
         self._service = ifc.service(self, ifc.PLAN_GRASP, self.on_plan, callback_group=BoundedCallbackGroup(self.in_flight))
         self._make_action_server()
         for p in sweep_partial_bags(self._bag_dir()):
@@ -126,24 +79,10 @@ class GraspPlannerNode(GraphNode, Node):
             self._local.checker = CollisionChecker(self.robot, self.scene)
         return self._local.checker
 
-    # ------------------------------------------------------------- calls
-    def call(self, stage: str, request, deadline: float):
-        """One stage call, answered within the stage timeout and the request's deadline
-        (time.monotonic()), or StageTimeout naming the stage."""
-        cli = self._stage_clients[stage]
-        wait = min(self.get_parameter("stage_timeout").value, deadline - time.monotonic())
-        if wait <= 0:
-            raise StageTimeout(stage, f"time budget spent before the {stage} stage")
-        if not ifc.wait_for_server(cli, wait):  # a stage still starting up may come within the budget
-            raise StageTimeout(stage, f"the {stage} stage ({STAGE_SERVICES[stage].name}) is not available",
-                               ResultCode.STAGE_UNAVAILABLE)
-        done = threading.Event()
-        future = cli.call_async(request)
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout=wait):
-            cli.remove_pending_request(future)
-            raise StageTimeout(stage, f"the {stage} stage did not answer within {wait:.1f} s")
-        return future.result()
+    def destroy_node(self):
+        if self._walkers is not None:
+            self._walkers.close()
+        super().destroy_node()
 
     def on_plan(self, request, response):
         return self._plan(request, response)
@@ -163,8 +102,19 @@ class GraspPlannerNode(GraphNode, Node):
         except GraspError as exc:  # a bad request is answered with its code; a bug is not hidden here
             response.error_code, response.message = code_of(exc), message_of(exc)
             return response
-        result = walk(GraphStages(self), self.robot, self.scene, self.checker, target, faces,
-                      budget - (time.monotonic() - t0), events=events, cancelled=cancelled)
+        left, stage_timeout = budget - (time.monotonic() - t0), self.get_parameter("stage_timeout").value
+        try:
+            if self._walkers is not None:
+                result = self._walkers.walk(target, faces, left, stage_timeout, events=events, cancelled=cancelled)
+            else:
+                self._caller.stage_timeout = stage_timeout
+                result = walk(GraphStages(self._caller, self.robot, self.scene), self.robot, self.scene, self.checker,
+                              target, faces, left, events=events, cancelled=cancelled)
+        except Exception as exc:  # noqa: BLE001 - answered with its code; a bug is logged and the node goes on
+            if code_of(exc) == ResultCode.INTERNAL:
+                self.get_logger().error(traceback.format_exc())
+            response.error_code, response.message = code_of(exc), message_of(exc)
+            return response
         result.timings["total"] = time.monotonic() - t0
         self._answer(result, response, bag, record=result.code != ResultCode.CANCELED)
         return response
