@@ -1,9 +1,11 @@
 """Requests in flight together (issue 13): 50 concurrent /plan_grasp calls through the graph
 with grasp_planner keeping one request in flight (before: each stage process idles while
-another works) and with several (a pipeline: each stage works on a different request).
-Every answer is checked against the plan of a lone request (the same digest).  The five
-client processes start first and find the service; the clock (and the CPU count) starts
-when they all send their calls."""
+another works) and with several (a pipeline: each stage works on a different request, each
+walk in a walker process of its own).  Every answer is checked against the plan of a lone
+request (the same digest).  The five client processes start first and find the service;
+the clock (and the CPU count) starts when they all send their calls.  The two loads run
+PAIRS times, alternately (1, 3, 1, 3, ...): this machine's speed swings by a third within
+minutes, and each figure is over all the runs of its load (calls over seconds, CPU over calls)."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,17 +27,64 @@ from grasp_nodes.graph import stop_all
 ROOT = Path(__file__).resolve().parents[1]
 GRAPH = ("contact_synthesizer", "wrist_feasibility", "approach_planner", "cspace_planner")
 CLIENT = ROOT / "tests" / "graph_load_client.py"
+PAIRS = 3  # alternated runs of each load (see the module's docstring)
+
+
+def _stat(pid: int) -> tuple[float, int]:
+    """(user + system CPU time (s), parent pid) of a live process, from /proc/<pid>/stat."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK"), int(fields[1])
 
 
 def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time (s) a live process has used, from /proc/<pid>/stat."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU time (s) a live process and its live descendants have used (grasp_planner's
+    walker processes count as the planner's)."""
+    children: dict[int, list[tuple[int, float]]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                cpu, parent = _stat(int(entry))
+            except (OSError, ValueError, IndexError):
+                continue  # gone meanwhile
+            children.setdefault(parent, []).append((int(entry), cpu))
+    total, todo = _stat(pid)[0], [pid]
+    while todo:
+        for child, cpu in children.get(todo.pop(), []):
+            total += cpu
+            todo.append(child)
+    return total
 
 
-def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, bool, float]:
-    """(calls/s, p50 latency s, p95 latency s, every answer the lone request's plan, CPU
-    seconds per call of the graph's five processes and the five client processes)."""
+@dataclass
+class Load:
+    """One or more runs of the 50-call load: calls answered, wall seconds, latencies (s),
+    whether every answer was the lone request's plan, CPU seconds of the graph's processes
+    (with the planner's walkers) and the five client processes."""
+
+    calls: int
+    wall: float
+    latencies: np.ndarray
+    same: bool
+    cpu: float
+
+    def __add__(self, other: Load) -> Load:
+        return Load(self.calls + other.calls, self.wall + other.wall, np.r_[self.latencies, other.latencies],
+                    self.same and other.same, self.cpu + other.cpu)
+
+    @property
+    def rate(self) -> float:
+        return self.calls / self.wall
+
+    @property
+    def cpu_per_call(self) -> float:
+        return self.cpu / max(1, self.calls)
+
+    def latency(self, q: float) -> float:
+        return float(np.percentile(self.latencies, q))
+
+
+def _load(in_flight: int, tmp: Path, domain: int) -> Load:
+    """One run of the load with ``in_flight`` requests in flight."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     params = yaml.safe_load((ROOT / "config" / "nodes" / "grasp_planner.yaml").read_text())
     params["grasp_planner"]["ros__parameters"].update(max_in_flight=in_flight, bag_dir=str(tmp / "bags"))
@@ -86,32 +136,36 @@ def _load(in_flight: int, tmp: Path, domain: int) -> tuple[float, float, float, 
         n = max(1, len(records))
         print(f"  {in_flight} in flight: CPU per call {graph_cpu / n:.3f} s in the graph, {client_cpu / n:.3f} s in the "
               "clients", file=sys.stderr)
-        return (len(records) / wall, float(np.percentile(lat, 50)), float(np.percentile(lat, 95)), same,
-                (graph_cpu + client_cpu) / n)
+        return Load(len(records), wall, lat, same, graph_cpu + client_cpu)
     finally:
         stop_all(procs, 15)
 
 
 def run() -> list[Row]:
+    runs: dict[int, list[Load]] = {1: [], 3: []}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        one = _load(1, tmp, 93)
-        print(f"  1 in flight: {one[0]:.2f} calls/s, p50 {one[1]:.1f} s, p95 {one[2]:.1f} s, same plans {one[3]}",
-              file=sys.stderr)
-        three = _load(3, tmp, 94)
-        print(f"  3 in flight: {three[0]:.2f} calls/s, p50 {three[1]:.1f} s, p95 {three[2]:.1f} s, same plans "
-              f"{three[3]}", file=sys.stderr)
+        for k, in_flight in enumerate((1, 3) * PAIRS):
+            r = _load(in_flight, tmp, 93 + k)
+            runs[in_flight].append(r)
+            print(f"  {in_flight} in flight: {r.rate:.2f} calls/s, p50 {r.latency(50):.1f} s, p95 {r.latency(95):.1f} s, "
+                  f"{r.cpu / r.wall:.2f} cores busy, same plans {r.same}", file=sys.stderr)
+    one, three = (sum(runs[n][1:], runs[n][0]) for n in (1, 3))
     # On this machine's cores no pipeline can serve more calls per second than the cores
     # give CPU seconds per second over the CPU seconds one call costs (graph and clients).
     cores = os.cpu_count() or 1
-    ceiling = cores / three[4]
+    ceiling = cores / three.cpu_per_call
     return [
-        Row("13", f"50 concurrent calls through the graph, 3 requests in flight (answers unchanged: {three[3]})",
-            three[0], "calls/s", "1 in flight (before)", one[0], ">= 1.8x", higher_is_better=True),
-        Row("13", f"  CPU per call, graph and clients, 3 in flight ({one[4]:.3f} s with 1)", three[4], "s", "", None, ""),
+        Row("13", f"50 concurrent calls through the graph, 3 requests in flight, {PAIRS} runs (answers unchanged: "
+            f"{three.same and one.same})", three.rate, "calls/s", f"1 in flight (before), {PAIRS} runs alternated", one.rate,
+            ">= 1.8x", higher_is_better=True),
+        Row("13", f"  cores busy, 3 in flight (of {cores}; {one.cpu / one.wall:.2f} with 1)", three.cpu / three.wall, "",
+            "", None, ""),
+        Row("13", f"  CPU per call, graph, walkers and clients, 3 in flight ({one.cpu_per_call:.3f} s with 1)",
+            three.cpu_per_call, "s", "", None, ""),
         Row("13", f"  ceiling on {cores} cores ({cores} / CPU per call): "
-            f"{ceiling / one[0]:.2f}x the calls/s of 1 in flight at most", ceiling, "calls/s", "1 in flight", one[0], "",
-            higher_is_better=True),
-        Row("13", "  latency p50 with 3 in flight", three[1], "s", "1 in flight p50", one[1], ""),
-        Row("13", "  latency p95 with 3 in flight", three[2], "s", "1 in flight p95", one[2], ""),
+            f"{ceiling / one.rate:.2f}x the calls/s of 1 in flight at most", ceiling, "calls/s", "1 in flight", one.rate,
+            "", higher_is_better=True),
+        Row("13", "  latency p50 with 3 in flight", three.latency(50), "s", "1 in flight p50", one.latency(50), ""),
+        Row("13", "  latency p95 with 3 in flight", three.latency(95), "s", "1 in flight p95", one.latency(95), ""),
     ]

@@ -79,7 +79,9 @@ def main() -> int:
 
         def wait_all(futures):
             while not all(f.done() for f, _ in futures) and time.monotonic() < deadline:
-                ex.spin_once(timeout_sec=0.05)
+                # An answer wakes the wait at once; the timeout only bounds the deadline check.
+                # (At 50 ms, five clients' idle wake-ups took a tenth of a core from the graph.)
+                ex.spin_once(timeout_sec=1.0)
                 for f, rec in futures:
                     if f.done() and "latency" not in rec:
                         rec["latency"] = time.monotonic() - rec.pop("sent")
