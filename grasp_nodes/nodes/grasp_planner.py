@@ -10,10 +10,11 @@ an error answer naming it, never a hang.
 
 Several requests are in flight at once (``max_in_flight``): while one request's wrist
 stage works, another's approach or arm path can, so the stage processes form a pipeline.
-The plan service sits in a callback group that admits that many callbacks; the clients'
-answers come in on their own reentrant group, on executor threads kept free for them, so
-a full pipeline never starves its own answers.  Every plan is latched on the /grasp/*
-topics and recorded to a bag.
+The plan service sits in a callback group that admits that many callbacks; each request's
+walk runs in a walker process of its own (:mod:`.walkers`), since the walk's own work is
+Python and one interpreter would take the requests in turn.  With one request in flight
+the walk runs here, its stage answers on their own reentrant group.  Every plan is latched
+on the /grasp/* topics and recorded to a bag, here.
 
 Goals are queued: up to ``max_in_flight`` goals plan at once on the planner's goal
 threads (apart from the service's slots), the rest wait in the order they came.  A

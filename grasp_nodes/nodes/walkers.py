@@ -218,7 +218,9 @@ class WalkerPool:
         self._walkers = [_Walker(self._ctx, k, scene_path, ros_args) for k in range(n)]  # on the node's main thread
         for w in self._walkers:
             w.wait_ready(WALKER_START_S)
-        self._free: queue.Queue[_Walker] = queue.Queue()
+        # Last in, first out: a lone client's requests go to the walker that served the last one,
+        # whose caches (the scene's patches, the IK's tables) are warm, and whose clients know the stages.
+        self._free: queue.LifoQueue[_Walker] = queue.LifoQueue()
         for w in self._walkers:
             self._free.put(w)
         self._to_start: queue.Queue[int] = queue.Queue()
