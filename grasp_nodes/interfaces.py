@@ -104,8 +104,10 @@ def service(node, srv: Service, callback, **kwargs):
 
 # Fast DDS answers a client only once it has matched that client's response reader (it
 # waits 100 ms for it); wait_for_service can return before that match, and a first call
-# made at once then loses its answer (seen in about 1 test run in 15).
-SERVER_SETTLE_S = 0.5
+# made at once then loses its answer (seen in about 1 test run in 15).  The match takes
+# longer the more participants the domain holds: with the planner's three walkers, 0.5 s
+# lost a first goal of `grasp call` once in a CI run.
+SERVER_SETTLE_S = 1.0
 
 
 def wait_for_server(cli, timeout: float) -> bool:

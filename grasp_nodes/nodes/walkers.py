@@ -157,7 +157,9 @@ def _walker_main(index: int, scene_path: str, ros_args: list[str], conn, cancel,
 
     rclpy.init(args=["grasp", *ros_args] if ros_args else None, signal_handler_options=SignalHandlerOptions.NO)
     try:
-        node = Node(f"grasp_planner_walker_{index}")
+        # Only its stage clients: no parameter services and no /rosout publisher, so that each
+        # walker adds few endpoints for every new participant's discovery to match.
+        node = Node(f"grasp_planner_walker_{index}", start_parameter_services=False, enable_rosout=False)
         robot = RobotModel.cached()
         scene = load_scene(scene_path, robot.lower, robot.upper)
         checker = CollisionChecker(robot, scene)
