@@ -962,7 +962,8 @@ def test_a_patch_whose_geometry_fails_is_unreachable_and_counted(robot, monkeypa
 
 def test_rays_meet_the_surface_where_trimesh_says():
     """Polyhedron.rays_hit against trimesh's own ray caster (a second implementation) on a
-    bumpy sphere and a cup (its inside walls and floor, rays from inside and out)."""
+    bumpy sphere and a cup (its inside walls and floor, rays from inside and out, a tenth
+    along the axes)."""
     from trimesh.ray.ray_triangle import RayMeshIntersector
 
     from grasp_nodes.core.polyhedron import Polyhedron
@@ -975,6 +976,7 @@ def test_rays_meet_the_surface_where_trimesh_says():
         # bundles of 5 parallel rays starting within 5 mm of each other
         starts = rng.uniform(-0.06, 0.06, (600, 1, 3)) + rng.uniform(-0.005, 0.005, (600, 5, 3))
         dirs = rng.normal(size=(600, 3))
+        dirs[:60] = np.eye(3)[rng.integers(0, 3, 60)] * rng.choice([-1.0, 1.0], (60, 1))  # along the axes
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
         ours = solid.rays_hit(starts, dirs)
         theirs = RayMeshIntersector(mesh).intersects_any(starts.reshape(-1, 3), np.repeat(dirs, 5, axis=0))
