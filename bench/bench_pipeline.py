@@ -117,7 +117,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
                 raise RuntimeError("the load clients did not all start")
             time.sleep(0.02)
         client_cpu0 = sum(_cpu_seconds(c.pid) for c in clients)
-        graph_cpu0 = sum(_cpu_seconds(p.pid) for p in procs)
+        start_cpu = [_cpu_seconds(p.pid) for p in procs]
         t0 = time.monotonic()
         go.touch()
         client_cpu = -client_cpu0
@@ -126,11 +126,11 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
             c.returncode = os.waitstatus_to_exitcode(status)
             client_cpu += usage.ru_utime + usage.ru_stime
         wall = time.monotonic() - t0
-        per_process = [_cpu_seconds(p.pid) for p in procs]
-        graph_cpu = sum(per_process) - graph_cpu0
-        print(f"  {in_flight} in flight: CPU s by process ({', '.join(GRAPH)}, grasp_planner): "
-              + ", ".join(f"{c:.1f}" for c in per_process), file=sys.stderr)
+        used = [_cpu_seconds(p.pid) - c0 for p, c0 in zip(procs, start_cpu)]
+        graph_cpu = sum(used)
         records = [r for out in outs for r in json.loads(out.read_text())]
+        print(f"  {in_flight} in flight: CPU ms a call by process ({', '.join(GRAPH)}, grasp_planner with its walkers): "
+              + ", ".join(f"{1000 * c / max(1, len(records)):.0f}" for c in used), file=sys.stderr)
         lat = np.array([r["latency"] for r in records])
         same = len(records) == 50 and all(r["error_code"] == 1 and r["digest"] == reference for r in records)
         n = max(1, len(records))
