@@ -72,7 +72,9 @@ class GraspPlannerNode(GraphNode, Node):
         self._make_action_server()
         for p in sweep_partial_bags(self._bag_dir()):
             self.get_logger().warning(f"removed a partial bag left by a killed recorder: {p.name}")
-        self.get_logger().info(f"grasp planner ready on scene '{self.scene.name}', {self.in_flight} requests at once")
+        how = ("one request at a time" if self.in_flight == 1 else f"{self.in_flight} requests at once, "
+               + ("each walked in a walker process" if self._walkers is not None else "walked on this process's threads"))
+        self.get_logger().info(f"grasp planner ready on scene '{self.scene.name}', {how}")
 
     @property
     def checker(self) -> CollisionChecker:
