@@ -42,10 +42,10 @@ from ..core.collision import CollisionChecker
 from ..core.errors import GraspError, InvalidRequestError, ResultCode, code_of, message_of
 from ..core.files import BAGS_DIR, bag_file_in
 from ..core.pipeline import check_request, check_start
-from ..core.walk import PlannerConfig, walk
+from ..core.walk import PlannerConfig
 from . import common
 from .common import BoundedCallbackGroup, GraphNode, declare_value, publish_soon, run
-from .walkers import GraphStages, StageCaller, WalkerPool
+from .walkers import StageCaller, WalkerPool, walk_through_graph
 
 
 class GraspPlannerNode(GraphNode, Node):
@@ -110,9 +110,8 @@ class GraspPlannerNode(GraphNode, Node):
             if self._walkers is not None:
                 result = self._walkers.walk(target, faces, left, stage_timeout, events=events, cancelled=cancelled)
             else:
-                self._caller.stage_timeout = stage_timeout
-                result = walk(GraphStages(self._caller, self.robot, self.scene), self.robot, self.scene, self.checker,
-                              target, faces, left, events=events, cancelled=cancelled)
+                result = walk_through_graph(self._caller, self.robot, self.scene, self.checker, target, faces, left,
+                                            stage_timeout, events=events, cancelled=cancelled)
         except Exception as exc:  # noqa: BLE001 - answered with its code; a bug is logged and the node goes on
             if code_of(exc) == ResultCode.INTERNAL:
                 self.get_logger().error(traceback.format_exc())

@@ -54,11 +54,11 @@ class StageCaller:
     def __init__(self, node, callback_group=None):
         self.node = node
         self.clients = {s: ifc.client(node, srv, callback_group=callback_group) for s, srv in STAGE_SERVICES.items()}
-        self.stage_timeout = 20.0  # s; set from the planner's parameter before each walk
 
-    def call(self, stage: str, request, deadline: float):
+    def call(self, stage: str, request, deadline: float, stage_timeout: float):
+        """The stage's answer within ``stage_timeout`` s and the ``deadline`` (time.monotonic())."""
         cli = self.clients[stage]
-        wait = min(self.stage_timeout, deadline - time.monotonic())
+        wait = min(stage_timeout, deadline - time.monotonic())
         if wait <= 0:
             raise StageTimeout(stage, f"time budget spent before the {stage} stage")
         if not ifc.wait_for_server(cli, wait):  # a stage still starting up may come within the budget
@@ -76,9 +76,12 @@ class StageCaller:
 class GraphStages:
     """The walk's four stages as calls to the stage nodes' services (messages in and out)."""
 
-    def __init__(self, caller: StageCaller, robot, scene):
-        self.caller, self.robot, self.scene = caller, robot, scene
+    def __init__(self, caller: StageCaller, robot, scene, stage_timeout: float):
+        self.caller, self.robot, self.scene, self.stage_timeout = caller, robot, scene, stage_timeout
         self.types = {stage: ifc.interface_class(s.type) for stage, s in STAGE_SERVICES.items()}
+
+    def _call(self, stage: str, request, deadline: float):
+        return self.caller.call(stage, request, deadline, self.stage_timeout)
 
     def _answer(self, stage: str, ans, reason: str | None = None):
         if ans.error_code == ResultCode.INVALID_REQUEST:  # a stage refusing what we sent it is our bug, said plainly
@@ -86,7 +89,7 @@ class GraphStages:
         return Rejection(stage, int(ans.error_code), reason or ans.message)
 
     def contacts(self, target, faces, max_candidates, deadline):
-        ans = self.caller.call("contacts", self.types["contacts"].Request(object_id=target, faces=list(faces or []),
+        ans = self._call("contacts", self.types["contacts"].Request(object_id=target, faces=list(faces or []),
                                                                           max_candidates=max_candidates), deadline)
         if ans.error_code != ResultCode.SUCCESS:
             return self._answer("contacts", ans)
@@ -97,7 +100,7 @@ class GraphStages:
 
         h = realisation.hold
         sent = candidate_msg(realisation.candidate, quality=False)  # the wrist stage does not read it
-        ans = self.caller.call("wrist", self.types["wrist"].Request(object_id=target, candidate=sent,
+        ans = self._call("wrist", self.types["wrist"].Request(object_id=target, candidate=sent,
                                                                     palm_turn=h.palm_turn, height_fraction=h.height_fraction,
                                                                     arm_branch=h.arm_branch), deadline)
         if ans.error_code != ResultCode.SUCCESS:
@@ -114,7 +117,7 @@ class GraphStages:
     def approach(self, target, grasp, deadline):
         from ..core.walk import JointPath
 
-        ans = self.caller.call("approach", self.types["approach"].Request(
+        ans = self._call("approach", self.types["approach"].Request(
             object_id=target, candidate=candidate_msg(grasp.candidate),
             final_state=joint_state_from_q(grasp.q, self.robot.joint_names)), deadline)
         if ans.error_code != ResultCode.SUCCESS:
@@ -125,11 +128,21 @@ class GraphStages:
         from ..core.walk import JointPath
 
         names = self.robot.joint_names
-        ans = self.caller.call("path", self.types["path"].Request(start=joint_state_from_q(q_start, names),
+        ans = self._call("path", self.types["path"].Request(start=joint_state_from_q(q_start, names),
                                                                   goal=joint_state_from_q(q_goal, names)), deadline)
         if ans.error_code != ResultCode.SUCCESS:
             return self._answer("path", ans, f"{ans.failure}: {ans.message}")
         return JointPath(np.array([p.positions for p in ans.path.points]))
+
+
+def walk_through_graph(caller: StageCaller, robot, scene, checker, target: str, faces, budget: float,
+                       stage_timeout: float, events=None, cancelled=None):
+    """The core walk (:func:`grasp_nodes.core.walk.walk`) on the stage nodes, each call within
+    ``stage_timeout`` s: the PlanResult."""
+    from ..core.walk import walk
+
+    return walk(GraphStages(caller, robot, scene, stage_timeout), robot, scene, checker, target, faces, budget,
+                events=events, cancelled=cancelled)
 
 
 # ----------------------------------------------------------------- the walker process
@@ -141,7 +154,6 @@ def _walker_main(index: int, scene_path: str, ros_args: list[str], conn, cancel,
 
     from ..core.collision import CollisionChecker
     from ..core.robot import RobotModel
-    from ..core.walk import walk
     from ..core.world import load_scene
 
     # The planner stops its walkers: they ignore Ctrl-C (sent to the whole process group),
@@ -164,7 +176,6 @@ def _walker_main(index: int, scene_path: str, ros_args: list[str], conn, cancel,
         scene = load_scene(scene_path, robot.lower, robot.upper)
         checker = CollisionChecker(robot, scene)
         caller = StageCaller(node)
-        stages = GraphStages(caller, robot, scene)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         threading.Thread(target=executor.spin, daemon=True).start()
@@ -180,10 +191,10 @@ def _walker_main(index: int, scene_path: str, ros_args: list[str], conn, cancel,
             break  # the planner is gone
         if job is None:
             break
-        target, faces, budget, caller.stage_timeout = job
+        target, faces, budget, stage_timeout = job
         try:
-            result = walk(stages, robot, scene, checker, target, faces, budget,
-                          events=lambda e: conn.send(("event", e)), cancelled=cancel.is_set)
+            result = walk_through_graph(caller, robot, scene, checker, target, faces, budget, stage_timeout,
+                                        events=lambda e: conn.send(("event", e)), cancelled=cancel.is_set)
             conn.send(("result", result))
         except Exception as exc:  # noqa: BLE001 - the planner answers with it; this walker goes on
             internal = code_of(exc) == ResultCode.INTERNAL
@@ -193,7 +204,7 @@ def _walker_main(index: int, scene_path: str, ros_args: list[str], conn, cancel,
 
 class _Walker:
     def __init__(self, ctx, index: int, scene_path: str, ros_args: list[str]):
-        self.index, self.scene_path, self.ros_args = index, scene_path, ros_args
+        self.index = index
         self.conn, child = ctx.Pipe()
         self.cancel = ctx.Event()
         self.process = ctx.Process(target=_walker_main, args=(index, scene_path, ros_args, child, self.cancel, os.getpid()),

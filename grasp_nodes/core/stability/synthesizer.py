@@ -532,8 +532,7 @@ def _diameters(exposures: list[FaceExposure]) -> np.ndarray:
     d = np.sqrt(((xy[i] - xy[j]) ** 2).sum(-1))
     out = np.zeros(len(exposures))
     if len(d):
-        np.maximum.at(out, pairs_of, d)
-    out[counts < 2] = 0.0
+        np.maximum.at(out, pairs_of, d)  # (a patch of one corner pairs it with itself: 0)
     for f in np.flatnonzero(alone).tolist():
         out[f] = _diameter(exposures[f])
     return out
