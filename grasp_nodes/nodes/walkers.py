@@ -191,10 +191,12 @@ def _walker_main(index: int, scene_path: str, ros_args: list[str], conn, cancel,
             break  # the planner is gone
         if job is None:
             break
-        target, faces, budget, stage_timeout = job
+        target, faces, budget, stage_timeout, wants_events = job
         try:
+            # A service call has no feedback: its walk's events are not sent (pickled, piped, dropped).
+            events = (lambda e: conn.send(("event", e))) if wants_events else None
             result = walk_through_graph(caller, robot, scene, checker, target, faces, budget, stage_timeout,
-                                        events=lambda e: conn.send(("event", e)), cancelled=cancel.is_set)
+                                        events=events, cancelled=cancel.is_set)
             conn.send(("result", result))
         except Exception as exc:  # noqa: BLE001 - the planner answers with it; this walker goes on
             internal = code_of(exc) == ResultCode.INTERNAL
@@ -253,7 +255,7 @@ class WalkerPool:
             self._restart(w)
         try:
             w.cancel.clear()
-            w.conn.send((target, faces, max(0.0, deadline - time.monotonic()), stage_timeout))
+            w.conn.send((target, faces, max(0.0, deadline - time.monotonic()), stage_timeout, events is not None))
             while True:
                 # A short poll: a cancel reaches the walker within 50 ms; an answer wakes this at once.
                 if w.conn.poll(0.05):
