@@ -151,14 +151,16 @@ def run() -> list[Row]:
             print(f"  {in_flight} in flight: {r.rate:.2f} calls/s, p50 {r.latency(50):.1f} s, p95 {r.latency(95):.1f} s, "
                   f"{r.cpu / r.wall:.2f} cores busy, same plans {r.same}", file=sys.stderr)
     one, three = (sum(runs[n][1:], runs[n][0]) for n in (1, 3))
+    # Each pair's own ratio too: how far the machine's swings move one pair's figure.
+    pairs = ", ".join(f"{b.rate / a.rate:.2f}x" for a, b in zip(runs[1], runs[3]))
     # On this machine's cores no pipeline can serve more calls per second than the cores
     # give CPU seconds per second over the CPU seconds one call costs (graph and clients).
     cores = os.cpu_count() or 1
     ceiling = cores / three.cpu_per_call
     return [
-        Row("13", f"50 concurrent calls through the graph, 3 requests in flight, {PAIRS} runs (answers unchanged: "
-            f"{three.same and one.same})", three.rate, "calls/s", f"1 in flight (before), {PAIRS} runs alternated", one.rate,
-            ">= 1.8x", higher_is_better=True),
+        Row("13", f"50 concurrent calls through the graph, 3 requests in flight, {PAIRS} runs (pairs in turn: {pairs}; "
+            f"answers unchanged: {three.same and one.same})", three.rate, "calls/s",
+            f"1 in flight (before), {PAIRS} runs alternated", one.rate, ">= 1.8x", higher_is_better=True),
         Row("13", f"  cores busy, 3 in flight (of {cores}; {one.cpu / one.wall:.2f} with 1)", three.cpu / three.wall, "",
             "", None, ""),
         Row("13", f"  CPU per call, graph, walkers and clients, 3 in flight ({one.cpu_per_call:.3f} s with 1)",
