@@ -36,9 +36,9 @@ def _stat(pid: int) -> tuple[float, int]:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK"), int(fields[1])
 
 
-def _cpu_seconds(pid: int) -> float:
-    """CPU time (s) a live process and its live descendants have used (grasp_planner's
-    walker processes count as the planner's)."""
+def _cpu_seconds(pids: list[int]) -> list[float]:
+    """CPU time (s) each live process of ``pids`` and its live descendants have used
+    (grasp_planner's walker processes count as the planner's), from one pass over /proc."""
     children: dict[int, list[tuple[int, float]]] = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit():
@@ -47,12 +47,15 @@ def _cpu_seconds(pid: int) -> float:
             except (OSError, ValueError, IndexError):
                 continue  # gone meanwhile
             children.setdefault(parent, []).append((int(entry), cpu))
-    total, todo = _stat(pid)[0], [pid]
-    while todo:
-        for child, cpu in children.get(todo.pop(), []):
-            total += cpu
-            todo.append(child)
-    return total
+    out = []
+    for pid in pids:
+        total, todo = _stat(pid)[0], [pid]
+        while todo:
+            for child, cpu in children.get(todo.pop(), []):
+                total += cpu
+                todo.append(child)
+        out.append(total)
+    return out
 
 
 @dataclass
@@ -116,8 +119,8 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
             if time.monotonic() > until or any(c.poll() is not None for c in clients):
                 raise RuntimeError("the load clients did not all start")
             time.sleep(0.02)
-        client_cpu0 = sum(_cpu_seconds(c.pid) for c in clients)
-        start_cpu = [_cpu_seconds(p.pid) for p in procs]
+        client_cpu0 = sum(_cpu_seconds([c.pid for c in clients]))
+        start_cpu = _cpu_seconds([p.pid for p in procs])
         t0 = time.monotonic()
         go.touch()
         client_cpu = -client_cpu0
@@ -126,7 +129,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
             c.returncode = os.waitstatus_to_exitcode(status)
             client_cpu += usage.ru_utime + usage.ru_stime
         wall = time.monotonic() - t0
-        used = [_cpu_seconds(p.pid) - c0 for p, c0 in zip(procs, start_cpu)]
+        used = [c - c0 for c, c0 in zip(_cpu_seconds([p.pid for p in procs]), start_cpu)]
         graph_cpu = sum(used)
         records = [r for out in outs for r in json.loads(out.read_text())]
         print(f"  {in_flight} in flight: CPU ms a call by process ({', '.join(GRAPH)}, grasp_planner with its walkers): "
