@@ -14,7 +14,7 @@ import dataclasses
 import heapq
 import math
 import time
-from bisect import insort
+from bisect import bisect_right
 from dataclasses import dataclass, field
 from itertools import permutations
 
@@ -1203,6 +1203,83 @@ class _SetQueue:
             w["patches whose reachability was never needed (no set on them came up)"] = left
 
 
+class _Pool:
+    """A group's solved candidates in rank order (:meth:`ContactCandidate.rank_key`), each
+    standing for its copies relabelled for every mapping of its set.
+
+    Stability depends on where the contacts are, not on which finger makes them, so a set's
+    mappings share its candidates, and a search pools thousands of copies of which it reads
+    a few dozen.  An entry holds the candidates of one set taken that share a rank key, with
+    the set's mappings; its copies (made when first read) run mapping by mapping, each over
+    the candidates in the order solved, and entries of equal keys keep the order they came
+    in: the order the copies had when each was inserted on its own into a sorted list.
+    """
+
+    def __init__(self) -> None:
+        self._keys: list[tuple] = []  # (rank key, arrival) of each entry, sorted
+        self._entries: list[list] = []  # [candidates, mappings, copies or None] of each entry
+        self._arrivals = 0
+        self.count = 0  # copies pooled
+
+    def __len__(self) -> int:
+        return self.count
+
+    def add(self, new: list[ContactCandidate], mappings: list[tuple[int, int, int]]) -> None:
+        """Pool the candidates ``new`` of a canonical set, relabelled for each of ``mappings``."""
+        by_key: dict[tuple, list[ContactCandidate]] = {}
+        for c in new:
+            by_key.setdefault(c.rank_key(), []).append(c)
+        for key, cands in by_key.items():
+            self._arrivals += 1
+            at = bisect_right(self._keys, (key, self._arrivals))
+            self._keys.insert(at, (key, self._arrivals))
+            self._entries.insert(at, [cands, mappings, None])
+            self.count += len(cands) * len(mappings)
+
+    def nth(self, n: int) -> ContactCandidate:
+        """The candidate whose copy is n-th in rank order (the copy's priority and smallest
+        region are its own; its rows are not relabelled)."""
+        for cands, mappings, copies in self._entries:
+            size = len(copies) if copies is not None else len(cands) * len(mappings)
+            if n < size:
+                return copies[n] if copies is not None else cands[n % len(cands)]
+            n -= size
+        raise IndexError(n)
+
+    def first_certified(self, need: int, certified) -> list[ContactCandidate]:
+        """The first ``need`` copies in rank order that ``certified`` accepts (it is asked of
+        each copy in turn until then)."""
+        ok: list[ContactCandidate] = []
+        for entry in self._entries:
+            if len(ok) >= need:
+                break
+            if entry[2] is None:
+                entry[2] = []
+                for mapping in entry[1]:
+                    _relabelled(entry[0], mapping, entry[2])
+            for c in entry[2]:
+                if len(ok) >= need:
+                    break
+                if certified(c):
+                    ok.append(c)
+        return ok
+
+    def drop_refused(self) -> None:
+        """Leave out the copies refused so far (the others, read or not, stay in order)."""
+        keys, entries, count = [], [], 0
+        for key, entry in zip(self._keys, self._entries):
+            if entry[2] is not None:
+                entry[2] = [c for c in entry[2] if c.certified or np.isnan(c.residual)]
+                if not entry[2]:
+                    continue
+                count += len(entry[2])
+            else:
+                count += len(entry[0]) * len(entry[1])
+            keys.append(key)
+            entries.append(entry)
+        self._keys, self._entries, self.count = keys, entries, count
+
+
 @dataclass
 class _Group:
     """The search's state in one group of sets (preferred configurations or the rest): its
@@ -1212,7 +1289,7 @@ class _Group:
     preferred: bool
     priority: int
     need: int
-    pool: list = field(default_factory=list)
+    pool: _Pool = field(default_factory=_Pool)
     taken: dict = field(default_factory=dict)  # canonical set -> its bound by whole patches, m
 
     def floor(self) -> float | None:
@@ -1220,9 +1297,12 @@ class _Group:
         whose bound is below it cannot place a candidate among the first need (see _beats).
         None while fewer are pooled, or when the need-th has a lower priority than this
         group's best (an exact focus among preferred sets), which any region of it beats."""
-        if len(self.pool) < self.need or self.pool[self.need - 1].priority > self.priority:
+        if len(self.pool) < self.need:
             return None
-        return round(self.pool[self.need - 1].smallest_region, 6)
+        nth = self.pool.nth(self.need - 1)
+        if nth.priority > self.priority:
+            return None
+        return round(nth.smallest_region, 6)
 
 
 def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
@@ -1286,11 +1366,7 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
             group.taken[canonical] = loose
             budget -= 1
             new = solution.found
-        fresh: list[ContactCandidate] = []
-        for mapping in mappings_of(canonical):
-            _relabelled(new, mapping, fresh)
-        for c in fresh:
-            insort(group.pool, c, key=ContactCandidate.rank_key)
+        group.pool.add(new, mappings_of(canonical))
         if solution.pending:
             queue.requeue(group.preferred, canonical, solution.bound, group.taken[canonical])
         elif not solution.found:
@@ -1320,7 +1396,7 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
                 if len(group.pool) >= need:
                     # Exact: no region of the set can beat the need-th kept.  On curved patches,
                     # also when by its whole patches it could beat it by at most the slack.
-                    worst_kept = group.pool[need - 1].smallest_region
+                    worst_kept = group.pool.nth(need - 1).smallest_region
                     slack = cfg.curved_region_slack if ctx.spreads[list(top[1])].max() > 0 else 0.0
                     if top[0] < worst_kept - 1e-12 or (slack and top[2] < worst_kept * (1.0 + slack) - 1e-12):
                         break
@@ -1337,14 +1413,9 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
                     break
                 take(group, canonical, group.taken[canonical])
             # Certify in rank order; a refusal frees a place, which may need more solving.
-            pool = group.pool
-            before = len(pool)
-            ok, k = [], 0
-            while len(ok) < need and k < len(pool):
-                if certified(pool[k]):
-                    ok.append(pool[k])
-                k += 1
-            group.pool = [c for c in pool if c.certified or np.isnan(c.residual)]
+            before = len(group.pool)
+            ok = group.pool.first_certified(need, certified)
+            group.pool.drop_refused()
             # Nothing refused: the bound that stopped the solving stands.  Something refused:
             # the need-th place may now be worse, and a set left unsolved may beat it, so the
             # solving loop checks its bound again (even with need candidates in hand).
