@@ -1254,9 +1254,10 @@ class _Pool:
             if len(ok) >= need:
                 break
             if entry[2] is None:
-                entry[2] = []
+                copies: list[ContactCandidate] = []
                 for mapping in entry[1]:
-                    _relabelled(entry[0], mapping, entry[2])
+                    _relabelled(entry[0], mapping, copies)
+                entry[2] = copies
             for c in entry[2]:
                 if len(ok) >= need:
                     break
