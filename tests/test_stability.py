@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -444,3 +445,63 @@ def test_exact_focus_is_the_best_focus_of_a_dense_grid(seed):
     assert np.abs(focus).max() <= bound + 1e-12
     assert value == pytest.approx(float(smallest(focus[None])[0]), abs=1e-9)
     assert value >= best_on_grid - 1e-9
+
+
+def test_pool_reads_copies_in_the_order_a_sorted_insert_of_every_copy_gives():
+    """The search's pool keeps each solved candidate once with its set's mappings and makes
+    the relabelled copies only when certification reads them.  Against the plain way (every
+    copy made at once and insorted by rank key, ties in arrival order): the same copies in
+    the same order, the same n-th copy, and the same copies left after refusals, with many
+    ties (a box: equal regions, approaches from either side of a level plane)."""
+    from bisect import insort
+    from itertools import permutations
+
+    from grasp_nodes.core.stability.synthesizer import _Pool, _relabelled
+
+    found = synthesize(scene_of({"b": box((0.05, 0.04, 0.03))}), "b", R, config=SynthesisConfig(max_candidates=60))
+    canonical = {}
+    for c in found.candidates:  # the solved candidates back on their canonical (sorted) sets
+        key = tuple(sorted(c.faces))
+        order = sorted(range(3), key=lambda i: (c.faces[i], i))
+        canonical.setdefault(key, []).append(dataclasses.replace(
+            c, faces=key, points=c.points[order], centres=c.centres[order], normals=c.normals[order],
+            regions=c.regions[order], region_sizes=c.region_sizes[order],
+            effective_friction=c.effective_friction[order], residual=float("nan"), certified=False))
+    assert len(canonical) >= 3 and sum(map(len, canonical.values())) >= 10
+    rng = np.random.default_rng(5)
+    pool, plain = _Pool(), []
+    takes = [(s, cands) for s, cands in canonical.items() for cands in (cands[::2], cands[1::2]) if cands]
+    for k in rng.permutation(len(takes)):  # sets taken in some order, each in two visits
+        s, cands = takes[k]
+        mappings = sorted(set(permutations(s)))
+        pool.add(cands, mappings)
+        fresh = []
+        for m in mappings:
+            _relabelled(cands, m, fresh)
+        for c in fresh:
+            insort(plain, c, key=lambda x: x.rank_key())
+    assert len(pool) == len(plain)
+    for n in range(len(plain)):
+        assert pool.nth(n).smallest_region == plain[n].smallest_region and pool.nth(n).priority == plain[n].priority
+    refuse = {i for i in range(len(plain)) if rng.uniform() < 0.3}
+    read = []
+
+    def judge(c):  # the copies are read in rank order, each once: the k-th read is plain[k]
+        k = len(read)
+        read.append(c)
+        same = (c.faces == plain[k].faces and np.array_equal(c.points, plain[k].points)
+                and np.array_equal(c.regions, plain[k].regions) and np.array_equal(c.approach_from, plain[k].approach_from)
+                and c.orientation == plain[k].orientation)
+        assert same, f"copy {k} differs from the sorted list's"
+        c.residual, c.certified = (1.0, False) if k in refuse else (0.0, True)
+        return c.certified
+
+    need = len(plain) // 2
+    ok = pool.first_certified(need, judge)
+    kept = [k for k in range(len(read)) if k not in refuse]
+    assert len(ok) == need and len(kept) == need and ok == [read[k] for k in kept]
+    pool.drop_refused()
+    assert len(pool) == len(plain) - sum(k in refuse for k in range(len(read)))
+    # what is left reads on from the same place: the copies not read yet, in order
+    rest = pool.first_certified(len(pool), lambda c: True)
+    assert [(c.faces, c.orientation) for c in rest[need:]] == [(c.faces, c.orientation) for c in plain[len(read):]]
