@@ -8,7 +8,9 @@ depends on which candidate its walk reaches first.  Last, a scan-like mug (the e
 80 mm mug cut into 8 mm triangles, its vertices moved 0.2 mm: 20 672 triangles): one nearest
 point by the k-d tree against the dense search over every triangle, one inside test by the
 crossings of a ray against the winding number, and its contacts and whole plan with and
-without the tree's queries (TREE_TRIANGLES raised past the mesh)."""
+without the tree's queries (TREE_TRIANGLES raised past the mesh).  Beside the bumpy sphere,
+the contacts on the evaluation's everyday items of 600-1600 triangles (mugs, bowls, balls,
+fruit, a salt shaker, a pitcher, a duck), placed as `make eval-everyday` places them."""
 
 from __future__ import annotations
 
@@ -100,8 +102,44 @@ def run() -> list[Row]:
                         "s", "target", 0.3, "< 0.3 s"))
         rows.append(Row("12", f"bumpy spheres of seeds {seeds}: whole `grasp plan`, median ({sum(ok)} of {len(OTHER_SEEDS)} "
                         f"planned, worst {max(plans):.2f} s)", statistics.median(plans), "s", "target", 2.0, "< 2 s"))
+        rows.extend(_everyday_rows(robot, Path(d)))
         rows.extend(_scan_rows(robot, cmap, Path(d)))
     return rows
+
+
+EVERYDAY_TRIANGLES = (600, 1600)  # the everyday items of about the issue's thousand triangles
+EVERYDAY_SEED = 20261215  # the object evaluation's default placements
+
+
+def _everyday_rows(robot, tmp: Path) -> list[Row]:
+    """Contacts (the walk's first request, one fresh load each) on the evaluation's everyday
+    items of 600-1600 triangles, placed as `make eval-everyday` places them: the issue's
+    target on the meshes users bring, beside the bumpy sphere's."""
+    from bench.eval_objects import everyday_objects, place_scene
+    from grasp_nodes.core.stability import synthesize
+    from grasp_nodes.core.world import load_scene
+
+    times, sizes = [], []
+    for k, (name, make) in enumerate(everyday_objects().items()):
+        mesh = make()
+        if not EVERYDAY_TRIANGLES[0] <= len(mesh.faces) <= EVERYDAY_TRIANGLES[1]:
+            continue
+        folder = tmp / f"everyday_{k:03d}"
+        folder.mkdir()
+        mesh.export(str(folder / f"{k:03d}.stl"))
+        path = place_scene(k, name, mesh, 1.0, folder / f"{k:03d}.stl", np.random.default_rng([EVERYDAY_SEED, k]))
+        scene = load_scene(path, robot.lower, robot.upper)
+        t0 = time.perf_counter()
+        found = synthesize(scene, "obj", robot.fingertip_radius)
+        times.append(time.perf_counter() - t0)
+        sizes.append(len(mesh.faces))
+        print(f"  {name} ({len(mesh.faces)} triangles): contacts {times[-1]:.2f} s ({len(found.candidates)} candidates)",
+              file=sys.stderr, flush=True)
+    label = f"everyday items of {min(sizes)}-{max(sizes)} triangles ({len(times)}, placed as eval-everyday places them)"
+    under = sum(t < 0.3 for t in times)
+    return [Row("12", f"{label}: contacts, median ({under} of {len(times)} under 0.3 s)", statistics.median(times), "s",
+                "target", 0.3, "< 0.3 s"),
+            Row("12", f"{label}: contacts, worst", max(times), "s", "target", 0.3, "< 0.3 s")]
 
 
 def _scan_rows(robot, cmap, tmp: Path) -> list[Row]:
