@@ -108,14 +108,13 @@ def run() -> list[Row]:
 
 
 EVERYDAY_TRIANGLES = (600, 1600)  # the everyday items of about the issue's thousand triangles
-EVERYDAY_SEED = 20261215  # the object evaluation's default placements
 
 
 def _everyday_rows(robot, tmp: Path) -> list[Row]:
     """Contacts (the walk's first request, one fresh load each) on the evaluation's everyday
     items of 600-1600 triangles, placed as `make eval-everyday` places them: the issue's
     target on the meshes users bring, beside the bumpy sphere's."""
-    from bench.eval_objects import everyday_objects, place_scene
+    from bench.eval_objects import SEED, everyday_objects, everyday_scene
     from grasp_nodes.core.stability import synthesize
     from grasp_nodes.core.world import load_scene
 
@@ -124,11 +123,7 @@ def _everyday_rows(robot, tmp: Path) -> list[Row]:
         mesh = make()
         if not EVERYDAY_TRIANGLES[0] <= len(mesh.faces) <= EVERYDAY_TRIANGLES[1]:
             continue
-        folder = tmp / f"everyday_{k:03d}"
-        folder.mkdir()
-        mesh.export(str(folder / f"{k:03d}.stl"))
-        path = place_scene(k, name, mesh, 1.0, folder / f"{k:03d}.stl", np.random.default_rng([EVERYDAY_SEED, k]))
-        scene = load_scene(path, robot.lower, robot.upper)
+        scene = load_scene(everyday_scene(k, name, mesh, tmp / "everyday", SEED), robot.lower, robot.upper)
         t0 = time.perf_counter()
         found = synthesize(scene, "obj", robot.fingertip_radius)
         times.append(time.perf_counter() - t0)

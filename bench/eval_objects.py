@@ -39,6 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 CACHE = REPO / "build" / "cache"
 PYBULLET = "pybullet==3.2.7"
+SEED = 20261215  # the default placements (and pybullet_data draw) of every evaluation
 SIZES = (0.04, 0.08)  # m: the range of each object's largest side in the issue's set
 TABLE_TOP = 0.4  # m, the default scene's table: size [0.6, 1.0, 0.05] centred at z 0.375
 # Closed meshes from the top level of pybullet_data, besides the random blobs.
@@ -314,18 +315,24 @@ def scan_like(mesh, rng, edge: float = SCAN_EDGE, noise: float = SCAN_NOISE):
     return out
 
 
+def everyday_scene(k: int, name: str, mesh, out: Path, seed: int) -> Path:
+    """Everyday item k (``mesh``, trimesh) written as ``out/kkk/kkk.stl`` and placed beside
+    it as the evaluation places it at ``seed``; the scene's path."""
+    folder = out / f"{k:03d}"
+    folder.mkdir(parents=True, exist_ok=True)
+    mesh.export(str(folder / f"{k:03d}.stl"))
+    return place_scene(k, name, mesh, 1.0, folder / f"{k:03d}.stl", np.random.default_rng([seed, k]))
+
+
 def everyday_scenes(out: Path, seed: int, scans: bool = False) -> list[tuple[str, Path]]:
     """(name, scene) of each everyday item, its STL written beside its scene; with
     ``scans``, each item as :func:`scan_like` makes it (the same placements)."""
     scenes = []
     for k, (name, make) in enumerate(everyday_objects().items()):
-        folder = out / f"{k:03d}"
-        folder.mkdir(parents=True, exist_ok=True)
         mesh = make()
         if scans:
             mesh = scan_like(mesh, np.random.default_rng([seed, k, 2]))
-        mesh.export(str(folder / f"{k:03d}.stl"))
-        scenes.append((name, place_scene(k, name, mesh, 1.0, folder / f"{k:03d}.stl", np.random.default_rng([seed, k]))))
+        scenes.append((name, everyday_scene(k, name, mesh, out, seed)))
     return scenes
 
 
@@ -431,7 +438,7 @@ def check(job: tuple) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.eval_objects", description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=104, help="objects (default 104)")
-    ap.add_argument("--seed", type=int, default=20261215)
+    ap.add_argument("--seed", type=int, default=SEED)
     ap.add_argument("--budget", type=float, default=30.0, help="time budget of each plan, s")
     ap.add_argument("--jobs", type=int, default=1, help="batch workers and checking processes (default 1: plan times "
                                                          "are one core's)")
