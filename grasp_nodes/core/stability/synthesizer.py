@@ -1216,13 +1216,18 @@ class _Pool:
     """
 
     def __init__(self) -> None:
-        self._keys: list[tuple] = []  # (rank key, arrival) of each entry, sorted
-        self._entries: list[list] = []  # [candidates, mappings, copies or None] of each entry
+        # [(rank key, arrival), candidates, mappings, copies or None] of each entry, sorted
+        self._entries: list[list] = []
         self._arrivals = 0
-        self.count = 0  # copies pooled
+        self.count = 0  # copies pooled (kept, not summed: the search asks at every set)
 
     def __len__(self) -> int:
         return self.count
+
+    @staticmethod
+    def _size(entry: list) -> int:
+        """How many copies an entry stands for."""
+        return len(entry[3]) if entry[3] is not None else len(entry[1]) * len(entry[2])
 
     def add(self, new: list[ContactCandidate], mappings: list[tuple[int, int, int]]) -> None:
         """Pool the candidates ``new`` of a canonical set, relabelled for each of ``mappings``."""
@@ -1231,18 +1236,17 @@ class _Pool:
             by_key.setdefault(c.rank_key(), []).append(c)
         for key, cands in by_key.items():
             self._arrivals += 1
-            at = bisect_right(self._keys, (key, self._arrivals))
-            self._keys.insert(at, (key, self._arrivals))
-            self._entries.insert(at, [cands, mappings, None])
-            self.count += len(cands) * len(mappings)
+            entry = [(key, self._arrivals), cands, mappings, None]
+            self._entries.insert(bisect_right(self._entries, entry[0], key=lambda e: e[0]), entry)
+            self.count += self._size(entry)
 
     def nth(self, n: int) -> ContactCandidate:
         """The candidate whose copy is n-th in rank order (the copy's priority and smallest
         region are its own; its rows are not relabelled)."""
-        for cands, mappings, copies in self._entries:
-            size = len(copies) if copies is not None else len(cands) * len(mappings)
+        for entry in self._entries:
+            size = self._size(entry)
             if n < size:
-                return copies[n] if copies is not None else cands[n % len(cands)]
+                return entry[3][n] if entry[3] is not None else entry[1][n % len(entry[1])]
             n -= size
         raise IndexError(n)
 
@@ -1253,12 +1257,12 @@ class _Pool:
         for entry in self._entries:
             if len(ok) >= need:
                 break
-            if entry[2] is None:
+            if entry[3] is None:
                 copies: list[ContactCandidate] = []
-                for mapping in entry[1]:
-                    _relabelled(entry[0], mapping, copies)
-                entry[2] = copies
-            for c in entry[2]:
+                for mapping in entry[2]:
+                    _relabelled(entry[1], mapping, copies)
+                entry[3] = copies
+            for c in entry[3]:
                 if len(ok) >= need:
                     break
                 if certified(c):
@@ -1267,18 +1271,11 @@ class _Pool:
 
     def drop_refused(self) -> None:
         """Leave out the copies refused so far (the others, read or not, stay in order)."""
-        keys, entries, count = [], [], 0
-        for key, entry in zip(self._keys, self._entries):
-            if entry[2] is not None:
-                entry[2] = [c for c in entry[2] if c.certified or np.isnan(c.residual)]
-                if not entry[2]:
-                    continue
-                count += len(entry[2])
-            else:
-                count += len(entry[0]) * len(entry[1])
-            keys.append(key)
-            entries.append(entry)
-        self._keys, self._entries, self.count = keys, entries, count
+        for entry in self._entries:
+            if entry[3] is not None:
+                entry[3] = [c for c in entry[3] if c.certified or np.isnan(c.residual)]
+        self._entries = [e for e in self._entries if e[3] is None or e[3]]
+        self.count = sum(map(self._size, self._entries))
 
 
 @dataclass
