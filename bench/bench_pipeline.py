@@ -119,8 +119,8 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
             if time.monotonic() > until or any(c.poll() is not None for c in clients):
                 raise RuntimeError("the load clients did not all start")
             time.sleep(0.02)
-        client_cpu0 = sum(_cpu_seconds([c.pid for c in clients]))
-        start_cpu = _cpu_seconds([p.pid for p in procs])
+        at_start = _cpu_seconds([c.pid for c in clients] + [p.pid for p in procs])  # one pass over /proc
+        client_cpu0, start_cpu = sum(at_start[:len(clients)]), at_start[len(clients):]
         t0 = time.monotonic()
         go.touch()
         client_cpu = -client_cpu0
