@@ -745,6 +745,45 @@ def test_sections_inside_others_leave_the_blocked_set_as_it_is():
     assert twins.tolist() == [True, False]
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_grown_section_supports_every_point_of_its_triangle_within_reach(seed):
+    """The support value of a triangle's grown section in each of its directions is the
+    largest c . d + sqrt(z (2r - z)) over the points of the triangle at heights z in
+    [0, 2r] (the disk the ball cuts from the plane r up), here taken over a dense grid of
+    the whole triangle, interior too: never below it (the polygon circumscribes the
+    section) and above it by no more than the grid's spacing can hide.  Triangles cross
+    the slab, lie in it, miss it, and have flat edges."""
+    from grasp_nodes.core.stability.exposure import _DIRS, _grown_sections
+
+    rng = np.random.default_rng(seed)
+    n = 120
+    uv = rng.uniform(-0.02, 0.02, (n, 1, 2)) + rng.normal(scale=0.006, size=(n, 3, 2))
+    h = rng.uniform(-0.5 * R, 2.5 * R, (n, 3))
+    h[:20, 1] = h[:20, 0]  # a flat edge
+    h[20:30] = 0.7 * R  # a triangle parallel to the patch
+    h[30:40] = rng.uniform(2.1 * R, 3 * R, (10, 3))  # beyond the slab
+    G, support = _grown_sections(uv, h, R)
+    k = 150  # barycentric grid of the triangle: (k + 1)(k + 2) / 2 points
+    i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1))
+    keep = i + j <= k
+    bary = np.stack([i[keep], j[keep], k - i[keep] - j[keep]], axis=1) / k  # (S, 3)
+    X = np.einsum("sc,tck->tsk", bary, uv)  # (T, S, 2)
+    Z = bary @ h.T  # (S, T)
+    Z = Z.T
+    reach = (Z >= 0) & (Z <= 2 * R)
+    disk = np.sqrt(np.clip(Z * (2 * R - Z), 0.0, None))
+    dense = np.where(reach[..., None], X @ _DIRS.T + disk[..., None], -np.inf).max(axis=1)  # (T, D)
+    assert np.array_equal(np.isfinite(dense), np.isfinite(support))
+    assert np.isinf(support[30:40]).all()
+    m = np.isfinite(dense)
+    assert (support[m] >= dense[m] - 1e-12).all()
+    # between grid points the disk's radius can grow by sqrt(2 r dz) for a height step dz
+    step = (np.ptp(h, axis=1) / k)[:, None] * np.ones_like(support)
+    slack = np.linalg.norm(np.ptp(uv, axis=1), axis=1)[:, None] / k + np.sqrt(2 * R * step)
+    assert (support[m] - dense[m] <= slack[m]).all()
+    assert np.median(support[m] - dense[m]) < 1e-5 * R
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_box_far_from_its_edges_blocks_exactly_the_points_within_r_of_it(seed, monkeypatch):
     """A table-sized box and a patch sloping 70 degrees off its top, turned together by a

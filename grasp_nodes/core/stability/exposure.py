@@ -20,8 +20,8 @@ the disk of radius sqrt(z (2r - z)), so it is the convex hull of disks centred o
 boundary.  To this the section of B itself at height r is added (a centre inside B).
 Convex neighbours of the target never block (they fall behind the patch plane);
 concave neighbours rising in front do.  Each convex section is bounded by its support
-lines in 32 directions (the boundary sampled at 9 heights per edge plus the height r),
-so a blocked set is exact to within 0.5 % of r outwards (conservative) on planar faces.
+lines in 32 directions (each the exact largest along the triangle's edges, in closed
+form), so a blocked set is exact to within 0.5 % of r outwards (conservative).
 A convex face grown by the ball is convex too, so the sections of its triangles (and of
 the pieces they are cut into) are replaced by their hull, one polygon per face.  Before
 any of this, a patch proven blocked at every point by point-triangle distances on a grid
@@ -49,7 +49,6 @@ from ..polyhedron import Polyhedron, _plane_basis, closest_on_triangles, reverse
 GRID = 1e-7  # m: snapping grid of every 2-D boolean
 SLAB_EPS = 1e-6  # m: what lies this close in front of the patch plane counts as lying on it
 DISK_SIDES = 32
-_EDGE_SAMPLES = np.linspace(0.0, 1.0, 9)
 _EMPTY = Polygon()  # a patch's polygon until it is made (shapely geometries are immutable)
 
 
@@ -328,37 +327,46 @@ def _grown_sections(uv: np.ndarray, h: np.ndarray, r: float) -> tuple[np.ndarray
     corners uv (T, 3, 2) at heights h (T, 3), clipped to heights [0, 2r] and grown by a
     ball of radius r.
 
-    A section is the convex hull of disks of radius sqrt(z (2r - z)) about the points of
-    the clipped triangle's boundary at height z (points on the cuts at 0 and 2r have no
-    radius).  Its support in direction d is the largest c . d + rho over boundary points
-    c, sampled at 9 heights along each edge's part in the slab plus the height r, and the
-    polygon is bounded by the support lines of D directions (each touches the set, so it
-    circumscribes it: 0.5 % of r out at most).  Returns the polygons and their support
-    values (T, D) in those directions.
+    A section is the set of points r above the patch within r of the triangle: the union
+    of disks of radius rho(z) = sqrt(z (2r - z)) about the triangle's points at heights z.
+    It is convex, and its support in direction d is the largest c . d + rho(z) over the
+    triangle's points c; along each level line of the triangle rho is constant, so the
+    largest lies on its boundary, on an edge's part in the slab.  Along an edge the height
+    is linear and rho concave in it, so that largest has a closed form: on the circle
+    (z - r)^2 + rho^2 = r^2 it is the point whose normal is (k, 1) for the edge's slope
+    k = (Q - P) . d / (h_Q - h_P), z = r + r k / sqrt(1 + k^2), clipped to the edge's part
+    (a flat edge: its end further along d).  The polygon is bounded by the support lines of
+    D directions (each touches the section, so it circumscribes it: r (1 / cos(pi / D) - 1),
+    0.5 % of r, out at most).  Returns the polygons and their support values (T, D) in
+    those directions (-inf for a triangle with no part in the slab).
     """
     P, Q = uv, np.roll(uv, -1, axis=1)  # (T, 3, 2) edges
     hp, hq = h, np.roll(h, -1, axis=1)  # (T, 3)
     dh = hq - hp
+    flat = np.abs(dh) <= 1e-15
     with np.errstate(divide="ignore", invalid="ignore"):
-        t0 = np.where(np.abs(dh) > 1e-15, (0.0 - hp) / dh, -np.inf)
-        t1 = np.where(np.abs(dh) > 1e-15, (2 * r - hp) / dh, np.inf)
-        tm = np.where(np.abs(dh) > 1e-15, (r - hp) / dh, -1.0)
+        t0 = np.where(flat, -np.inf, (0.0 - hp) / dh)
+        t1 = np.where(flat, np.inf, (2 * r - hp) / dh)
     lo = np.clip(np.minimum(t0, t1), 0.0, 1.0)
     hi = np.clip(np.maximum(t0, t1), 0.0, 1.0)
-    flat = np.abs(dh) <= 1e-15
     inside_flat = flat & (hp >= 0) & (hp <= 2 * r)
     lo = np.where(flat, np.where(inside_flat, 0.0, 1.0), lo)
     hi = np.where(flat, np.where(inside_flat, 1.0, 0.0), hi)
     ok = hi >= lo  # (T, 3): the edge has a part inside the slab
-    t = lo[..., None] + (hi - lo)[..., None] * _EDGE_SAMPLES  # (T, 3, S)
-    t = np.concatenate([t, np.clip(tm, lo, hi)[..., None]], axis=2)
-    X = P[:, :, None, :] + t[..., None] * (Q - P)[:, :, None, :]  # (T, 3, S, 2)
-    H = hp[..., None] + t * dh[..., None]
-    rho = np.sqrt(np.clip(H * (2 * r - H), 0.0, None))
-    val = np.einsum("tesk,dk->tesd", X, _DIRS) + rho[..., None]
-    in_slab = ok[..., None] & (H >= -1e-12) & (H <= 2 * r + 1e-12)
-    val = np.where(in_slab[..., None], val, -np.inf)
-    support = val.reshape(len(uv), -1, DISK_SIDES).max(axis=1)  # (T, D)
+    w = (Q - P) @ _DIRS.T  # (T, 3, D): the edge's run along each direction
+    dh_ = dh[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # r k / sqrt(1 + k^2) with k = w / dh, written without dividing by dh
+        z_best = r + r * np.sign(dh_) * w / np.hypot(w, dh_)
+        t_best = np.where(flat[..., None], np.where(w > 0, 1.0, 0.0), (z_best - hp[..., None]) / dh_)
+    t = np.clip(np.nan_to_num(t_best, nan=0.0), lo[..., None], hi[..., None])  # (T, 3, D)
+    z = hp[..., None] + t * dh_
+    rho = np.sqrt(np.clip(z * (2 * r - z), 0.0, None))
+    val = (P @ _DIRS.T) + t * w + rho
+    # (an edge wholly above or below the slab has lo = hi at an end outside it)
+    in_slab = ok[..., None] & (z >= -1e-12) & (z <= 2 * r + 1e-12)
+    val = np.where(in_slab, val, -np.inf)
+    support = val.max(axis=1)  # (T, D)
     a, b = support, support[:, _NEXT]
     with np.errstate(invalid="ignore"):  # a triangle with no part in the slab: -inf, dropped by the caller
         x = (a * _DIRS[_NEXT, 1] - b * _DIRS[:, 1]) / _DET
