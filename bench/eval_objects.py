@@ -11,7 +11,8 @@ scene's table in front of the arm (x 0.55-0.68 m, y within 0.12 m, random yaw), 
 - contacts on the mesh surface within 1.5 mm (trimesh proximity on the raw triangles);
 - inward normals within 3 degrees of the surface normal cone at the point;
 - equilibrium at 0.9 mu by an LP (HiGHS);
-- fingertip spheres clear of the other objects and outside the target;
+- fingertip spheres clear of the other objects (exact box distances) and outside the target,
+  to 20 um (TIP_CLEARANCE_TOL);
 - final configuration, approach and arm path (every joint step at most 0.01 rad)
   free of the objects: yourdfpy FK, sampled primitive surfaces, trimesh inside tests.
 
@@ -336,10 +337,16 @@ def everyday_scenes(out: Path, seed: int, scans: bool = False) -> list[tuple[str
     return scenes
 
 
+# m: how far a fingertip sphere may reach into the target or another object.  The planner's
+# blocked sets are conservative and it refuses a settled contact whose sphere sinks 1e-3 r
+# (10 um) or more; the true surface and its planner's import may differ by a rounding.
+TIP_CLEARANCE_TOL = 2e-5
+
+
 def verify(plan: dict, scene, scene_path: Path, urdf, rng) -> list[str]:
     """Independent checks of one plan; the list of failures (empty when verified)."""
     import yaml
-    from independent import MeshTruth, densify, equilibrium_by_linprog, robot_points
+    from independent import MeshTruth, box_signed_distance, densify, equilibrium_by_linprog, robot_points
 
     doc = yaml.safe_load(scene_path.read_text())
     raw = next(o for o in doc["objects"] if o["id"] == plan["object"])
@@ -360,13 +367,16 @@ def verify(plan: dict, scene, scene_path: Path, urdf, rng) -> list[str]:
         fails.append("no equilibrium at 0.9 mu (HiGHS)")
     centres = P - r * N_in
     dc, _ = truth.distance(centres)
-    if truth.inside(centres).any() or dc.min() < r - 5e-4:
-        fails.append(f"a fingertip sphere sinks {max(0.0, r - dc.min()) * 1000:.2f} mm into the target")
+    if truth.inside(centres).any() or dc.min() < r - TIP_CLEARANCE_TOL:
+        fails.append(f"a fingertip sphere sinks {max(0.0, r - dc.min()) * 1000:.3f} mm into the target")
     others = [o for o in scene.objects if o.id != plan["object"]]
     for o in others:
-        gap = (centres @ o.solid.normals.T - o.solid.offsets).max(axis=1)  # boxes: convex
-        if gap.min() < r - 5e-4:
-            fails.append(f"a fingertip sphere is {gap.min() * 1000:.2f} mm from '{o.id}'")
+        if o.shape != "box":
+            fails.append(f"'{o.id}' is a {o.shape}: the checks measure the other objects as boxes")
+            continue
+        gap = box_signed_distance(centres, o.size, o.T_world_object)
+        if gap.min() < r - TIP_CLEARANCE_TOL:
+            fails.append(f"a fingertip centre is {gap.min() * 1000:.3f} mm from '{o.id}' (radius {r * 1000:.1f} mm)")
     configs = np.vstack([densify(np.array(plan["arm_path"])), densify(np.array(plan["approach"])),
                          np.array(plan["final_state"])[None]])
     names = plan["joint_names"]

@@ -37,6 +37,17 @@ def links_inside_objects(urdf, scene, q, rng, tol=5e-4, skip=()) -> list[tuple[s
     return hits
 
 
+def box_signed_distance(points, size, T_world_box) -> np.ndarray:
+    """Euclidean signed distance (N,) m from points (N, 3) to a box of ``size`` (3,) placed at
+    ``T_world_box`` (4, 4): worked out in the box's frame, negative inside.  Exact near edges
+    and corners, where the largest of the face-plane distances falls short of it."""
+    T = np.asarray(T_world_box, float)
+    q = (np.asarray(points, float) - T[:3, 3]) @ T[:3, :3]  # the points in the box's frame
+    past = np.abs(q) - np.asarray(size, float) / 2  # (N, 3): how far past each pair of faces
+    outside = np.linalg.norm(np.maximum(past, 0.0), axis=1)
+    return np.where(past.max(axis=1) > 0, outside, past.max(axis=1))
+
+
 def link_origins(urdf, q) -> np.ndarray:
     urdf.update_cfg(q)
     return np.array([urdf.get_transform(link.name, "base_link")[:3, 3] for link in urdf.robot.links])

@@ -1134,6 +1134,29 @@ def test_a_mug_at_its_true_size_is_grasped_from_outside(tmp_path, robot):
     assert np.all((np.hypot(points[:, 0], points[:, 1]) > 0.04 - 1.5e-3) | (points[:, 2] > 0.0475 - 1.5e-3))
 
 
+def test_the_evaluations_box_distance_is_trimeshs_near_edges_and_corners():
+    """The independent checks' signed distance to a turned box (tests/independent.py) against
+    trimesh's nearest points and containment, at points around it: near its edges and corners,
+    where the largest face-plane distance (what the checks read before) falls short by up to
+    (sqrt(3) - 1) of the true one."""
+    from independent import box_signed_distance
+
+    rng = np.random.default_rng(4)
+    size = np.array([0.05, 0.05, 0.1])
+    T = trimesh.transformations.random_rotation_matrix(rng.random(3))
+    T[:3, 3] = [0.6, 0.05, 0.45]
+    box = trimesh.creation.box(size, transform=T)
+    corners = np.array(box.vertices)
+    points = np.vstack([rng.uniform(-0.08, 0.08, (300, 3)) + T[:3, 3],
+                        corners[rng.integers(0, 8, 200)] + rng.normal(scale=0.004, size=(200, 3))])
+    _, dist, _ = trimesh.proximity.closest_point(box, points)
+    truth = np.where(box.contains(points), -dist, dist)
+    ours = box_signed_distance(points, size, T)
+    np.testing.assert_allclose(ours, truth, atol=1e-7)  # trimesh's nearest points round at 1e-8
+    planes = (np.abs((points - T[:3, 3]) @ T[:3, :3]) - size / 2).max(axis=1)
+    assert (planes[truth > 0] <= truth[truth > 0] + 1e-12).all() and (truth - planes).max() > 1e-3
+
+
 def test_patches_facing_each_other_beyond_the_span_are_not_paired(tmp_path, robot):
     """The span test's facing gaps are lower bounds on the distance between two patches
     (checked against the nearest points of their triangles, by trimesh, on a bumpy sphere),
