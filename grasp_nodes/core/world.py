@@ -31,6 +31,7 @@ POSE_FIELDS = {"xyz", "rpy"}
 SHAPE_FIELDS = {"box": {"size"}, "polyhedron": {"vertices", "faces"}, "mesh": {"file", "scale"}}
 OPTIONAL_FIELDS = {"mesh": {"scale"}}  # scale: a number or [sx, sy, sz] from the file's units to metres
 MAX_COORDINATE = 1.0e3  # m; a scene object further away than this is a typo, not a scene
+MAX_MESH_SIDE = 10.0  # m; a mesh larger than this is in other units (a robot cell is a few metres across)
 
 
 @dataclass
@@ -231,6 +232,13 @@ def _object(r: _Reader, raw: dict, oid: str, shape: str, T: np.ndarray, path: Pa
         else:
             scale = r.number(scale, oid, "scale", positive=True)
         solid, report = _load_mesh(r, raw["file"], oid, path, scale)
+        side = float(np.ptp(solid.vertices, axis=0).max())
+        if side > MAX_MESH_SIDE:
+            # A CAD export in millimetres read as metres: an 80 mm mug 80 m across, with the
+            # robot inside it and the C-space map's set-up running for minutes.
+            raise r.fail(f"mesh '{raw['file']}' is {side:.4g} m across at scale {raw.get('scale', 1.0)}; scene units "
+                         f"are metres (a file in millimetres needs scale: 0.001, centimetres 0.01, inches 0.0254)",
+                         oid, "scale")
         return SceneObject(oid, shape, solid, T, source=str(raw["file"]), mesh_report=report)
     except PolyhedronError as exc:
         raise r.fail(str(exc), oid, exc.field) from None
