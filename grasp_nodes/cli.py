@@ -32,10 +32,13 @@ def _parse_floats(text: str, what: str) -> np.ndarray:
 
 def _load(scene_path: str):
     from .core.robot import RobotModel
-    from .core.world import load_scene
+    from .core.world import load_scene, scene_warnings
 
     robot = RobotModel.cached()
-    return robot, load_scene(scene_path, robot.lower, robot.upper)
+    scene = load_scene(scene_path, robot.lower, robot.upper)
+    for warning in scene_warnings(scene):
+        print(f"warning: {warning}", file=sys.stderr)
+    return robot, scene
 
 
 def cmd_plan(args) -> int:

@@ -189,6 +189,34 @@ def test_a_mesh_in_millimetres_is_refused_naming_its_scale(tmp_path, robot):
     np.testing.assert_allclose(np.ptp(scene.object("m").local.vertices, axis=0), np.ptp(V, axis=0), rtol=1e-6)
 
 
+@pytest.mark.parametrize("z, depth", [(0.4, 0.02), (0.43, None)])
+def test_an_object_sunk_into_the_table_is_warned_of(tmp_path, robot, z, depth):
+    """A 40 x 40 x 60 mm box mesh with its origin at its centre, placed at the table top's
+    height (z 0.4), stands 30 mm into the 50 mm table: its bottom corners lie 20 mm above
+    the table's underside, so 20 mm deep (by hand).  Set on the top (z 0.43) nothing is
+    reported.  ``grasp contacts`` prints the warning and goes on."""
+    import trimesh
+
+    from grasp_nodes.core.world import overlaps, scene_warnings
+
+    trimesh.creation.box((0.04, 0.04, 0.06)).export(str(tmp_path / "b.stl"))
+    path = write_scene(tmp_path, BASE + BOX + f"""  - id: m
+    shape: mesh
+    file: b.stl
+    pose: {{xyz: [0.6, 0, {z}], rpy: [0, 0, 0.3]}}
+""")
+    scene = load_scene(path, robot.lower, robot.upper)
+    found = overlaps(scene)
+    if depth is None:
+        assert found == [] and scene_warnings(scene) == []
+        return
+    assert [(a, b) for a, b, _ in found] == [("m", "table")]
+    assert found[0][2] == pytest.approx(depth, abs=1e-6)
+    result = grasp_cmd("contacts", "--scene", str(path), "--object", "m")
+    assert result.returncode == 0, result.stderr
+    assert "warning: object 'm' sinks 20.0 mm into 'table'" in result.stderr
+
+
 def test_mesh_paths_may_not_leave_the_scene_folder(tmp_path, robot):
     V, tris = _ell_prism_triangles()
     outside = tmp_path / "outside.stl"

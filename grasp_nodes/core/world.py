@@ -77,6 +77,45 @@ class Scene:
         return [o.id for o in self.objects]
 
 
+OVERLAP_TOL = 1e-3  # m: objects sunk this far into each other are reported (rigid objects cannot be)
+OVERLAP_POINTS = 2000  # vertices of one object tested inside another at most (evenly spread)
+
+
+def overlaps(scene: Scene, tol: float = OVERLAP_TOL) -> list[tuple[str, str, float]]:
+    """(object, other, depth m) for each ordered pair of objects where a vertex of the first
+    lies more than ``tol`` inside the second, with the deepest such vertex's distance to the
+    second's surface.  Rigid objects cannot sink into each other, so this is a pose to
+    check: a mesh whose origin is its centre, placed at the table's height, stands half in
+    the table.  (Vertices only: a sliver across an edge is not found; a warning, not a test.)"""
+    out = []
+    for a in scene.objects:
+        for b in scene.objects:
+            if a is b:
+                continue
+            lo, hi = b.solid.vertices.min(axis=0) - tol, b.solid.vertices.max(axis=0) + tol
+            V = a.solid.vertices
+            V = V[np.all((V > lo) & (V < hi), axis=1)]
+            if not len(V):
+                continue
+            if len(V) > OVERLAP_POINTS:
+                V = V[np.linspace(0, len(V) - 1, OVERLAP_POINTS).astype(int)]
+            if b.solid.is_convex():
+                # inside a convex solid, the distance to its surface is that to the nearest face plane
+                depth = -(V @ b.solid.normals.T - b.solid.offsets).max(axis=1)
+            else:
+                _, dist = b.solid.closest_points(V)
+                depth = np.where(b.solid.contains(V), dist, 0.0)
+            if depth.max() > tol:
+                out.append((a.id, b.id, float(depth.max())))
+    return out
+
+
+def scene_warnings(scene: Scene) -> list[str]:
+    """What a user should check in a scene that loads: objects sunk into each other."""
+    return [f"object '{a}' sinks {depth * 1000:.1f} mm into '{b}' (its deepest vertex): check its pose "
+            f"(a mesh's origin is often its centre, not its base)" for a, b, depth in overlaps(scene)]
+
+
 class _Reader:
     """Field access that turns every problem into a SceneError with its location."""
 

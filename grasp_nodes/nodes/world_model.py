@@ -20,6 +20,10 @@ class WorldModelNode(GraphNode, Node):
         Node.__init__(self, "world_model")
         self.setup(scene_path)
         self.load_world()
+        from ..core.world import scene_warnings
+
+        for warning in scene_warnings(self.scene):  # the graph's one owner of the scene says it once
+            self.get_logger().warning(warning)
         self._description = ifc.publisher(self, ifc.ROBOT_DESCRIPTION)
         self._description.publish(String(data=self.robot.urdf_text))
         self._service = self.serve(ifc.CHECK_STATE, self.on_check_state)
