@@ -12,6 +12,7 @@ from std_msgs.msg import String
 from .. import interfaces as ifc
 from ..convert import point_msg, q_from_joint_state
 from ..core.errors import InvalidRequestError, ResultCode
+from ..core.world import scene_warnings
 from .common import GraphNode, run
 
 
@@ -20,8 +21,6 @@ class WorldModelNode(GraphNode, Node):
         Node.__init__(self, "world_model")
         self.setup(scene_path)
         self.load_world()
-        from ..core.world import scene_warnings
-
         for warning in scene_warnings(self.scene):  # the graph's one owner of the scene says it once
             self.get_logger().warning(warning)
         self._description = ifc.publisher(self, ifc.ROBOT_DESCRIPTION)
