@@ -178,7 +178,8 @@ def test_open_and_inconsistent_meshes_are_refused(tmp_path, robot):
 def test_a_mesh_in_millimetres_is_refused_naming_its_scale(tmp_path, robot):
     """A CAD export in millimetres read as metres (the ell prism 1000 times over, 60 m
     across) is refused with a message naming the scale field and what to give it, not
-    planned for minutes; with scale 0.001 the same file loads at its true size."""
+    planned for minutes; with scale 0.001 the same file loads at its true size, which the
+    import's report gives (60 x 60 x 30 mm, by hand from the outline)."""
     V, tris = _ell_prism_triangles()
     big = _mesh_scene(tmp_path, V * 1000.0, tris, "mm.stl")
     with pytest.raises(SceneError, match="m across at scale 1.0; scene units are metres") as info:
@@ -187,6 +188,7 @@ def test_a_mesh_in_millimetres_is_refused_naming_its_scale(tmp_path, robot):
     text = big.read_text().replace("file: mm.stl", "file: mm.stl\n    scale: 0.001")
     scene = load_scene(write_scene(tmp_path, text), robot.lower, robot.upper)
     np.testing.assert_allclose(np.ptp(scene.object("m").local.vertices, axis=0), np.ptp(V, axis=0), rtol=1e-6)
+    assert scene.object("m").mesh_report.summary().endswith(", 60 x 60 x 30 mm")  # what `grasp contacts` prints
 
 
 @pytest.mark.parametrize("z, depth", [(0.4, 0.02), (0.43, None)])

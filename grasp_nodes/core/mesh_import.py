@@ -46,6 +46,7 @@ class MeshReport:
     united: bool
     voids_filled: int = 0  # closed bodies facing inwards inside another, dropped
     triangles_dropped: int = 0  # given twice with the same winding, or collapsed by the weld
+    size: tuple[float, float, float] | None = None  # m: the solid's box in the file's axes, once scaled
 
     def summary(self) -> str:
         """One line for a user: what was read and what the import made of it."""
@@ -57,7 +58,10 @@ class MeshReport:
             text += f", {self.triangles_dropped} triangles dropped (given twice, or collapsed by welding)"
         if self.united:
             text += f", united into {self.pieces} piece{'' if self.pieces == 1 else 's'} (one rigid object)"
-        return text + f", {self.faces_out} faces"
+        text += f", {self.faces_out} faces"
+        if self.size is not None:  # a file in other units than the scale says shows here first
+            text += ", " + " x ".join(f"{v * 1000:.4g}" for v in self.size) + " mm"
+        return text
 
 
 def _edge_text(V: np.ndarray, a: int, b: int) -> str:
@@ -225,7 +229,8 @@ def solid_from_mesh(vertices: np.ndarray, triangles: np.ndarray, scale=1.0) -> t
                         if vol < 0 else "encloses no volume", "file")
     pieces = len(_bodies(F)) if united else 1
     poly = Polyhedron.from_triangles(V, F)
-    return poly, MeshReport(n_in, len(bodies) + voids, pieces, len(poly.faces), united, voids, dropped)
+    dx, dy, dz = (float(v) for v in np.ptp(poly.vertices, axis=0))
+    return poly, MeshReport(n_in, len(bodies) + voids, pieces, len(poly.faces), united, voids, dropped, (dx, dy, dz))
 
 
 def _without_voids(V: np.ndarray, F: np.ndarray, bodies: list[np.ndarray]) -> tuple[list[np.ndarray], int]:

@@ -271,7 +271,7 @@ def _object(r: _Reader, raw: dict, oid: str, shape: str, T: np.ndarray, path: Pa
         else:
             scale = r.number(scale, oid, "scale", positive=True)
         solid, report = _load_mesh(r, raw["file"], oid, path, scale)
-        side = float(np.ptp(solid.vertices, axis=0).max())
+        side = max(report.size) if report.size is not None else 0.0
         if side > MAX_MESH_SIDE:
             # A CAD export in millimetres read as metres: an 80 mm mug 80 m across, with the
             # robot inside it and the C-space map's set-up running for minutes.
