@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,10 @@ def cmd_plan(args) -> int:
     from .core.files import BAGS_DIR, REPO_ROOT
     from .core.pipeline import check_request, plan_grasp, result_to_json
 
+    t0 = time.perf_counter()
     robot, scene = _load(args.scene)
+    print(f"  scene '{scene.name}': {len(scene.objects)} objects loaded in {(time.perf_counter() - t0) * 1000:.0f} ms",
+          file=sys.stderr)
     faces = _parse_faces(args.faces)
     target = check_request(robot, scene, args.object, faces)
     cmap = load_or_build(robot, REPO_ROOT / "build" / "cache")
@@ -153,6 +157,8 @@ def cmd_contacts(args) -> int:
 
     robot, scene = _load(args.scene)
     target = args.object or default_target(robot, scene)
+    print(f"  contacts: ranking fingertip contacts on '{target}' ({len(scene.object(target).solid.faces)} faces) ...",
+          file=sys.stderr)
     result = synthesize(scene, target, robot.fingertip_radius, _parse_faces(args.faces))
     print(f"object '{target}' in scene '{scene.name}', friction {scene.friction:g}, fingertip radius "
           f"{robot.fingertip_radius * 1000:.1f} mm")

@@ -362,6 +362,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                     heapq.heappush(heap, (W_RANK * place, next(seq), "placed", k))
             exhausted = len(got) < n or n >= lim.deepest
 
+        # (a scan's contact search takes seconds: say what is being searched before it starts)
+        say(f"contacts: ranking fingertip contacts on '{target}' ({len(scene.object(target).solid.faces)} faces) ...")
         fetch(lim.first)
         current["pool"] = len(pool)
         say(f"contacts: {len(pool)} candidates in {timings['contacts'] * 1000:.0f} ms")
