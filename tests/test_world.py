@@ -219,6 +219,22 @@ def test_an_object_sunk_into_the_table_is_warned_of(tmp_path, robot, z, depth):
     assert "warning: object 'm' sinks 20.0 mm into 'table'" in result.stderr
 
 
+def test_angles_that_look_like_degrees_are_warned_of(tmp_path, robot):
+    """A yaw of 90 meant in degrees is 90 rad (116.6 degrees) read: the scene loads as given,
+    and its warnings name the object, the field and the unit; a half turn (3.1416) is not
+    reported."""
+    from grasp_nodes.core.world import scene_warnings
+
+    turned = BOX.replace("rpy: [0, 0, 0]", "rpy: [0, 0, 90]")
+    scene = load_scene(write_scene(tmp_path, BASE + turned), robot.lower, robot.upper)
+    assert scene_warnings(scene) == ["object 'table' pose.rpy [0, 0, 90] has angles past 2 pi: rpy is in radians "
+                                     "(90 degrees is 1.5708), taken as given"]
+    yaw = math.atan2(scene.object("table").T_world_object[1, 0], scene.object("table").T_world_object[0, 0])
+    assert yaw == pytest.approx(math.remainder(90.0, 2 * math.pi), abs=1e-12)
+    half = BOX.replace("rpy: [0, 0, 0]", "rpy: [0, 0, 3.1416]")
+    assert scene_warnings(load_scene(write_scene(tmp_path, BASE + half), robot.lower, robot.upper)) == []
+
+
 def test_mesh_paths_may_not_leave_the_scene_folder(tmp_path, robot):
     V, tris = _ell_prism_triangles()
     outside = tmp_path / "outside.stl"

@@ -11,7 +11,7 @@ mesh file must lie inside the scene file's folder.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -64,6 +64,7 @@ class Scene:
     T_world_base: np.ndarray
     start_arm: np.ndarray
     objects: list[SceneObject]
+    notes: list[str] = field(default_factory=list)  # what loading found odd but usable (see scene_warnings)
 
     def object(self, object_id: str) -> SceneObject:
         """The object with this id; InvalidRequestError names the ids that exist."""
@@ -111,8 +112,9 @@ def overlaps(scene: Scene, tol: float = OVERLAP_TOL) -> list[tuple[str, str, flo
 
 
 def scene_warnings(scene: Scene) -> list[str]:
-    """What a user should check in a scene that loads: objects sunk into each other."""
-    return [f"object '{a}' sinks {depth * 1000:.1f} mm into '{b}' (its deepest vertex): check its pose "
+    """What a user should check in a scene that loads: what loading noted (angles that look
+    like degrees) and objects sunk into each other."""
+    return scene.notes + [f"object '{a}' sinks {depth * 1000:.1f} mm into '{b}' (its deepest vertex): check its pose "
             f"(a mesh's origin is often its centre, not its base)" for a, b, depth in overlaps(scene)]
 
 
@@ -121,6 +123,7 @@ class _Reader:
 
     def __init__(self, path: Path):
         self.path = path
+        self.notes: list[str] = []
 
     def fail(self, message: str, obj: str | None = None, fld: str | None = None) -> SceneError:
         return SceneError(str(self.path), message, obj, fld)
@@ -165,6 +168,12 @@ class _Reader:
         p = self.mapping(value, POSE_FIELDS, obj, fld)
         xyz = self.vector(p["xyz"], 3, obj, f"{fld}.xyz", limit=MAX_COORDINATE)
         rpy = self.vector(p["rpy"], 3, obj, f"{fld}.rpy", limit=100.0)
+        if np.abs(rpy).max() > 2 * math.pi + 1e-6:
+            # No turn needs an angle past a whole one: [0, 0, 90] is a yaw of 90 degrees meant
+            # and of 90 rad (116.6 degrees) read.
+            where = f"object '{obj}' {fld}" if obj is not None else fld
+            self.notes.append(f"{where}.rpy [{', '.join(f'{a:g}' for a in rpy)}] has angles past 2 pi: rpy is in radians "
+                              f"(90 degrees is 1.5708), taken as given")
         return transform_from_xyz_rpy(xyz, rpy)
 
 
@@ -232,7 +241,7 @@ def load_scene(path: str | Path, lower: np.ndarray | None = None, upper: np.ndar
         r.mapping(raw, {"id", "shape", "pose"} | SHAPE_FIELDS[shape], label, None, optional=OPTIONAL_FIELDS.get(shape, set()))
         T = r.pose(raw["pose"], label, "pose")
         objects.append(_object(r, raw, oid, shape, T, path))
-    return Scene(name, path, friction, T_world_base, start, objects)
+    return Scene(name, path, friction, T_world_base, start, objects, r.notes)
 
 
 _MODEL_CACHE: dict = {}
