@@ -89,11 +89,11 @@ def overlaps(scene: Scene, tol: float = OVERLAP_TOL) -> list[tuple[str, str, flo
     check: a mesh whose origin is its centre, placed at the table's height, stands half in
     the table.  (Vertices only: a sliver across an edge is not found; a warning, not a test.)"""
     out = []
+    boxes = [(o.solid.vertices.min(axis=0) - tol, o.solid.vertices.max(axis=0) + tol) for o in scene.objects]
     for a in scene.objects:
-        for b in scene.objects:
+        for b, (lo, hi) in zip(scene.objects, boxes):
             if a is b:
                 continue
-            lo, hi = b.solid.vertices.min(axis=0) - tol, b.solid.vertices.max(axis=0) + tol
             V = a.solid.vertices
             V = V[np.all((V > lo) & (V < hi), axis=1)]
             if not len(V):
@@ -104,8 +104,10 @@ def overlaps(scene: Scene, tol: float = OVERLAP_TOL) -> list[tuple[str, str, flo
                 # inside a convex solid, the distance to its surface is that to the nearest face plane
                 depth = -(V @ b.solid.normals.T - b.solid.offsets).max(axis=1)
             else:
-                _, dist = b.solid.closest_points(V)
-                depth = np.where(b.solid.contains(V), dist, 0.0)
+                inside = b.solid.contains(V)
+                if not inside.any():
+                    continue
+                depth = b.solid.closest_points(V[inside])[1]  # nearest points only for the vertices inside
             if depth.max() > tol:
                 out.append((a.id, b.id, float(depth.max())))
     return out
