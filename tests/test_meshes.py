@@ -488,27 +488,69 @@ def test_asking_again_for_more_candidates_solves_only_new_sets(tmp_path, robot):
 
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
     scene = load_scene(_mesh_scene(tmp_path, mesh, 0.43), robot.lower, robot.upper)
-    solved, planes, enumerated = [], [], []
-    real, real_solve, real_enumerate = sy._SetSolution.__init__, sy._SetSolution._solve, sy._SetQueue._enumerate
+    solved, planes, enumerated, tiers = [], [], [], []
+    real, real_solve = sy._SetSolution.__init__, sy._SetSolution._solve
+    real_enumeration, real_expand = sy._Enumeration.__init__, sy._Enumeration.expand
     sy._SetSolution.__init__ = lambda self, *a, **k: (solved.append(a[0]), real(self, *a, **k))[1]
     sy._SetSolution._solve = lambda self, job: (planes.append((self.mapping, job.label, job.side)), real_solve(self, job))[1]
-    sy._SetQueue._enumerate = lambda self, *a: (enumerated.append(1), real_enumerate(self, *a))[1]
+    sy._Enumeration.__init__ = lambda self, *a, **k: (enumerated.append(1), real_enumeration(self, *a, **k))[1]
+    sy._Enumeration.expand = lambda self: (tiers.append(self.done), real_expand(self))[1]
     try:
         first = synthesize(scene, "m", robot.fingertip_radius)
         n_first = len(solved)
         more = synthesize(scene, "m", robot.fingertip_radius, config=dataclasses.replace(SynthesisConfig(), max_candidates=48))
     finally:
-        sy._SetSolution.__init__, sy._SetSolution._solve, sy._SetQueue._enumerate = real, real_solve, real_enumerate
+        sy._SetSolution.__init__, sy._SetSolution._solve = real, real_solve
+        sy._Enumeration.__init__, sy._Enumeration.expand = real_enumeration, real_expand
     assert len(set(solved)) == len(solved)  # no set solved twice
     assert len(set(planes)) == len(planes)  # nor a grasp plane of one
     assert len(enumerated) == 1
-    assert more.weeded[sy.OPPOSE_KEY] == first.weeded[sy.OPPOSE_KEY] > 0
+    assert tiers and tiers == sorted(set(tiers))  # no tier enumerated twice
+    assert more.weeded[sy.OPPOSE_KEY] >= first.weeded[sy.OPPOSE_KEY] > 0
     assert n_first > 0 and len(more.candidates) > len(first.candidates)
     key = lambda c: (c.faces, tuple(np.round(c.points, 9).ravel()))  # noqa: E731
     kept = {key(c) for c in more.candidates}
     last = more.candidates[-1].rank_key()
     assert all(key(c) in kept or c.rank_key() > last for c in first.candidates)
     assert sum(key(c) in kept for c in first.candidates) >= len(first.candidates) // 2
+
+
+@pytest.mark.parametrize("shape", ["facets", "bumpy"])
+def test_sets_enumerated_tier_by_tier_rank_as_all_at_once(tmp_path, robot, monkeypatch, shape):
+    """The sets are enumerated a tier of patches at a time, largest first, as the search comes
+    down to them; enumerating every tier at once solves the same sets in the same order and
+    gives the same candidates.  On a geodesic sphere of 80 planar facets (the exact search,
+    and many ties) the search goes through every tier; on a bumpy sphere the tiers leave
+    most of the sets unenumerated."""
+    from grasp_nodes.core.stability import synthesizer
+
+    if shape == "facets":
+        mesh = trimesh.creation.icosphere(subdivisions=1, radius=0.03)  # 80 faces about 20 degrees apart
+        path = _mesh_scene(tmp_path, mesh, 0.4 - mesh.bounds[0][2] + 0.0005, name="facets.obj")
+    else:
+        path = _ranking_scene(tmp_path, shape)
+    solved = _count_set_solutions(monkeypatch)
+    done = []
+    real_expand = synthesizer._Enumeration.expand
+    monkeypatch.setattr(synthesizer._Enumeration, "expand",
+                        lambda self: (real_expand(self), done.append((self.done, len(self.ranked))))[0])
+    tiered = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    order_tiered = list(solved)
+    assert len(done) >= 2  # the first tier did not hold what the ranking needed
+    assert (done[-1][0] < done[-1][1]) == (shape == "bumpy")  # the last left patches out
+    solved.clear()
+    monkeypatch.setattr(synthesizer._Enumeration, "FIRST_TIER", 10**9)
+    whole = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    assert tiered.candidates and order_tiered == solved
+    assert [(c.faces, c.points.tobytes()) for c in tiered.candidates] == \
+        [(c.faces, c.points.tobytes()) for c in whole.candidates]
+    assert tiered.mappings_considered == whole.mappings_considered
+    assert synthesizer.NOT_ENUMERATED not in whole.weeded
+    if shape == "bumpy":
+        assert tiered.weeded[synthesizer.NOT_ENUMERATED] > 0
+        assert tiered.weeded[synthesizer.OPPOSE_KEY] < whole.weeded[synthesizer.OPPOSE_KEY]
+    else:
+        assert tiered.weeded == whole.weeded
 
 
 @pytest.mark.parametrize("shape", ["stepped", "bumpy"])

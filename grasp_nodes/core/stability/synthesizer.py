@@ -473,22 +473,48 @@ def sphere_clearance(solid, others: list, centres: np.ndarray, r: float) -> np.n
     return gap
 
 
-def _facing_gaps(ctx: _Context, patches: np.ndarray) -> np.ndarray:
-    """Lower bounds (U, U), m, on the distance between any point of patch i and any point of
-    patch j of ``patches`` (U,): how far apart their surfaces lie along the normal of either
-    (a projection onto a unit vector shortens every distance).  Exact over the patches'
-    own triangles (a linear function's extremes over them are at their corners).  Two long
-    sides of a book 150 mm apart: their bounding circles overlap, these gaps do not."""
+def _facing_gaps(ctx: _Context, patches: np.ndarray, others: np.ndarray | None = None,
+                 corners: dict | None = None) -> np.ndarray:
+    """Lower bounds (U, V), m, on the distance between any point of patch i of ``patches``
+    (U,) and any point of patch j of ``others`` (V,) (default: ``patches``): how far apart
+    their surfaces lie along the normal of either (a projection onto a unit vector shortens
+    every distance).  Exact over the patches' own triangles (a linear function's extremes
+    over them are at their corners).  Two long sides of a book 150 mm apart: their bounding
+    circles overlap, these gaps do not.  ``corners`` keeps each patch's corner vertices
+    between calls."""
     solid = ctx.solid
-    corners = [np.unique(np.concatenate([solid.faces[f] for f in ctx.exposures[p].faces])) for p in patches]
-    V = solid.vertices[np.concatenate(corners)]  # (K, 3), grouped by patch
-    starts = np.concatenate([[0], np.cumsum([len(c) for c in corners])[:-1]])
-    along = ctx.normals[patches] @ V.T  # (U, K): every patch's corners along every patch normal
-    lo = np.minimum.reduceat(along, starts, axis=1)  # (U, U): lo[i, j] patch j's least along n_i
-    hi = np.maximum.reduceat(along, starts, axis=1)
-    own_lo, own_hi = np.diag(lo), np.diag(hi)
-    along_i = np.maximum(lo - own_hi[:, None], own_lo[:, None] - hi)  # separation along n_i
-    return np.maximum(np.maximum(along_i, along_i.T), 0.0)
+    corners = {} if corners is None else corners
+
+    def extents(ps: np.ndarray):
+        # every patch's corners (K, 3), grouped by patch from ``starts``, and each patch's
+        # least and most along its own normal
+        for p in ps.tolist():
+            if p not in corners:
+                corners[p] = np.unique(np.concatenate([solid.faces[f] for f in ctx.exposures[p].faces]))
+        own = [corners[p] for p in ps.tolist()]
+        V = solid.vertices[np.concatenate(own)]
+        counts = np.array([len(c) for c in own])
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        along_own = np.einsum("ij,ij->i", np.repeat(ctx.normals[ps], counts, axis=0), V)
+        return V, starts, np.minimum.reduceat(along_own, starts), np.maximum.reduceat(along_own, starts)
+
+    def separations(ps, qs_V, qs_starts, own_lo, own_hi):
+        # separation of each patch of qs from each patch of ps along the normal of the latter
+        along = ctx.normals[ps] @ qs_V.T  # (|ps|, K)
+        lo = np.minimum.reduceat(along, qs_starts, axis=1)
+        hi = np.maximum.reduceat(along, qs_starts, axis=1)
+        return np.maximum(lo - own_hi[:, None], own_lo[:, None] - hi)
+
+    patches = np.asarray(patches, dtype=int)
+    V_p, starts_p, lo_p, hi_p = extents(patches)
+    if others is None:
+        along = separations(patches, V_p, starts_p, lo_p, hi_p)
+        return np.maximum(np.maximum(along, along.T), 0.0)
+    others = np.asarray(others, dtype=int)
+    V_q, starts_q, lo_q, hi_q = extents(others)
+    along_p = separations(patches, V_q, starts_q, lo_p, hi_p)  # (U, V) along the normals of patches
+    along_q = separations(others, V_p, starts_p, lo_q, hi_q)  # (V, U) along the normals of others
+    return np.maximum(np.maximum(along_p, along_q.T), 0.0)
 
 
 def _outline_points(face: FaceExposure, exposed: bool = False) -> np.ndarray:
@@ -696,6 +722,7 @@ class _SetSolution:
 # Why solved candidates were refused; the result's reason lists them when none is left.
 OPPOSE_KEY = "faces cannot oppose (normals within one half-space past the friction angle)"
 TIPS_OVERLAP = "two fingertip spheres would overlap (centres closer than two radii)"
+NOT_ENUMERATED = "mappings never enumerated (each holds a patch smaller than every set the search came down to)"
 TIPS_OVERLAP_EVERYWHERE = "sets whose fingertips would overlap wherever on the patches they touch (not solved)"
 NO_PLANE_CUTS = "no grasp plane cuts all three faces with contact segments"
 PATCH_BULGES = "the patch bulges too far from its plane at a contact"
@@ -898,37 +925,6 @@ def contacts_drawn_in(scene: Scene, object_id: str, fingertip_radius: float, can
     return None
 
 
-def _patch_sets(ctx: _Context, usable: np.ndarray, span: float, triples_of: np.ndarray | None = None) -> np.ndarray:
-    """Canonical (sorted) finger-to-patch sets (S, 3) over the usable patches: (a, a, b),
-    (a, b, b) and (a, b, c), a < b < c, whose reachable regions all lie within ``span``
-    of each other (a pair of patches further apart cannot be in one grasp).  Sets of three
-    distinct patches only among ``triples_of`` (default: all usable)."""
-    U = len(usable)
-    if U < 2:
-        return np.zeros((0, 3), dtype=int)
-    pts = [ctx.exposures[f].to_3d(_outline_points(ctx.exposures[f])) for f in usable]
-    centre = np.array([p.mean(axis=0) for p in pts])
-    rad = np.array([np.linalg.norm(p - c, axis=1).max() for p, c in zip(pts, centre)])
-    gap = np.linalg.norm(centre[:, None] - centre[None], axis=2) - rad[:, None] - rad[None]
-    near = (gap <= span) & (_facing_gaps(ctx, usable) <= span)
-    np.fill_diagonal(near, False)
-    out = []
-    ii, jj = np.nonzero(np.triu(near, 1))
-    pairs = np.stack([ii, jj], axis=1)
-    if len(pairs):
-        out.append(np.stack([pairs[:, 0], pairs[:, 0], pairs[:, 1]], axis=1))
-        out.append(np.stack([pairs[:, 0], pairs[:, 1], pairs[:, 1]], axis=1))
-        allowed = np.flatnonzero(np.ones(U, dtype=bool) if triples_of is None else np.isin(usable, triples_of))
-        sub = np.triu(near[np.ix_(allowed, allowed)], 1)  # (A, A): i < j and near
-        # a < b < c, each pair near: lexicographic, as a loop over the pairs and then c would give
-        a, b, c = np.nonzero(sub[:, :, None] & sub[None, :, :] & sub[:, None, :])
-        if len(a):
-            out.append(allowed[np.stack([a, b, c], axis=1)])
-    if not out:
-        return np.zeros((0, 3), dtype=int)
-    return usable[np.concatenate(out)]
-
-
 def _preferred_sets_gram(g_ab: np.ndarray, g_ac: np.ndarray, g_bc: np.ndarray, cfg: SynthesisConfig) -> np.ndarray:
     """Whether each unit normal triple, given by its pairwise cosines (S,) each, is a
     preferred configuration (6.2.1): two opposing nearly parallel faces, or two nearly
@@ -949,85 +945,134 @@ def _preferred_sets_gram(g_ab: np.ndarray, g_ac: np.ndarray, g_bc: np.ndarray, c
     return np.degrees(np.arccos(np.clip(signed / length, -1, 1))) <= cfg.nearly_parallel_deg
 
 
-class _SetQueue:
-    """Canonical finger-to-patch sets (a <= b <= c) per group (preferred configurations of
-    6.2.1 or not), highest region bound first.
+def _rank_order(sets: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """The order (S,) of canonical sets (S, 3) by their bounds (S,), highest first, and on a
+    tie by their kind ((a, a, b), then (a, b, b), then (a, b, c)) and patches: the order
+    the enumeration of every set at once gives (the pairs of patches, then the triples,
+    each in the order of their patches), whatever tiers the sets came in."""
+    kind = np.where(sets[:, 0] == sets[:, 1], 0, np.where(sets[:, 1] == sets[:, 2], 1, 2))
+    return np.lexsort((sets[:, 2], sets[:, 1], sets[:, 0], kind, -bounds))
 
-    A set's bound is the smallest of its patches' diameters, each shared among the
-    fingers on it.  Sets are enumerated once over the patches a fingertip could touch
-    by area and span, with the normals' cap test against the narrowed friction cones,
-    but whether a patch is reachable (its exact 2-D blocked set, the costly part) is
-    decided only when a set on it comes up, so a mesh pays only for the patches the
-    ranking reaches.  The enumeration is bounded: pairs of patches (the (a, a, b) and
-    (a, b, b) sets) among the largest ``MAX_PAIR_SETS`` worth, three distinct patches
-    among the largest ``MAX_TRIPLE_SETS`` worth; a set left out holds a patch smaller
-    than every patch kept, so its bound is at most that patch's diameter.  Cost:
-    O(min(P, 98)^3 + min(P, 283)^2) for P patches, then a constant per set solved and
-    per patch reached.  With ``faces`` the queue holds that set.
+
+class _Enumeration:
+    """The canonical finger-to-patch sets (a <= b <= c) of one target per group (preferred
+    configurations of 6.2.1 or not), with their bounds, enumerated tier by tier as a search
+    comes down to them.
+
+    A set's bound is the smallest of its patches' diameters, each shared among the fingers
+    on it.  Patches are taken largest first: the first tier holds the FIRST_TIER largest,
+    each later one TIER_GROWTH times as many as all before it.  A set holding a patch
+    outside the tiers enumerated so far has a bound of at most that patch's diameter (the
+    ``threshold``), so a search takes every set above the threshold before any other, and
+    asks for the next tier (:meth:`expand`) only when what it has left has come down to it.
+    On a mesh of hundreds of patches whose ranking stops among its largest fifty, the sets
+    among those are all that is enumerated.  The order a search sees is that of enumerating
+    every tier at once (:func:`_rank_order`).
+
+    Each tier's sets pass the same tests: within the hand's span (bounding spheres of the
+    patches' outlines, and their faces' separation along their normals), then the normals'
+    cap test against the narrowed friction cones.  Whether a patch is reachable (its exact
+    2-D blocked set, the costly part) is decided only when a set on it comes up.  The
+    enumeration is bounded: pairs of patches (the (a, a, b) and (a, b, b) sets) among the
+    largest ``k_pairs`` (MAX_PAIR_SETS worth), three distinct patches among the largest
+    ``k_triples`` (MAX_TRIPLE_SETS worth); a set left out holds a patch smaller than every
+    patch kept.  Cost: O(K^3) for the K largest patches the ranking reaches (K <= 98 for the
+    triples, 283 for the pairs), then a constant per set solved and per patch reached.
     """
 
-    MAX_PAIR_SETS = 80_000
-    MAX_TRIPLE_SETS = 150_000
+    FIRST_TIER = 48
+    TIER_GROWTH = 4 / 3
 
-    def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, result: SynthesisResult,
-                 reachable, faces=None, deadline: float | None = None, rims_only: bool = False,
-                 enumerations: dict | None = None):
-        self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
-        self.deadline, self.timed_out = deadline, False
-        self.diameters = diameters
-        self.exposed_diameters: dict[int, float] = {}
-        self._farthest: dict[tuple[int, int], float] = {}
+    def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, rims_only: bool,
+                 max_pair_sets: int, max_triple_sets: int, faces=None):
+        self.ctx, self.cfg, self.rims_only, self.diameters = ctx, cfg, rims_only, diameters
+        self.n_mult = 0  # ordered mappings of the sets enumerated
+        self.refused = 0  # of those, refused by the cap test
         self.bounds: dict[bool, np.ndarray] = {True: np.zeros(0), False: np.zeros(0)}
         self.sets: dict[bool, np.ndarray] = {True: np.zeros((0, 3), dtype=int), False: np.zeros((0, 3), dtype=int)}
-        self.rekeyed: dict[bool, list] = {True: [], False: []}  # heaps of (-bound, seq, set, whole-patch bound)
-        self._seq = 0
-        self._top = (True, True)
-        self.pos = {True: 0, False: 0}
-        self.given = faces is not None
-        self.n_mult = 0  # ordered mappings of the sets enumerated
-        self.refused_patches: set[int] = set()
-        self._refused_mask = np.zeros(len(ctx.exposures), dtype=bool)  # the same patches, for array tests
-        self._refused = 0
+        self._corners: dict = {}
         if faces is not None:
             self.candidates = np.array(sorted(set(faces)))
-            self._push(np.array([sorted(faces)]), mult=np.array([1]))
+            self.small = self.beyond_caps = self.k_pairs = self.k_triples = 0
+            self.ranked, self.done = self.candidates[:0], 0
+            for want, (bounds, sets) in self._classify(np.array([sorted(faces)]), np.array([1])).items():
+                self.bounds[want], self.sets[want] = bounds, sets
             return
-        # The enumeration depends on the patches and the tunables only: the walk's later
-        # requests for more candidates (and the wrist stage's) take it from ``enumerations``.
-        key = (ctx.object_id, round(ctx.r, 12), ctx.mu, len(ctx.exposures), rims_only, cfg.max_span,
-               cfg.min_reachable_area, cfg.nearly_parallel_deg, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS)
-        if enumerations is not None and key in enumerations:
-            saved = enumerations[key]
-            self.__dict__.update({k: v for k, v in saved.items() if k != "refused"})
-            if saved["refused"]:
-                w = self.result.weeded
-                w[OPPOSE_KEY] = w.get(OPPOSE_KEY, 0) + saved["refused"]
-            return
-        self._enumerate(ctx, diameters, cfg, rims_only)
-        if enumerations is not None:
-            if len(enumerations) > 64:  # a long-running node keeps a bounded cache
-                enumerations.clear()
-            enumerations[key] = {k: getattr(self, k) for k in ("candidates", "small", "beyond_caps", "k_pairs", "k_triples",
-                                                               "n_mult", "bounds", "sets")} | {"refused": self._refused}
-
-    def _enumerate(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, rims_only: bool) -> None:
         areas = np.array([e.area for e in ctx.exposures])
         self.candidates = np.flatnonzero(areas >= cfg.min_reachable_area)
         self.small = len(ctx.exposures) - len(self.candidates)
         by_size = self.candidates[np.argsort(-diameters[self.candidates], kind="stable")]
         U = len(by_size)
-        k_pairs = min(U, int(math.sqrt(self.MAX_PAIR_SETS)) + 1)
-        k_triples = min(U, int(round((6 * self.MAX_TRIPLE_SETS) ** (1 / 3))) + 1)
-        self.beyond_caps = U - k_pairs
-        self.k_pairs, self.k_triples = k_pairs, k_triples
-        sets = _patch_sets(ctx, np.sort(by_size[:k_pairs]), cfg.max_span, triples_of=by_size[:k_triples])
-        if rims_only:  # the sets of face patches alone were searched already
-            sets = sets[ctx.rims[sets].any(axis=1)] if len(sets) else sets
-        if len(sets):
-            mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6))
-            self._push(sets, mult)
+        self.k_pairs = min(U, int(math.sqrt(max_pair_sets)) + 1)
+        self.k_triples = min(U, int(round((6 * max_triple_sets) ** (1 / 3))) + 1)
+        self.beyond_caps = U - self.k_pairs
+        self.ranked = by_size[:self.k_pairs]  # the patches the sets are made of, largest first
+        self.done = 0  # the first ``done`` of them are enumerated
+        # the span test's data of the patches enumerated, in their order in ``ranked``
+        self._centre, self._rad = np.zeros((0, 3)), np.zeros(0)
+        self._near = np.zeros((0, 0), dtype=bool)
 
-    def _push(self, sets: np.ndarray, mult: np.ndarray) -> None:
+    @property
+    def threshold(self) -> float:
+        """The largest bound a set not yet enumerated may have, m (-inf once all are)."""
+        return float(self.diameters[self.ranked[self.done]]) if self.done < len(self.ranked) else -math.inf
+
+    @property
+    def enumerated_mappings(self) -> int:
+        """Ordered mappings among the patches enumerated, near or not (as the counts of
+        SynthesisResult.mappings_considered)."""
+        P, T = min(self.done, self.k_pairs), min(self.done, self.k_triples)
+        return P * (P - 1) * 3 + T * (T - 1) * (T - 2)
+
+    def expand(self) -> dict | None:
+        """Enumerate the next tier: {group: (bounds (S,), sets (S, 3))} of its sets that pass
+        the tests, each in rank order; None when every tier is enumerated."""
+        lo = self.done
+        hi = min(len(self.ranked), max(self.FIRST_TIER, math.ceil(lo * self.TIER_GROWTH)))
+        if hi <= lo:
+            return None
+        ctx, span = self.ctx, self.cfg.max_span
+        new, top = self.ranked[lo:hi], self.ranked[:hi]
+        pts = [ctx.exposures[f].to_3d(_outline_points(ctx.exposures[f])) for f in new]
+        centre = np.array([p.mean(axis=0) for p in pts]).reshape(-1, 3)
+        rad = np.array([np.linalg.norm(p - c, axis=1).max() for p, c in zip(pts, centre)])
+        self._centre, self._rad = np.concatenate([self._centre, centre]), np.concatenate([self._rad, rad])
+        # the new patches against all enumerated ones (themselves too)
+        gap = np.linalg.norm(centre[:, None] - self._centre[None], axis=2) - rad[:, None] - self._rad[None]
+        block = (gap <= span) & (_facing_gaps(ctx, new, top, self._corners) <= span)
+        block[np.arange(hi - lo), lo + np.arange(hi - lo)] = False
+        near = np.zeros((hi, hi), dtype=bool)
+        near[:lo, :lo] = self._near
+        near[lo:, :] = block
+        near[:, lo:] = block.T
+        self._near = near
+        self.done = hi
+        out = []
+        # pairs of patches with one new: ranks i < j, j new
+        ii, jj = np.nonzero(np.triu(near, 1)[:, lo:])
+        if len(ii):
+            p, q = top[ii], top[lo + jj]
+            a, b = np.minimum(p, q), np.maximum(p, q)
+            out.append(np.stack([a, a, b], axis=1))
+            out.append(np.stack([a, b, b], axis=1))
+        # three distinct patches among the largest k_triples, one of them new: ranks i < j < k, k new
+        T = min(hi, self.k_triples)
+        if T > lo:
+            sub = np.triu(near[:T, :T], 1)
+            a, b, c = np.nonzero(sub[:, :, None] & sub[None, :, lo:T] & sub[:, None, lo:T])
+            if len(a):
+                out.append(np.sort(top[np.stack([a, b, lo + c], axis=1)], axis=1))
+        sets = np.concatenate(out) if out else np.zeros((0, 3), dtype=int)
+        if self.rims_only and len(sets):  # the sets of face patches alone were searched already
+            sets = sets[ctx.rims[sets].any(axis=1)]
+        if not len(sets):
+            return {True: (np.zeros(0), sets), False: (np.zeros(0), sets)}
+        mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6))
+        return self._classify(sets, mult)
+
+    def _classify(self, sets: np.ndarray, mult: np.ndarray) -> dict:
+        """The cap test, the groups and the bounds of canonical sets (S, 3) standing for
+        ``mult`` (S,) ordered mappings each: {group: (bounds, sets)}, each in rank order."""
         ctx = self.ctx
         # The cap test needs each set's three pairwise cosines: looked up in the Gram matrix of
         # the patches the sets use (the same products as per set), not gathered as (S, 3, 3)
@@ -1046,13 +1091,11 @@ class _SetQueue:
         g_ab, g_ac, g_bc = gram[a, b], gram[a, c], gram[b, c]
         opposed = opposition_margins_gram(g_ab, g_ac, g_bc) < friction_sine
         self.n_mult += int(mult.sum())
-        n_refused = int(mult[~opposed].sum())
-        self._refused = n_refused
-        if n_refused:
-            self.result.weeded[OPPOSE_KEY] = self.result.weeded.get(OPPOSE_KEY, 0) + n_refused
+        self.refused += int(mult[~opposed].sum())
         sets = sets[opposed]
         # A preferred configuration (6.2.1) on a patch enclosed by the target itself ranks
         # with the rest: a hand reaches the outside of a mug before the inside of its wall.
+        used = np.unique(sets)
         enclosed = np.zeros(len(ctx.exposures), dtype=bool)
         enclosed[used] = ctx.enclosed(used)
         ctx.settle_sealed(used)  # at once, before the search asks of them one at a time
@@ -1060,10 +1103,81 @@ class _SetQueue:
                      & ~enclosed[sets].any(axis=1))
         counts = np.stack([(sets == sets[:, [k]]).sum(axis=1) for k in range(3)], axis=1)
         bound = (self.diameters[sets] / counts).min(axis=1)
-        order = np.argsort(-bound, kind="stable")  # ties keep the enumeration order
+        out = {}
         for want in (True, False):
-            idx = order[preferred[order] == want]
-            self.bounds[want], self.sets[want] = bound[idx], sets[idx]
+            idx = np.flatnonzero(preferred == want)
+            order = _rank_order(sets[idx], bound[idx])
+            out[want] = (bound[idx][order], sets[idx][order])
+        return out
+
+
+class _SetQueue:
+    """A search's walk through the canonical finger-to-patch sets of an :class:`_Enumeration`,
+    per group (preferred configurations of 6.2.1 or not), highest region bound first.
+
+    The enumeration is shared by the requests on one scene (the walk asks again for more
+    candidates, and the wrist stage asks too), and each queue has its own place in it: a
+    tier is enumerated when a queue's next set has come down to its threshold, and merged
+    into the sets after that place, so a later request finds it enumerated.  With ``faces``
+    the queue holds that set.
+    """
+
+    MAX_PAIR_SETS = 80_000
+    MAX_TRIPLE_SETS = 150_000
+
+    def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, result: SynthesisResult,
+                 reachable, faces=None, deadline: float | None = None, rims_only: bool = False,
+                 enumerations: dict | None = None):
+        self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
+        self.deadline, self.timed_out = deadline, False
+        self.diameters = diameters
+        self.exposed_diameters: dict[int, float] = {}
+        self._farthest: dict[tuple[int, int], float] = {}
+        self.rekeyed: dict[bool, list] = {True: [], False: []}  # heaps of (-bound, seq, set, whole-patch bound)
+        self._seq = 0
+        self._top = (True, True)
+        self.pos = {True: 0, False: 0}
+        self.given = faces is not None
+        self.refused_patches: set[int] = set()
+        self._refused_mask = np.zeros(len(ctx.exposures), dtype=bool)  # the same patches, for array tests
+        # The enumeration depends on the patches and the tunables only: the walk's later
+        # requests for more candidates (and the wrist stage's) take it from ``enumerations``.
+        key = (ctx.object_id, round(ctx.r, 12), ctx.mu, len(ctx.exposures), rims_only, cfg.max_span,
+               cfg.min_reachable_area, cfg.nearly_parallel_deg, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS)
+        if faces is not None:
+            self.enum = _Enumeration(ctx, diameters, cfg, rims_only, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS, faces)
+        elif enumerations is not None and key in enumerations:
+            self.enum = enumerations[key]
+        else:
+            self.enum = _Enumeration(ctx, diameters, cfg, rims_only, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS)
+            if enumerations is not None:
+                if len(enumerations) > 64:  # a long-running node keeps a bounded cache
+                    enumerations.clear()
+                enumerations[key] = self.enum
+        self._count_refused(self.enum.refused)  # what earlier requests' tiers refused counts in this one too
+        self.bounds, self.sets = self.enum.bounds, self.enum.sets  # shared: a tier merged in shows in both
+
+    def _count_refused(self, n: int) -> None:
+        if n:
+            w = self.result.weeded
+            w[OPPOSE_KEY] = w.get(OPPOSE_KEY, 0) + n
+
+    def _expand(self) -> bool:
+        """Enumerate the next tier and merge its sets into those after this queue's place in
+        each group; False when every tier is enumerated."""
+        before = self.enum.refused
+        new = self.enum.expand()
+        if new is None:
+            return False
+        self._count_refused(self.enum.refused - before)
+        for want, (bounds, sets) in new.items():
+            k = self.pos[want]
+            rest_b = np.concatenate([self.bounds[want][k:], bounds])
+            rest_s = np.concatenate([self.sets[want][k:], sets])
+            order = _rank_order(rest_s, rest_b)
+            self.bounds[want] = np.concatenate([self.bounds[want][:k], rest_b[order]])
+            self.sets[want] = np.concatenate([self.sets[want][:k], rest_s[order]])
+        return True
 
     def _tips_must_overlap(self, patches: tuple[int, ...]) -> bool:
         """Whether two fingers of the set would have their centres closer than two radii
@@ -1103,6 +1217,11 @@ class _SetQueue:
                 self.timed_out = True  # reachability can cost seconds on a big mesh: stop here
                 return None
             k = self._skip_refused(preferred)
+            best = max(float(bounds[k]) if k < len(bounds) else -math.inf, -heap[0][0] if heap else -math.inf)
+            if best <= self.enum.threshold and self._expand():
+                # a set of the next tier may beat or tie what is left: enumerate it first
+                bounds, sets = self.bounds[preferred], self.sets[preferred]
+                continue
             from_list = k < len(bounds) and (not heap or bounds[k] >= -heap[0][0])
             if from_list:
                 bound, patches, checked = float(bounds[k]), tuple(sets[k].tolist()), False
@@ -1179,26 +1298,29 @@ class _SetQueue:
         if failed:
             w[GEOMETRY_FAILED] = failed
         sealed = sum(self.ctx.sealed_of.get(f, False) for f in self.refused_patches)  # those refused as sealed
-        unreachable = (0 if self.given else self.small) + len(self.refused_patches) - sealed
+        enum = self.enum
+        unreachable = (0 if self.given else enum.small) + len(self.refused_patches) - sealed
         if unreachable or not self.given:
             w["patch no fingertip sphere can touch clear of everything"] = unreachable
         if sealed:
             w[SEALED_KEY] = sealed
         if self.given:
-            self.result.mappings_considered += self.n_mult
+            self.result.mappings_considered += enum.n_mult
             return
         examined = sum(e.worked_out for e in self.ctx.exposures)
-        P, T = self.k_pairs, self.k_triples
+        P, T = enum.k_pairs, enum.k_triples
         n_all = P * (P - 1) * 3 + T * (T - 1) * (T - 2)
-        n_far = n_all - self.n_mult
+        n_far = enum.enumerated_mappings - enum.n_mult
         if n_far > 0:
             w["contacts further apart than the hand's span"] = n_far
+        if n_all > enum.enumerated_mappings:
+            w[NOT_ENUMERATED] = n_all - enum.enumerated_mappings
         self.result.mappings_considered += n_all
         if T < P:
             w[f"patches beyond the largest {T} not in three-patch sets (bounded search)"] = P - T
-        if self.beyond_caps:
-            w["patches left out beyond the largest (bounded search)"] = self.beyond_caps
-        left = len(self.candidates) - examined - self.beyond_caps
+        if enum.beyond_caps:
+            w["patches left out beyond the largest (bounded search)"] = enum.beyond_caps
+        left = len(enum.candidates) - examined - enum.beyond_caps
         if left > 0:
             w["patches whose reachability was never needed (no set on them came up)"] = left
 
@@ -1438,8 +1560,9 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     patches that cannot oppose) gives an empty result with the reason.
 
     Cost: with P patches of which U are reachable, the sets of patches are O(U^3) but
-    are enumerated only among pairs within the hand's span, pruned in one vectorised
-    pass (opposition of the normals against the narrowed friction cones), and solved
+    are enumerated only among pairs within the hand's span, a tier of the largest patches
+    at a time as the ranking reaches them (:class:`_Enumeration`), pruned in one vectorised
+    pass per tier (opposition of the normals against the narrowed friction cones), and solved
     best-first by an upper bound on their smallest region, at most
     ``max_solved_sets`` of them; each solve is a constant number of 3-variable LPs.
     ``deadline`` (time.perf_counter() seconds) stops solving early, keeping what was found.
