@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import cross3, cross_rows
+from ..geometry import cross3
 from ..polyhedron import _plane_basis
 
 RANK_TOL = 1e-6  # relative singular value below which N loses rank
@@ -93,6 +93,17 @@ class Leeway:
         return alpha, float(top)
 
 
+_AXIS_ANGLES: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _axis_angles(n_alpha: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(alphas, cos alphas, sin alphas), each (n_alpha,), over [0, pi), made once per count."""
+    if n_alpha not in _AXIS_ANGLES:
+        alphas = np.linspace(0.0, math.pi, n_alpha, endpoint=False)
+        _AXIS_ANGLES[n_alpha] = (alphas, np.cos(alphas), np.sin(alphas))
+    return _AXIS_ANGLES[n_alpha]
+
+
 def leeway(mu: float, normals: np.ndarray, a: np.ndarray, n_alpha: int = 180) -> Leeway:
     """Leeway of the plane with normal a at n_alpha axis angles in [0, pi), in closed form.
 
@@ -104,16 +115,18 @@ def leeway(mu: float, normals: np.ndarray, a: np.ndarray, n_alpha: int = 180) ->
     limit), the turn meets the next band at k pi - w, k the least with k pi - w > -phi.
     """
     e1, e2 = _plane_basis(a)
-    alphas = np.linspace(0.0, math.pi, n_alpha, endpoint=False)
+    alphas, cos_alpha, sin_alpha = _axis_angles(n_alpha)
     limit = mu / math.sqrt(1.0 + mu * mu)
     N = np.asarray(normals, dtype=float)
-    axes = np.cos(alphas)[:, None] * e1 + np.sin(alphas)[:, None] * e2  # (A, 3)
     p = N @ a  # (3,) the same at every axis
-    q = cross_rows(axes, a) @ N.T  # (A, 3)
+    # q = (u x a) . n_i for the axis u = cos alpha e1 + sin alpha e2, and e1 x e2 = a, so
+    # u x a = sin alpha e1 - cos alpha e2: (A, 3) from the normals' two in-plane components
+    q = np.outer(sin_alpha, N @ e1) - np.outer(cos_alpha, N @ e2)
     R = np.hypot(p, q)  # the same for either sign of the turn (q or -q)
     with np.errstate(invalid="ignore", divide="ignore"):
         w = np.arccos(np.clip(limit / R, -1, 1))
-    phi = np.arctan2(np.stack([q, -q]), np.broadcast_to(p, q.shape))  # (2, A, 3): turning either way
+    phi_one = np.arctan2(q, np.broadcast_to(p, q.shape))
+    phi = np.stack([phi_one, -phi_one])  # (2, A, 3): turning either way (atan2 is odd in its first argument)
     beta = (np.floor((w - phi) / math.pi) + 1) * math.pi - w + phi  # the next band's start
     beta = np.where((R >= limit) & (beta > 1e-12), beta, math.pi / 2)
     out = np.minimum(math.pi / 2, beta.min(axis=(0, 2)))

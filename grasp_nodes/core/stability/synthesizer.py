@@ -22,14 +22,14 @@ import numpy as np
 import shapely
 
 from ..errors import InvalidRequestError
-from ..geometry import cross3
+from ..geometry import cross_rows
 from ..params import param
 from ..polyhedron import Polyhedron, _plane_basis
 from ..types import ContactCandidate
 from ..world import Scene
 from .certificate import certify
 from .exposure import FaceExposure, PatchGrouping, group_patches, patch_exposures, rim_exposures, rim_patches
-from .grasp_plane import candidate_orientations, effective_friction
+from .grasp_plane import candidate_orientations
 from .planar import (
     Edge,
     concave_pair,
@@ -622,24 +622,32 @@ class _SetSolution:
         self.pending: list[_PlaneJob] = []
         # Where a fingertip centre can be on each patch: its reachable outline moved out by r.
         lifted = [ctx.lifted_rings(f) for f in mapping]
-        for a, label in orientations:
-            mu_eff = effective_friction(mu, N, a)
-            if mu_eff.min() <= 1e-9:
+        if not orientations:
+            return
+        # Every plane at once (O planes): each edge's effective friction (3, O), the heights
+        # over which the plane cuts all three lifted patches, and the width of each patch's
+        # reachable part along its edge, the line a x n_i (O, 3).
+        A = np.array([a for a, _ in orientations])
+        cos_n = np.abs(N @ A.T)  # each normal against each plane normal
+        mu_eff_all = np.sqrt(np.clip(mu[:, None] * mu[:, None] * np.clip(1.0 - cos_n * cos_n, 0.0, 1.0) - cos_n * cos_n, 0.0, None))
+        heights = [V @ A.T for V in lifted]  # (K_i, O)
+        lo = np.max([h.min(axis=0) for h in heights], axis=0)
+        hi = np.min([h.max(axis=0) for h in heights], axis=0)
+        along = cross_rows(A[:, None, :], N[None, :, :])  # (O, 3, 3)
+        length = np.sqrt((along * along).sum(axis=2))  # (O, 3)
+        all_widths = np.full((len(A), 3), math.inf)
+        for i, V in enumerate(lifted):
+            ok = length[:, i] > 1e-9
+            s = V @ (along[:, i, :] / np.where(ok, length[:, i], 1.0)[:, None]).T  # (K_i, O)
+            all_widths[:, i] = np.where(ok, s.max(axis=0) - s.min(axis=0), math.inf)
+        for k, (a, label) in enumerate(orientations):
+            mu_eff = mu_eff_all[:, k]
+            if mu_eff.min() <= 1e-9 or hi[k] - lo[k] < 1e-4:
                 continue
-            heights = [V @ a for V in lifted]
-            lo, hi = max(h.min() for h in heights), min(h.max() for h in heights)
-            if hi - lo < 1e-4:
-                continue
-            widths = np.full(3, math.inf)  # along each edge, the patch's reachable part is at most this wide
-            for i, V in enumerate(lifted):
-                t3 = cross3(a, N[i])
-                norm = math.sqrt(float(t3 @ t3))
-                if norm > 1e-9:
-                    s = V @ (t3 / norm)
-                    widths[i] = float(s.max() - s.min())
+            widths = all_widths[k]  # along each edge, the patch's reachable part is at most this wide
             for side in sides:
-                depth = min(cfg.nominal_depth, (hi - lo) / 2)
-                offset = hi - depth if side > 0 else lo + depth
+                depth = min(cfg.nominal_depth, (hi[k] - lo[k]) / 2)
+                offset = float(hi[k] - depth if side > 0 else lo[k] + depth)
                 self.pending.append(_PlaneJob(float(widths.min()), a, label, mu_eff, side, offset, widths))
 
     @property
