@@ -266,6 +266,42 @@ def _count_set_solutions(monkeypatch) -> list:
     return solved
 
 
+def test_a_meshs_patch_cone_is_a_scene_field(tmp_path, robot):
+    """``patch_cone_deg`` on a mesh object sets its contact patches' cone for every stage
+    (each loads the scene): 0 gives every triangle of a bumpy sphere its own patch, wider
+    cones fewer patches, whose members' normals lie within twice the cone of each other
+    (each within the cone of the patch's seed); a request naming patches reads them under
+    the scene's cone.  A value past 45 degrees or below 0 is refused naming the field."""
+    from grasp_nodes.core.stability.synthesizer import patch_grouping
+
+    path = _ranking_scene(tmp_path, "bumpy")
+    counts = {}
+    for cone in (0, 5, 10, 20):
+        text = path.read_text().replace("file: bumpy.obj", f"file: bumpy.obj\n    patch_cone_deg: {cone}")
+        scene = load_scene(write_scene(tmp_path, text, f"cone{cone}.yaml"), robot.lower, robot.upper)
+        assert scene.object("m").patch_cone_deg == cone
+        grouping = patch_grouping(scene, "m")
+        solid = scene.object("m").solid
+        counts[cone] = grouping.n_faces
+        for members in grouping.members[:grouping.n_faces]:
+            N = solid.normals[members]
+            assert np.degrees(np.arccos(np.clip(N @ N.T, -1, 1))).max() <= 2 * cone + 1e-4
+        if cone == 20:
+            found = synthesize(scene, "m", R)
+            assert found.candidates
+            again = synthesize(scene, "m", R, faces=found.candidates[0].faces)
+            assert again.candidates and again.candidates[0].faces == found.candidates[0].faces
+    assert counts[0] == len(load_scene(path, robot.lower, robot.upper).object("m").solid.faces) == 320
+    assert counts[0] > counts[5] > counts[10] > counts[20]
+    default = patch_grouping(load_scene(path, robot.lower, robot.upper), "m").n_faces
+    assert default == counts[10]  # the synthesizer's 10 degrees when the scene gives none
+    for bad, match in ((-1, "must not be negative"), (60, "at most 45 degrees"), ("ten", "must be a number")):
+        text = path.read_text().replace("file: bumpy.obj", f"file: bumpy.obj\n    patch_cone_deg: {bad}")
+        with pytest.raises(SceneError, match=match) as info:
+            load_scene(write_scene(tmp_path, text, "bad.yaml"), robot.lower, robot.upper)
+        assert info.value.field == "patch_cone_deg"
+
+
 def test_scale_field_converts_the_file_units(tmp_path, robot):
     mm = trimesh.creation.box((40.0, 40.0, 60.0))  # millimetres, as CAD exports
     scene = load_scene(_mesh_scene(tmp_path, mm, 0.43, scale=0.001), robot.lower, robot.upper)

@@ -28,8 +28,11 @@ if TYPE_CHECKING:
 SCENE_FIELDS = {"name", "friction", "robot", "objects"}
 ROBOT_FIELDS = {"base", "start"}
 POSE_FIELDS = {"xyz", "rpy"}
-SHAPE_FIELDS = {"box": {"size"}, "polyhedron": {"vertices", "faces"}, "mesh": {"file", "scale"}}
-OPTIONAL_FIELDS = {"mesh": {"scale"}}  # scale: a number or [sx, sy, sz] from the file's units to metres
+SHAPE_FIELDS = {"box": {"size"}, "polyhedron": {"vertices", "faces"}, "mesh": {"file", "scale", "patch_cone_deg"}}
+# scale: a number or [sx, sy, sz] from the file's units to metres; patch_cone_deg: the cone of
+# triangle normals that form one contact patch (default SynthesisConfig.patch_cone_deg)
+OPTIONAL_FIELDS = {"mesh": {"scale", "patch_cone_deg"}}
+MAX_PATCH_CONE_DEG = 45.0  # a patch wider than this leaves no friction at any usable coefficient
 MAX_COORDINATE = 1.0e3  # m; a scene object further away than this is a typo, not a scene
 MAX_MESH_SIDE = 10.0  # m; a mesh larger than this is in other units (a robot cell is a few metres across)
 
@@ -49,6 +52,7 @@ class SceneObject:
     size: np.ndarray | None = None
     source: str | None = None
     mesh_report: MeshReport | None = None  # for a mesh: what its import read and made of it
+    patch_cone_deg: float | None = None  # for a mesh: its contact patches' cone, deg (None: the synthesizer's)
 
     def __post_init__(self) -> None:
         self.solid = self.local.transformed(self.T_world_object)
@@ -289,7 +293,13 @@ def _object(r: _Reader, raw: dict, oid: str, shape: str, T: np.ndarray, path: Pa
             raise r.fail(f"mesh '{raw['file']}' is {side:.4g} m across at scale {raw.get('scale', 1.0)}; scene units "
                          f"are metres (a file in millimetres needs scale: 0.001, centimetres 0.01, inches 0.0254)",
                          oid, "scale")
-        return SceneObject(oid, shape, solid, T, source=str(raw["file"]), mesh_report=report)
+        cone = None
+        if "patch_cone_deg" in raw:
+            cone = r.number(raw["patch_cone_deg"], oid, "patch_cone_deg", nonnegative=True)
+            if cone > MAX_PATCH_CONE_DEG:
+                raise r.fail(f"must be at most {MAX_PATCH_CONE_DEG:g} degrees (a patch's friction cone is narrowed by "
+                             f"its normals' spread), got {raw['patch_cone_deg']!r}", oid, "patch_cone_deg")
+        return SceneObject(oid, shape, solid, T, source=str(raw["file"]), mesh_report=report, patch_cone_deg=cone)
     except PolyhedronError as exc:
         raise r.fail(str(exc), oid, exc.field) from None
 

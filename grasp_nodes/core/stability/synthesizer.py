@@ -377,9 +377,13 @@ def narrowed_friction(mu: float, spread) -> np.ndarray:
 
 
 def _cone(scene: Scene, object_id: str, cfg: SynthesisConfig) -> float:
-    """The patch cone (rad) of an object: the configured one for meshes, 0 (every face its
-    own patch) for polyhedra and boxes."""
-    return math.radians(cfg.patch_cone_deg) if scene.object(object_id).shape == "mesh" else 0.0
+    """The patch cone (rad) of an object: for a mesh its scene's ``patch_cone_deg`` or the
+    configured one, 0 (every face its own patch) for polyhedra and boxes.  Every stage reads
+    it from the scene, so a request's patch indices mean the same patches in each."""
+    target = scene.object(object_id)
+    if target.shape != "mesh":
+        return 0.0
+    return math.radians(cfg.patch_cone_deg if target.patch_cone_deg is None else target.patch_cone_deg)
 
 
 def face_patches(scene: Scene, object_id: str, config: SynthesisConfig | None = None) -> PatchGrouping:
@@ -1612,7 +1616,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     # The walk asks again for more candidates (24, 48, ...): each set of patches is solved
     # once per scene, object, fingertip and the tunables the solution depends on.
     solved: dict = scene.__dict__.setdefault("_solved_sets", {}).setdefault(
-        (object_id, round(fingertip_radius, 12), cfg.patch_cone_deg, cfg.per_family, cfg.nearly_parallel_deg,
+        (object_id, round(fingertip_radius, 12), _cone(scene, object_id, cfg), cfg.per_family, cfg.nearly_parallel_deg,
          cfg.nominal_depth, scene.friction), {})
     if len(solved) > 20_000:  # a long-running node keeps a bounded cache
         solved.clear()
