@@ -109,7 +109,7 @@ def test_cli_contacts_lists_every_patch_in_wrapped_lines(tmp_path):
         result = grasp_cmd("contacts", "--scene", str(scene), "--object", "ball", "--json", str(out), *extra, timeout=300)
         assert result.returncode == 0, result.stderr
         lines = result.stdout.splitlines()
-        head = next(k for k, line in enumerate(lines) if line.startswith("contact patches: "))
+        head = next(k for k, line in enumerate(lines) if line.startswith("contact patches within 10 degrees: "))
         entries = []
         for line in lines[head + 2:]:
             if not line.startswith("  ") or ":" not in line:
@@ -119,7 +119,7 @@ def test_cli_contacts_lists_every_patch_in_wrapped_lines(tmp_path):
         return lines[head], entries, json.loads(out.read_text())["faces"]
 
     head, some, faces = listing()
-    total = int(head.split()[2])
+    total = int(head.split(": ")[1].split()[0])
     assert total > 500 and [int(e.split(":")[0]) for e in some] == list(range(total))
     unknown = [e for e in some if e.split(":")[1].startswith("?")]
     assert 0 < len(unknown) < total and f"worked out for the {total - len(unknown)} the search reached" in head

@@ -108,7 +108,8 @@ def format_patches(result: SynthesisResult, width: int = 100, every: bool | None
     known = [a for a in areas if a is not None]
     n_rims = sum(1 for e in exposures if e.rim)
     reachable = sum(1 for e, a in zip(exposures, areas) if a is not None and a >= least and e.index not in sealed)
-    head = f"contact patches: {len(exposures)} ({len(exposures) - n_rims} on faces, {n_rims} on rims; "
+    cone = f" within {result.patch_cone_deg:g} degrees" if result.patch_cone_deg > 0 else ""
+    head = f"contact patches{cone}: {len(exposures)} ({len(exposures) - n_rims} on faces, {n_rims} on rims; "
     if len(known) < len(exposures):
         head += (f"reachable parts worked out for the {len(known)} the search reached, {reachable} of them reachable "
                  f"by a fingertip; {len(sealed)} sealed off; --all-patches works out every one, slow on a dense mesh)")

@@ -79,6 +79,7 @@ class SynthesisResult:
     reason: str = ""
     seconds: float = 0.0
     sealed: list[int] = field(default_factory=list)  # patches known to lie in a pocket closed all round (this scene's so far)
+    patch_cone_deg: float = 0.0  # the cone the target's face patches were grouped in (0: every face its own)
 
     def weed(self, why: str) -> None:
         self.weeded[why] = self.weeded.get(why, 0) + 1
@@ -1592,7 +1593,8 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         if bad:
             raise InvalidRequestError(f"face index {bad[0]} out of range: object '{object_id}' has faces 0..{nf - 1}")
     ctx = _context(scene, object_id, fingertip_radius, cfg, rims=_names_rims(scene, object_id, cfg, faces))
-    result = SynthesisResult(object_id, [], ctx.exposures)
+    result = SynthesisResult(object_id, [], ctx.exposures,
+                             patch_cone_deg=math.degrees(_cone(scene, object_id, cfg)))
     mu = scene.friction
     if mu <= 0:
         result.reason = "friction is zero: hard fingertip contacts need friction for a non-marginal equilibrium"
