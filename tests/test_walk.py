@@ -177,8 +177,10 @@ def test_fingers_on_the_same_patches_in_other_orders_share_a_turned_plane(robot,
     from grasp_nodes.core.geometry import rotate_about
 
     checker = CollisionChecker(robot, default_scene)
+    # (64: the two planes of (0, 1, 3) rank 37th-48th, and a plane whose exact focus is one of
+    # several equal optima may give a candidate that ranks among them)
     cands = synthesize(default_scene, "wedge", robot.fingertip_radius,
-                       config=dataclasses.replace(SynthesisConfig(), max_candidates=48)).candidates
+                       config=dataclasses.replace(SynthesisConfig(), max_candidates=64)).candidates
     orders = [c for c in cands if sorted(c.faces) == [0, 1, 3]]
     assert len({c.faces for c in orders}) == 6
     holder = Holder(robot, default_scene, checker, "wedge")
