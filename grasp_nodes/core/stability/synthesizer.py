@@ -1030,12 +1030,21 @@ class _Enumeration:
         """The largest bound a set not yet enumerated may have, m (-inf once all are)."""
         return float(self.diameters[self.ranked[self.done]]) if self.done < len(self.ranked) else -math.inf
 
+    @staticmethod
+    def _mappings(P: int, T: int) -> int:
+        """Ordered finger-to-patch mappings, near or not, of two fingers on one of P patches
+        and one on another, and of three on three distinct patches of T."""
+        return P * (P - 1) * 3 + T * (T - 1) * (T - 2)
+
+    @property
+    def all_mappings(self) -> int:
+        """The ordered mappings within the caps (SynthesisResult.mappings_considered)."""
+        return self._mappings(self.k_pairs, self.k_triples)
+
     @property
     def enumerated_mappings(self) -> int:
-        """Ordered mappings among the patches enumerated, near or not (as the counts of
-        SynthesisResult.mappings_considered)."""
-        P, T = min(self.done, self.k_pairs), min(self.done, self.k_triples)
-        return P * (P - 1) * 3 + T * (T - 1) * (T - 2)
+        """The ordered mappings among the patches enumerated so far, near or not."""
+        return self._mappings(min(self.done, self.k_pairs), min(self.done, self.k_triples))
 
     def expand(self) -> dict | None:
         """Enumerate the next tier: {group: (bounds (S,), sets (S, 3))} of its sets that pass
@@ -1143,7 +1152,6 @@ class _SetQueue:
                  enumerations: dict | None = None):
         self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
         self.deadline, self.timed_out = deadline, False
-        self.diameters = diameters
         self.exposed_diameters: dict[int, float] = {}
         self._farthest: dict[tuple[int, int], float] = {}
         self.rekeyed: dict[bool, list] = {True: [], False: []}  # heaps of (-bound, seq, set, whole-patch bound)
@@ -1322,7 +1330,7 @@ class _SetQueue:
             return
         examined = sum(e.worked_out for e in self.ctx.exposures)
         P, T = enum.k_pairs, enum.k_triples
-        n_all = P * (P - 1) * 3 + T * (T - 1) * (T - 2)
+        n_all = enum.all_mappings
         n_far = enum.enumerated_mappings - enum.n_mult
         if n_far > 0:
             w["contacts further apart than the hand's span"] = n_far
@@ -1593,8 +1601,8 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         if bad:
             raise InvalidRequestError(f"face index {bad[0]} out of range: object '{object_id}' has faces 0..{nf - 1}")
     ctx = _context(scene, object_id, fingertip_radius, cfg, rims=_names_rims(scene, object_id, cfg, faces))
-    result = SynthesisResult(object_id, [], ctx.exposures,
-                             patch_cone_deg=math.degrees(_cone(scene, object_id, cfg)))
+    cone = _cone(scene, object_id, cfg)
+    result = SynthesisResult(object_id, [], ctx.exposures, patch_cone_deg=math.degrees(cone))
     mu = scene.friction
     if mu <= 0:
         result.reason = "friction is zero: hard fingertip contacts need friction for a non-marginal equilibrium"
@@ -1618,7 +1626,7 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     # The walk asks again for more candidates (24, 48, ...): each set of patches is solved
     # once per scene, object, fingertip and the tunables the solution depends on.
     solved: dict = scene.__dict__.setdefault("_solved_sets", {}).setdefault(
-        (object_id, round(fingertip_radius, 12), _cone(scene, object_id, cfg), cfg.per_family, cfg.nearly_parallel_deg,
+        (object_id, round(fingertip_radius, 12), cone, cfg.per_family, cfg.nearly_parallel_deg,
          cfg.nominal_depth, scene.friction), {})
     if len(solved) > 20_000:  # a long-running node keeps a bounded cache
         solved.clear()
