@@ -201,8 +201,11 @@ def group_patches(solid: Polyhedron, cone: float) -> PatchGrouping:
         return PatchGrouping([np.array([f]) for f in range(F)], solid.normals.copy(), np.zeros(F))
     adj = face_adjacency(solid)
     cos_cone = math.cos(cone)
-    taken = [-1] * F  # (Python lists and the normals' rows as arrays: the same products, less dispatch)
-    rows, areas = list(solid.normals), list(solid.areas)
+    taken = [-1] * F
+    # Python floats throughout: a 3-vector's dot product in numpy (v.dot(w), n @ m) is the
+    # plain sum of the three products in order, so these are the same bits, without the
+    # dispatch of a numpy call per neighbour.
+    rows, areas = solid.normals.tolist(), solid.areas.tolist()
     members: list[np.ndarray] = []
     normals, spreads = [], []
     for seed in np.argsort(-solid.areas, kind="stable").tolist():
@@ -211,9 +214,11 @@ def group_patches(solid: Polyhedron, cone: float) -> PatchGrouping:
         k = len(members)
         taken[seed] = k
         group = [seed]
-        n_seed = rows[seed]
-        acc = n_seed * areas[seed]
-        mean = acc / norm3(acc)  # the running mean normal, again only when a face joins
+        s0, s1, s2 = rows[seed]
+        w = areas[seed]
+        a0, a1, a2 = s0 * w, s1 * w, s2 * w
+        length = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        m0, m1, m2 = a0 / length, a1 / length, a2 / length  # the running mean normal, again only when a face joins
         frontier = [seed]
         while frontier:
             nxt = []
@@ -221,18 +226,27 @@ def group_patches(solid: Polyhedron, cone: float) -> PatchGrouping:
                 for g in adj[f]:
                     if taken[g] >= 0:
                         continue
-                    n = rows[g]
-                    if n @ n_seed >= cos_cone and n @ mean >= cos_cone:
+                    n0, n1, n2 = rows[g]
+                    if n0 * s0 + n1 * s1 + n2 * s2 >= cos_cone and n0 * m0 + n1 * m1 + n2 * m2 >= cos_cone:
                         taken[g] = k
                         group.append(g)
-                        acc = acc + n * areas[g]
-                        mean = acc / norm3(acc)
+                        w = areas[g]
+                        a0, a1, a2 = a0 + n0 * w, a1 + n1 * w, a2 + n2 * w
+                        length = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+                        m0, m1, m2 = a0 / length, a1 / length, a2 / length
                         nxt.append(g)
             frontier = nxt
         idx = np.array(sorted(group))
+        mean = np.array([m0, m1, m2])
         members.append(idx)
         normals.append(mean)
-        spreads.append(float(np.arccos(np.clip(solid.normals[idx] @ mean, -1.0, 1.0)).max()))
+        if len(group) == 1:
+            # one face (most of a scan's patches): a one-row product is the plain sum, and
+            # numpy's arccos is the C library's, so Python floats give the same bits
+            cos = min(max(s0 * m0 + s1 * m1 + s2 * m2, -1.0), 1.0)
+            spreads.append(math.acos(cos))
+        else:
+            spreads.append(float(np.arccos(np.clip(solid.normals[idx] @ mean, -1.0, 1.0)).max()))
     # Number patches by their lowest face: where no faces group (planar faces further
     # apart than the cone), patch k is face k, as the request contract has it.
     order = np.argsort([int(m.min()) for m in members], kind="stable")
