@@ -5,7 +5,10 @@ walk in a walker process of its own).  Every answer is checked against the plan 
 request (the same digest).  The five client processes start first and find the service;
 the clock (and the CPU count) starts when they all send their calls.  The two loads run
 PAIRS times, alternately (1, 3, 1, 3, ...): this machine's speed swings by a third within
-minutes, and each figure is over all the runs of its load (calls over seconds, CPU over calls)."""
+minutes, and each figure is over all the runs of its load (calls over seconds, CPU over calls).
+Beside the load's own CPU, each run reads from /proc/stat how long the machine's cores were
+idle, how long the hypervisor gave them to other machines (steal), and how much of them other
+work on the machine took: a run in a slow spell, or beside other work, says so."""
 
 from __future__ import annotations
 
@@ -58,6 +61,14 @@ def _cpu_seconds(pids: list[int]) -> list[float]:
     return out
 
 
+def _machine_ticks() -> tuple[float, float, float]:
+    """(idle, steal, all) CPU seconds of the whole machine since boot, summed over its cores,
+    from the first line of /proc/stat (idle counts iowait too)."""
+    fields = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    tick = os.sysconf("SC_CLK_TCK")
+    return (fields[3] + fields[4]) / tick, fields[7] / tick, sum(fields[:8]) / tick
+
+
 @dataclass
 class Load:
     """One or more runs of the 50-call load: calls answered, wall seconds, latencies (s),
@@ -69,10 +80,14 @@ class Load:
     latencies: np.ndarray
     same: bool
     cpu: float
+    idle: float = 0.0  # CPU seconds the machine's cores spent idle during the run
+    steal: float = 0.0  # CPU seconds the hypervisor gave to other machines during the run (steal)
+    busy: float = 0.0  # CPU seconds the machine's cores were busy during the run, whatever ran
 
     def __add__(self, other: Load) -> Load:
         return Load(self.calls + other.calls, self.wall + other.wall, np.r_[self.latencies, other.latencies],
-                    self.same and other.same, self.cpu + other.cpu)
+                    self.same and other.same, self.cpu + other.cpu, self.idle + other.idle, self.steal + other.steal,
+                    self.busy + other.busy)
 
     @property
     def rate(self) -> float:
@@ -121,6 +136,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
             time.sleep(0.02)
         at_start = _cpu_seconds([c.pid for c in clients] + [p.pid for p in procs])  # one pass over /proc
         client_cpu0, start_cpu = sum(at_start[:len(clients)]), at_start[len(clients):]
+        machine0 = _machine_ticks()
         t0 = time.monotonic()
         go.touch()
         client_cpu = -client_cpu0
@@ -129,6 +145,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
             c.returncode = os.waitstatus_to_exitcode(status)
             client_cpu += usage.ru_utime + usage.ru_stime
         wall = time.monotonic() - t0
+        idle, steal, every = (b - a for a, b in zip(machine0, _machine_ticks()))
         used = [c - c0 for c, c0 in zip(_cpu_seconds([p.pid for p in procs]), start_cpu)]
         graph_cpu = sum(used)
         records = [r for out in outs for r in json.loads(out.read_text())]
@@ -139,7 +156,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
         n = max(1, len(records))
         print(f"  {in_flight} in flight: CPU per call {graph_cpu / n:.3f} s in the graph, {client_cpu / n:.3f} s in the "
               "clients", file=sys.stderr)
-        return Load(len(records), wall, lat, same, graph_cpu + client_cpu)
+        return Load(len(records), wall, lat, same, graph_cpu + client_cpu, idle, steal, every - idle - steal)
     finally:
         stop_all(procs, 15)
 
@@ -152,7 +169,8 @@ def run() -> list[Row]:
             r = _load(in_flight, tmp, 93 + k)
             runs[in_flight].append(r)
             print(f"  {in_flight} in flight: {r.rate:.2f} calls/s, p50 {r.latency(50):.1f} s, p95 {r.latency(95):.1f} s, "
-                  f"{r.cpu / r.wall:.2f} cores busy, same plans {r.same}", file=sys.stderr)
+                  f"{r.cpu / r.wall:.2f} cores busy ({r.idle / r.wall:.2f} idle, {r.steal / r.wall:.2f} stolen by the "
+                  f"hypervisor, {max(0.0, r.busy - r.cpu) / r.wall:.2f} other work), same plans {r.same}", file=sys.stderr)
     one, three = (sum(runs[n][1:], runs[n][0]) for n in (1, 3))
     # Each pair's own ratio too: how far the machine's swings move one pair's figure.
     pairs = ", ".join(f"{b.rate / a.rate:.2f}x" for a, b in zip(runs[1], runs[3]))
@@ -166,6 +184,11 @@ def run() -> list[Row]:
             f"1 in flight (before), {PAIRS} runs alternated", one.rate, ">= 1.8x", higher_is_better=True),
         Row("13", f"  cores busy, 3 in flight (of {cores}; {one.cpu / one.wall:.2f} with 1)", three.cpu / three.wall, "",
             "", None, ""),
+        # What the load did not get of the cores: idle (the pipeline's gaps) or stolen by the
+        # hypervisor for other machines (this machine's slow spells; no code change moves it).
+        Row("13", f"  cores idle, 3 in flight (stolen by the hypervisor {three.steal / three.wall:.2f}, other work "
+            f"{max(0.0, three.busy - three.cpu) / three.wall:.2f}; with 1 in flight {one.idle / one.wall:.2f} idle, "
+            f"{one.steal / one.wall:.2f} stolen)", three.idle / three.wall, "", "", None, ""),
         Row("13", f"  CPU per call, graph, walkers and clients, 3 in flight ({one.cpu_per_call:.3f} s with 1)",
             three.cpu_per_call, "s", "", None, ""),
         Row("13", f"  ceiling on {cores} cores ({cores} / CPU per call): "
