@@ -165,7 +165,11 @@ class BatchPlanner:
     def __init__(self, cache_dir: str):
         from .core.cspace.puma_map import load_or_build
         from .core.robot import RobotModel
+        from .core.stability import ahead
 
+        # A worker is one of as many as there are cores: it keeps to its own, with no helper
+        # working contact patches out ahead (and no fork inside Ray's worker process).
+        ahead.ENABLED = False
         self.robot = RobotModel.cached()
         self.cmap = load_or_build(self.robot, Path(cache_dir))
         self.prepared: dict[str, tuple] = {}

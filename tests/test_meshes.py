@@ -1077,6 +1077,82 @@ def test_a_patch_whose_geometry_fails_is_unreachable_and_counted(robot, monkeypa
     assert any(not e.geometry_failed and e.exposed_area > 0 for e in result.exposures if e.worked_out)
 
 
+def _synthesis_outcome(result) -> tuple:
+    """Everything a synthesis reports, to the bit: the candidates, the counts of what was
+    weeded and why, and the reachable part (WKB and grid) of every patch it worked out."""
+    import shapely
+
+    return ([(c.faces, c.orientation, c.method, c.points.tobytes(), c.regions.tobytes(), c.certified)
+             for c in result.candidates], result.weeded, result.mappings_considered, result.reason,
+            [(e.index, e.worked_out) + ((e.exposed.wkb, shapely.get_precision(e.exposed), e.geometry_failed)
+                                        if e.worked_out else ()) for e in result.exposures])
+
+
+@pytest.mark.parametrize("helper", ["works", "dies", "stalls"])
+def test_reachable_parts_worked_out_ahead_leave_the_search_as_it_is(tmp_path, robot, monkeypatch, helper):
+    """On a mesh of many patches a helper process forked from the search works their reachable
+    parts out ahead, largest first, and the search takes them as it comes to them.  The
+    search gives the same candidates, the same counts of what it weeded (the patches the
+    helper did and the search never reached stay "never needed") and the same reachable part
+    of every patch it reached, geometry and grid, as the search alone.  So it does when the
+    helper dies at once, or stalls on the first patch (the search waits WAIT_S, then works
+    it out itself); no helper is left running after."""
+    import os
+    import time
+
+    from grasp_nodes.core.stability import ahead, synthesizer
+
+    path = _ranking_scene(tmp_path, "bumpy")
+    alone = synthesize(load_scene(path, robot.lower, robot.upper), "m", R, config=SynthesisConfig(reach_ahead=False))
+    assert alone.reached_ahead == 0
+    monkeypatch.setattr(synthesizer, "spare_core", lambda: True)  # whatever else the machine runs
+    if helper == "dies":
+        monkeypatch.setattr(ahead, "_serve", lambda *args: os._exit(3))
+    elif helper == "stalls":
+        monkeypatch.setattr(ahead, "WAIT_S", 0.05)
+
+        def stall(faces, down, up):
+            os.write(up, ahead._BEGIN + ahead.struct.pack("<i", 0))
+            time.sleep(60)
+
+        monkeypatch.setattr(ahead, "_serve", stall)
+    forks = []
+    real_init = ahead.ReachAhead.__init__
+    monkeypatch.setattr(ahead.ReachAhead, "__init__", lambda self, faces: (real_init(self, faces), forks.append(self.pid))[0])
+    helped = synthesize(load_scene(path, robot.lower, robot.upper), "m", R)
+    assert len(forks) == 1 and len(alone.exposures) >= ahead.MIN_PATCHES
+    assert (helped.reached_ahead > 10) == (helper == "works")
+    assert _synthesis_outcome(helped) == _synthesis_outcome(alone)
+    # killed and reaped: the helper's pid is gone within a moment
+    until = time.monotonic() + 10
+    while ahead._UNREAPED and time.monotonic() < until:
+        time.sleep(0.02)
+        ahead._reap()
+    assert not ahead._UNREAPED and not os.path.exists(f"/proc/{forks[0]}")
+
+
+def test_no_helper_where_it_cannot_gain(tmp_path, robot, monkeypatch):
+    """A planar polyhedron's few faces (the default scene's block), a request that names its
+    patches, a busy machine and a process that keeps to its core (a batch worker) fork no
+    helper."""
+    from grasp_nodes.core.files import DEFAULT_SCENE
+    from grasp_nodes.core.stability import ahead, synthesizer
+
+    forks = []
+    monkeypatch.setattr(ahead.ReachAhead, "__init__", lambda self, faces: forks.append(faces) or 1 / 0)
+    monkeypatch.setattr(synthesizer, "spare_core", lambda: True)
+    assert synthesize(load_scene(DEFAULT_SCENE, robot.lower, robot.upper), "block_a", R).candidates
+    assert forks == []
+    path = _ranking_scene(tmp_path, "bumpy")
+    best = synthesize(load_scene(path, robot.lower, robot.upper), "m", R,
+                      config=SynthesisConfig(reach_ahead=False)).candidates[0].faces
+    for busy, enabled, faces in ((True, True, None), (False, False, None), (False, True, best)):
+        monkeypatch.setattr(synthesizer, "spare_core", lambda busy=busy: not busy)
+        monkeypatch.setattr(ahead, "ENABLED", enabled)
+        assert synthesize(load_scene(path, robot.lower, robot.upper), "m", R, faces=faces).candidates
+        assert forks == []
+
+
 def test_rays_meet_the_surface_where_trimesh_says():
     """Polyhedron.rays_hit against trimesh's own ray caster (a second implementation) on a
     bumpy sphere and a cup (its inside walls and floor, rays from inside and out, a tenth

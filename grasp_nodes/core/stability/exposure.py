@@ -77,11 +77,14 @@ class FaceExposure:
     _blockers: tuple | None = field(default=None, repr=False)  # (target, others, r) to compute it from
     rim: bool = False  # a rim patch: a strip along a convex edge between two patches (see rim_patches)
     geometry_failed: bool = False  # GEOS could not work out its blocked set: taken as unreachable
+    _ahead: object = field(default=None, repr=False)  # a helper working patches out ahead (ahead.py), while one runs
 
     @property
     def exposed(self):
         """The reachable part of the patch, computed on first use: a request that names
         its faces, and the wrist stage's adjusted planes, compute only those patches."""
+        if self._exposed is None and self._ahead is not None:
+            self._ahead.fill(self)  # the helper's answer, when it has one (the same geometry)
         if self._exposed is None:
             target, others, r = self._blockers
             self._exposed = _reachable(self, target, others, r)
