@@ -168,7 +168,8 @@ def cmd_contacts(args) -> int:
     print(format_patches(result, every=True if args.all_patches else None))
     print(f"{result.mappings_considered} finger-to-face mappings; weeded: "
           + (", ".join(f"{v} {k}" for k, v in result.weeded.items() if v) or "none")
-          + f"; dropped by the equilibrium certificate: {result.dropped_by_certificate}; {result.seconds * 1000:.1f} ms")
+          + f"; dropped by the equilibrium certificate: {result.dropped_by_certificate}; {result.seconds * 1000:.1f} ms"
+          + (f" ({result.reached_ahead} reachable parts worked out ahead on another core)" if result.reached_ahead else ""))
     if result.candidates:
         print(format_table(result))
         gains = [(c.exact_smallest, c.approx_smallest) for c in result.candidates if c.exact_smallest is not None]

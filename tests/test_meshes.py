@@ -1123,12 +1123,11 @@ def test_reachable_parts_worked_out_ahead_leave_the_search_as_it_is(tmp_path, ro
     assert len(forks) == 1 and len(alone.exposures) >= ahead.MIN_PATCHES
     assert (helped.reached_ahead > 10) == (helper == "works")
     assert _synthesis_outcome(helped) == _synthesis_outcome(alone)
-    # killed and reaped: the helper's pid is gone within a moment
+    # killed and reaped (no zombie): the helper's pid is gone within a moment
     until = time.monotonic() + 10
-    while ahead._UNREAPED and time.monotonic() < until:
+    while os.path.exists(f"/proc/{forks[0]}") and time.monotonic() < until:
         time.sleep(0.02)
-        ahead._reap()
-    assert not ahead._UNREAPED and not os.path.exists(f"/proc/{forks[0]}")
+    assert not os.path.exists(f"/proc/{forks[0]}")
 
 
 def test_no_helper_where_it_cannot_gain(tmp_path, robot, monkeypatch):

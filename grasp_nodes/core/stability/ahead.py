@@ -73,7 +73,6 @@ class ReachAhead:
         self.begun = -1  # the rank the helper said it is working on
         self.taken = 0  # patches the search took from the helper
         self.ready: dict[int, tuple] = {}  # patch index -> (reachable part, geometry failed) not yet asked for
-        _reap()
         fds: list[int] = []
         try:
             down_r, down_w = os.pipe()  # search -> helper
@@ -156,10 +155,9 @@ class ReachAhead:
             os.kill(pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-        # Reaped later, not waited for here: tearing a forked copy's memory down takes the
-        # kernel several ms, which the search need not spend.
-        _UNREAPED.append(pid)
-        _reap()
+        # Reaped by a thread of its own, not waited for here: tearing a forked copy's memory
+        # down takes the kernel several ms, which the search need not spend.
+        threading.Thread(target=_reap, args=(pid,), name="reach-ahead-reaper", daemon=True).start()
 
     def _send(self, msg: bytes) -> None:
         try:
@@ -214,19 +212,15 @@ class ReachAhead:
             self._close()
 
 
-_UNREAPED: list[int] = []  # helpers killed and not yet reaped
 _ACTIVE = threading.Lock()  # held while a helper works: one per process (searches in other threads go alone)
 
 
-def _reap() -> None:
-    """Reap the helpers that have exited (never blocks)."""
-    for pid in list(_UNREAPED):
-        try:
-            done, _ = os.waitpid(pid, os.WNOHANG)
-        except ChildProcessError:
-            done = pid
-        if done:
-            _UNREAPED.remove(pid)
+def _reap(pid: int) -> None:
+    """Wait for the killed helper ``pid`` to end (no zombie left behind)."""
+    try:
+        os.waitpid(pid, 0)
+    except ChildProcessError:  # reaped already
+        pass
 
 
 def _serve(faces: list, down: int, up: int) -> None:
