@@ -1,9 +1,9 @@
 """Reachable parts worked out ahead of the search, on the machine's other core (layer: core).
 
 The contact search asks for its patches' reachable parts (exposure.py, issue 12 item 3)
-largest patch first: a set's bound is the smallest of its patches' diameters, so the
-ranking reaches a patch only after every larger one (on the bench's meshes the patches it
-reached were exactly the largest 22-91).  Working one out takes 1-3 ms on a mesh of a
+largest patch first, nearly: a set's bound is the smallest of its patches' diameters, so
+the ranking reaches a patch after (nearly) every larger one (on the bench's meshes the 22-91
+patches it reached were all among the largest 24-93).  Working one out takes 1-3 ms on a mesh of a
 thousand triangles, a fifth to a quarter of the search.  So while the search solves sets,
 a helper process forked from it works out the next patches in that order, and sends each
 one back as WKB (the same coordinates to the bit: the same code on the same data); the
