@@ -2,22 +2,25 @@
 
 The contact search asks for its patches' reachable parts (exposure.py, issue 12 item 3)
 largest patch first, nearly: a set's bound is the smallest of its patches' diameters, so
-the ranking reaches a patch after (nearly) every larger one (on the bench's meshes the 22-91
-patches it reached were all among the largest 24-93).  Working one out takes 1-3 ms on a mesh of a
-thousand triangles, a fifth to a quarter of the search.  So while the search solves sets,
-a helper process forked from it works out the next patches in that order, and sends each
-one back as WKB (the same coordinates to the bit: the same code on the same data); the
-search takes a patch from the helper when it has arrived, waits for it when the helper is
-on it, and otherwise works it out itself and tells the helper to skip it.  Either way a
-patch's reachable part is the one the search would have worked out alone, so the search
-and its candidates are unchanged; only where the time goes moves.
+the ranking reaches a patch after (nearly) every larger one (on the bench's meshes the
+22-91 patches it reached were all among the largest 24-93).  Working one out takes 1-3 ms
+on a mesh of a thousand triangles, a fifth to a quarter of the search.  So while the search
+solves sets, a helper process forked from it works out the next patches in that order and
+sends each one back as WKB (the same coordinates to the bit: the same code on the same
+data); the search takes a patch from the helper when it has arrived, waits for it when the
+helper is on it, and otherwise works it out itself and tells the helper to skip it.  Either
+way a patch's reachable part is the one the search would have worked out alone, so the
+search and its candidates are unchanged; only where the time goes moves.
 
 The helper runs only where it can gain: on a target of at least ``MIN_PATCHES`` patches,
-when the machine has a core to spare (the 1-minute load average at least one below the
-cores), on a system with ``fork``, and with ``SynthesisConfig.reach_ahead`` (a batch or a
-graph under load keeps every core busy already).  It stays at most ``LEAD`` patches ahead
-of the search, so that it does little the search will not use, and it is killed when the
-search returns.  If it dies, stalls or fails, the search works the patches out itself.
+when the machine has a core to spare at that moment (``spare_core``), on a system with
+``fork``, and with ``SynthesisConfig.reach_ahead`` and ``ENABLED`` (a batch worker keeps
+to its core).  It stays at most ``LEAD`` patches ahead of the search and then waits, so
+that it does little the search will not use and leaves the other core idle most of the
+time (two busy processes slow each other's every step on these machines: a helper that
+also made the sets' starts cost the search what it saved it, docs/real_objects.md).  It
+is killed when the search returns.  If it dies, stalls or fails, the search works the
+patches out itself.
 """
 
 from __future__ import annotations
