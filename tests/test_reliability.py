@@ -278,6 +278,50 @@ def test_planner_killed_while_recording_leaves_every_bag_whole(graph, tmp_path):
     assert set(_read_bag(Path(ans.bag_path))) == {t.name for t in ifc.PLAN_TOPICS}
 
 
+def test_a_walker_found_dead_before_it_took_a_request_passes_it_on():
+    """A walker killed while free, whose death the pool has not yet seen when it hands it the
+    next request (its process still looks alive), never says it has the request: the pool
+    starts it again and another walker walks the request, which is answered with its plan,
+    not INTERNAL.  (CI hit this once on a slow machine, right after every walker was killed.)
+    Fake walkers over real pipes: no ROS."""
+    import multiprocessing
+    import queue
+
+    from grasp_nodes.nodes import walkers
+
+    class Process:
+        def __init__(self, pid):
+            self.pid, self.exitcode = pid, None
+
+        def is_alive(self):  # the stale view: alive, though its end of the pipe is closed
+            return True
+
+    class Walker:
+        def __init__(self, index):
+            self.index, self.process, self.cancel = index, Process(1000 + index), threading.Event()
+            self.conn, self.other = multiprocessing.Pipe()
+
+    dead, alive = Walker(0), Walker(1)
+    dead.other.close()  # killed: nothing reads or answers
+    jobs = []
+
+    def serve():
+        jobs.append(alive.other.recv())
+        alive.other.send(("taken", None))
+        alive.other.send(("result", "the plan"))
+
+    threading.Thread(target=serve, daemon=True).start()
+    pool = walkers.WalkerPool.__new__(walkers.WalkerPool)
+    pool._logger, pool._walkers = None, [dead, alive]
+    pool._free, pool._to_start = queue.LifoQueue(), queue.Queue()
+    pool._free.put(alive)
+    pool._free.put(dead)  # last in, first out: the dead one is taken first
+    assert pool.walk("block_a", None, 10.0, 5.0) == "the plan"
+    assert jobs and jobs[0][0] == "block_a"
+    assert pool._to_start.get_nowait() == dead.index and pool._to_start.empty()
+    assert pool._free.get_nowait() is alive  # back among the free ones
+
+
 @pytest.mark.slow
 def test_a_walker_killed_mid_walk_is_answered_for_and_started_again(graph, tmp_path):
     """grasp_planner's walker processes (nodes/walkers.py): with the contact synthesizer

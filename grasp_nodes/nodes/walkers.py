@@ -191,6 +191,7 @@ def _walker_main(index: int, scene_path: str, ros_args: list[str], conn, cancel,
             break  # the planner is gone
         if job is None:
             break
+        conn.send(("taken", None))  # the planner tells a walker that died mid-walk from one found dead
         target, faces, budget, stage_timeout, wants_events = job
         try:
             # A service call has no feedback: its walk's events are not sent (pickled, piped, dropped).
@@ -250,38 +251,45 @@ class WalkerPool:
                 w = self._free.get(timeout=max(0.0, deadline - time.monotonic()))
             except queue.Empty:
                 raise WalkerError(ResultCode.TIMED_OUT, "time budget spent waiting for a free walker") from None
-            if w.process.is_alive():
-                break
-            self._restart(w)
-        try:
-            w.cancel.clear()
-            w.conn.send((target, faces, max(0.0, deadline - time.monotonic()), stage_timeout, events is not None))
-            while True:
-                # A short poll: a cancel reaches the walker within 50 ms; an answer wakes this at once.
-                if w.conn.poll(0.05):
-                    kind, payload = w.conn.recv()
-                    if kind == "event":
-                        if events is not None:
-                            events(payload)
-                    elif kind == "result":
-                        return payload
-                    else:
-                        code, message, text = payload
-                        if text and self._logger is not None:
-                            self._logger.error(f"walker {w.index}: {text}")
-                        raise WalkerError(code, message)
-                elif not w.process.is_alive():
-                    raise EOFError
-                if cancelled is not None and cancelled():
-                    w.cancel.set()
-        except (EOFError, OSError):  # the pipe closed under us: the walker died
-            self._restart(w)
-            w = None
-            raise WalkerError(ResultCode.INTERNAL, "internal error: the walker planning this request died "
-                              "(it is started again)") from None
-        finally:
-            if w is not None:
-                self._free.put(w)
+            if not w.process.is_alive():
+                self._restart(w)
+                continue
+            taken = False  # the walker said it has the request
+            try:
+                w.cancel.clear()
+                w.conn.send((target, faces, max(0.0, deadline - time.monotonic()), stage_timeout, events is not None))
+                while True:
+                    # A short poll: a cancel reaches the walker within 50 ms; an answer wakes this at once.
+                    if w.conn.poll(0.05):
+                        kind, payload = w.conn.recv()
+                        if kind == "taken":
+                            taken = True
+                        elif kind == "event":
+                            if events is not None:
+                                events(payload)
+                        elif kind == "result":
+                            return payload
+                        else:
+                            code, message, text = payload
+                            if text and self._logger is not None:
+                                self._logger.error(f"walker {w.index}: {text}")
+                            raise WalkerError(code, message)
+                    elif not w.process.is_alive():
+                        raise EOFError
+                    if cancelled is not None and cancelled():
+                        w.cancel.set()
+            except (EOFError, OSError):  # the pipe closed under us: the walker died
+                self._restart(w)
+                w = None
+                if not taken:
+                    # It died while free (killed between requests, its death not yet seen when
+                    # it was taken): it never had this request, which another walker takes.
+                    continue
+                raise WalkerError(ResultCode.INTERNAL, "internal error: the walker planning this request died "
+                                  "(it is started again)") from None
+            finally:
+                if w is not None:
+                    self._free.put(w)
 
     def _restart(self, dead: _Walker) -> None:
         """Have a walker started in place of a dead one; it joins the free ones when ready."""
