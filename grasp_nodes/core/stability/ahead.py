@@ -41,6 +41,7 @@ WAIT_S = 2.0  # the longest the search waits for a patch the helper is working o
 IDLE_EXIT_S = 30.0  # a helper that hears nothing from the search this long exits
 
 _BEGIN, _RESULT, _ASKED, _SKIP = b"B", b"R", b"A", b"S"
+_INT = struct.Struct("<i")  # the value of every message but a result: a rank or a patch index
 # a result: patch index, geometry failed, the grid its geometry carries (m), WKB bytes
 _HEAD = struct.Struct("<iBdi")
 
@@ -126,7 +127,7 @@ class ReachAhead:
             return
         if k > self.asked:
             self.asked = k
-            self._send(_ASKED + struct.pack("<i", k))
+            self._send(_ASKED + _INT.pack(k))
         self._receive(0.0)
         if face.index not in self.ready and self.begun == k:
             until = time.monotonic() + WAIT_S
@@ -138,7 +139,7 @@ class ReachAhead:
             face._exposed, face.geometry_failed = self.ready.pop(face.index)
             self.taken += 1
         else:
-            self._send(_SKIP + struct.pack("<i", face.index))
+            self._send(_SKIP + _INT.pack(face.index))
 
     def close(self) -> None:
         """End the helper (killed: what it is working on is not needed any more)."""
@@ -189,7 +190,7 @@ class ReachAhead:
         buf = self._buffer
         while True:
             if len(buf) >= 5 and buf[:1] == _BEGIN:
-                self.begun = struct.unpack("<i", buf[1:5])[0]
+                self.begun = _INT.unpack(buf[1:5])[0]
                 buf = buf[5:]
                 continue
             if len(buf) >= 1 + _HEAD.size and buf[:1] == _RESULT:
@@ -240,7 +241,7 @@ def _serve(faces: list, down: int, up: int) -> None:
             return False  # the search closed its end
         buf += chunk
         while len(buf) >= 5:
-            kind, value = buf[:1], struct.unpack("<i", buf[1:5])[0]
+            kind, value = buf[:1], _INT.unpack(buf[1:5])[0]
             if kind == _ASKED:
                 asked = max(asked, value)
             elif kind == _SKIP:
@@ -259,7 +260,7 @@ def _serve(faces: list, down: int, up: int) -> None:
                 return
         if face.index in skip or face._exposed is not None:
             continue
-        os.write(up, _BEGIN + struct.pack("<i", k))
+        os.write(up, _BEGIN + _INT.pack(k))
         exposed = face.exposed
         wkb = shapely.to_wkb(exposed)
         head = _HEAD.pack(face.index, int(face.geometry_failed), float(shapely.get_precision(exposed)), len(wkb))

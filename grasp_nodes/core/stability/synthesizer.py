@@ -1475,131 +1475,137 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
     ``rims_only``, over the sets that hold a rim patch): (the certified candidates kept,
     the queue).  ``solved`` keeps each set's solution across requests, ``certificates``
     each set of contacts' certificate within this one."""
+    diameters = _diameters(ctx.exposures)
+    # The search asks for reachable parts largest patch first: a helper works the next ones
+    # out on the other core meanwhile (ahead.py; the same parts, so the same search).
+    helper = None if rims_only or faces is not None else _reach_ahead(ctx, cfg, diameters)
+    try:
+        return _best_first(ctx, cfg, result, faces, deadline, solved, certificates, rims_only, enumerations, diameters)
+    finally:
+        if helper is not None:
+            result.reached_ahead += helper.taken
+            helper.close()
+
+
+def _best_first(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
+                solved: dict, certificates: dict, rims_only: bool, enumerations: dict | None, diameters: np.ndarray):
+    """:func:`_search` itself, given the patches' diameters (P,), m."""
     exposures, mu = ctx.exposures, ctx.mu
     min_area = cfg.min_reachable_area
 
     def reachable(f: int) -> bool:
         return exposures[f].exposed_area >= min_area and not ctx.sealed(f)
 
-    diameters = _diameters(exposures)
-    # The search asks for reachable parts largest patch first: a helper works the next ones
-    # out on the other core meanwhile (ahead.py; the same parts, so the same search).
-    helper = _reach_ahead(ctx, cfg, diameters) if not rims_only and faces is None else None
-    try:
-        queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only,
-                          enumerations=enumerations)
+    queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only,
+                      enumerations=enumerations)
 
-        def mappings_of(canonical) -> list[tuple[int, int, int]]:
-            if faces is not None:
-                return [faces]
-            return sorted(set(permutations(canonical)))
+    def mappings_of(canonical) -> list[tuple[int, int, int]]:
+        if faces is not None:
+            return [faces]
+        return sorted(set(permutations(canonical)))
 
-        # Preferred sets (6.2.1) rank above all others; within a group, sets are solved in
-        # order of an upper bound on their smallest region (no region exceeds the diameter
-        # of its patch, shared between the fingers on it), and solving stops once that
-        # bound falls below the worst of the candidates already kept: the ranking is the
-        # same as if every set had been solved.
+    # Preferred sets (6.2.1) rank above all others; within a group, sets are solved in
+    # order of an upper bound on their smallest region (no region exceeds the diameter
+    # of its patch, shared between the fingers on it), and solving stops once that
+    # bound falls below the worst of the candidates already kept: the ranking is the
+    # same as if every set had been solved.
 
-        def certified(cand: ContactCandidate) -> bool:
-            # Candidates that differ only in which finger takes which contact share one
-            # certificate: it depends on the set of contacts, not on their labels.
-            if np.isnan(cand.residual):
-                why = settled(cand, ctx)
-                if why:
-                    cand.residual, cand.certified = float("inf"), False
-                    result.weed(why)
-                    return False
-                key = tuple(sorted(tuple(round(float(v), 9) for v in np.concatenate([p, n]))
-                                   for p, n in zip(cand.points, cand.normals)))
-                if key not in certificates:
-                    certificates[key] = certify(cand.points, cand.normals, mu, ctx.centroid, ctx.radius, cfg.certificate_margin)
-                cert = certificates[key]
-                cand.certificate, cand.residual, cand.certified = cert, cert.residual, cert.equilibrium
-                if not cand.certified:
-                    result.dropped_by_certificate += 1
-            return cand.certified
+    def certified(cand: ContactCandidate) -> bool:
+        # Candidates that differ only in which finger takes which contact share one
+        # certificate: it depends on the set of contacts, not on their labels.
+        if np.isnan(cand.residual):
+            why = settled(cand, ctx)
+            if why:
+                cand.residual, cand.certified = float("inf"), False
+                result.weed(why)
+                return False
+            key = tuple(sorted(tuple(round(float(v), 9) for v in np.concatenate([p, n]))
+                               for p, n in zip(cand.points, cand.normals)))
+            if key not in certificates:
+                certificates[key] = certify(cand.points, cand.normals, mu, ctx.centroid, ctx.radius, cfg.certificate_margin)
+            cert = certificates[key]
+            cand.certificate, cand.residual, cand.certified = cert, cert.residual, cert.equilibrium
+            if not cand.certified:
+                result.dropped_by_certificate += 1
+        return cand.certified
 
-        budget = cfg.max_solved_sets  # sets taken at most in this request
+    budget = cfg.max_solved_sets  # sets taken at most in this request
 
-        def take(group: _Group, canonical: tuple[int, ...], loose: float) -> None:
-            # Solve what the ranking needs of a set that came up and pool its candidates; a set
-            # with planes left waiting goes back into the queue by their bound, and keeps its
-            # bound by whole patches (``loose``, which the curved slack reads).
-            nonlocal budget
-            solution = solved.get(canonical)
-            if solution is None:
-                solution = solved[canonical] = _SetSolution(canonical, group.priority, ctx)
-            new = solution.advance(group.floor())
-            if canonical not in group.taken:  # first time up in this request: what earlier requests solved too
-                group.taken[canonical] = loose
-                budget -= 1
-                new = solution.found
-            group.pool.add(new, mappings_of(canonical))
-            if solution.pending:
-                queue.requeue(group.preferred, canonical, solution.bound, group.taken[canonical])
-            elif not solution.found:
-                result.weed(NO_PLANE_CUTS)
+    def take(group: _Group, canonical: tuple[int, ...], loose: float) -> None:
+        # Solve what the ranking needs of a set that came up and pool its candidates; a set
+        # with planes left waiting goes back into the queue by their bound, and keeps its
+        # bound by whole patches (``loose``, which the curved slack reads).
+        nonlocal budget
+        solution = solved.get(canonical)
+        if solution is None:
+            solution = solved[canonical] = _SetSolution(canonical, group.priority, ctx)
+        new = solution.advance(group.floor())
+        if canonical not in group.taken:  # first time up in this request: what earlier requests solved too
+            group.taken[canonical] = loose
+            budget -= 1
+            new = solution.found
+        group.pool.add(new, mappings_of(canonical))
+        if solution.pending:
+            queue.requeue(group.preferred, canonical, solution.bound, group.taken[canonical])
+        elif not solution.found:
+            result.weed(NO_PLANE_CUTS)
 
-        def waiting_in_taken(group: _Group) -> list[tuple[float, tuple[int, ...]]]:
-            return [(solved[c].bound, c) for c in group.taken if solved[c].pending]
+    def waiting_in_taken(group: _Group) -> list[tuple[float, tuple[int, ...]]]:
+        return [(solved[c].bound, c) for c in group.taken if solved[c].pending]
 
-        kept: list[ContactCandidate] = []
-        out_of_time = False
-        for want_preferred, priority in ((True, 0), (False, 1)):
-            need = cfg.max_candidates - len(kept)
-            if need <= 0:
-                break
-            group = _Group(want_preferred, priority, need)
-            ok: list[ContactCandidate] = []
+    kept: list[ContactCandidate] = []
+    out_of_time = False
+    for want_preferred, priority in ((True, 0), (False, 1)):
+        need = cfg.max_candidates - len(kept)
+        if need <= 0:
+            break
+        group = _Group(want_preferred, priority, need)
+        ok: list[ContactCandidate] = []
+        while True:
+            # Solve sets until the bound of the next is below the need-th best so far.
             while True:
-                # Solve sets until the bound of the next is below the need-th best so far.
-                while True:
-                    top = queue.peek(want_preferred)
-                    if top is None:
-                        break
-                    if deadline is not None and time.perf_counter() > deadline:
-                        result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
-                        out_of_time = True
-                        break
-                    if len(group.pool) >= need:
-                        # Exact: no region of the set can beat the need-th kept.  On curved patches,
-                        # also when by its whole patches it could beat it by at most the slack.
-                        worst_kept = group.pool.nth(need - 1).smallest_region
-                        slack = cfg.curved_region_slack if ctx.spreads[list(top[1])].max() > 0 else 0.0
-                        if top[0] < worst_kept - 1e-12 or (slack and top[2] < worst_kept * (1.0 + slack) - 1e-12):
-                            break
-                    if budget <= 0 and top[1] not in group.taken:
-                        break  # no new set once the budget is spent
-                    queue.pop(want_preferred)
-                    take(group, top[1], top[2])
-                # Whatever stopped the solving (the next set's bound, the budget), the planes still
-                # waiting in the sets taken are solved as far as the ranking needs them, best bound
-                # first: each set taken is searched as if it had been solved whole when it came up.
-                while not out_of_time and (waiting := waiting_in_taken(group)):
-                    bound, canonical = max(waiting)
-                    if not _beats(bound, group.floor()):
-                        break
-                    take(group, canonical, group.taken[canonical])
-                # Certify in rank order; a refusal frees a place, which may need more solving.
-                before = len(group.pool)
-                ok = group.pool.first_certified(need, certified)
-                group.pool.drop_refused()
-                # Nothing refused: the bound that stopped the solving stands.  Something refused:
-                # the need-th place may now be worse, and a set left unsolved may beat it, so the
-                # solving loop checks its bound again (even with need candidates in hand).
-                if (out_of_time or len(group.pool) == before or queue.peek(want_preferred) is None
-                        or (budget <= 0 and not waiting_in_taken(group))):
+                top = queue.peek(want_preferred)
+                if top is None:
                     break
-            kept.extend(ok[:need])
-            if out_of_time:
+                if deadline is not None and time.perf_counter() > deadline:
+                    result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
+                    out_of_time = True
+                    break
+                if len(group.pool) >= need:
+                    # Exact: no region of the set can beat the need-th kept.  On curved patches,
+                    # also when by its whole patches it could beat it by at most the slack.
+                    worst_kept = group.pool.nth(need - 1).smallest_region
+                    slack = cfg.curved_region_slack if ctx.spreads[list(top[1])].max() > 0 else 0.0
+                    if top[0] < worst_kept - 1e-12 or (slack and top[2] < worst_kept * (1.0 + slack) - 1e-12):
+                        break
+                if budget <= 0 and top[1] not in group.taken:
+                    break  # no new set once the budget is spent
+                queue.pop(want_preferred)
+                take(group, top[1], top[2])
+            # Whatever stopped the solving (the next set's bound, the budget), the planes still
+            # waiting in the sets taken are solved as far as the ranking needs them, best bound
+            # first: each set taken is searched as if it had been solved whole when it came up.
+            while not out_of_time and (waiting := waiting_in_taken(group)):
+                bound, canonical = max(waiting)
+                if not _beats(bound, group.floor()):
+                    break
+                take(group, canonical, group.taken[canonical])
+            # Certify in rank order; a refusal frees a place, which may need more solving.
+            before = len(group.pool)
+            ok = group.pool.first_certified(need, certified)
+            group.pool.drop_refused()
+            # Nothing refused: the bound that stopped the solving stands.  Something refused:
+            # the need-th place may now be worse, and a set left unsolved may beat it, so the
+            # solving loop checks its bound again (even with need candidates in hand).
+            if (out_of_time or len(group.pool) == before or queue.peek(want_preferred) is None
+                    or (budget <= 0 and not waiting_in_taken(group))):
                 break
-        if budget <= 0 and not out_of_time:
-            result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
-        return kept, queue
-    finally:
-        if helper is not None:
-            result.reached_ahead += helper.taken
-            helper.close()
+        kept.extend(ok[:need])
+        if out_of_time:
+            break
+    if budget <= 0 and not out_of_time:
+        result.weeded[f"sets left unsolved after the first {cfg.max_solved_sets}"] = 1
+    return kept, queue
 
 
 def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
