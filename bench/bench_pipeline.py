@@ -6,6 +6,8 @@ request (the same digest).  The five client processes start first and find the s
 the clock (and the CPU count) starts when they all send their calls.  The two loads run
 PAIRS times, alternately (1, 3, 1, 3, ...): this machine's speed swings by a third within
 minutes, and each figure is over all the runs of its load (calls over seconds, CPU over calls).
+The rate's time runs from the calls to the last answer; the CPU and the cores' counts run on
+until every client process has ended (a row gives the rate over that longer time too).
 Beside the load's own CPU, each run reads from /proc/stat how long the machine's cores were
 idle, how long the hypervisor gave them to other machines (steal), and how much of them other
 work on the machine took: a run in a slow spell, or beside other work, says so."""
@@ -76,18 +78,19 @@ class Load:
     (with the planner's walkers) and the five client processes."""
 
     calls: int
-    wall: float
+    wall: float  # s from the calls to the last answer (the rate's time)
     latencies: np.ndarray
     same: bool
     cpu: float
+    span: float = 0.0  # s from the calls until every client had ended (the CPU and the cores' counts' time)
     idle: float = 0.0  # CPU seconds the machine's cores spent idle during the run
     steal: float = 0.0  # CPU seconds the hypervisor gave to other machines during the run (steal)
     busy: float = 0.0  # CPU seconds the machine's cores were busy during the run, whatever ran
 
     def __add__(self, other: Load) -> Load:
         return Load(self.calls + other.calls, self.wall + other.wall, np.r_[self.latencies, other.latencies],
-                    self.same and other.same, self.cpu + other.cpu, self.idle + other.idle, self.steal + other.steal,
-                    self.busy + other.busy)
+                    self.same and other.same, self.cpu + other.cpu, self.span + other.span, self.idle + other.idle,
+                    self.steal + other.steal, self.busy + other.busy)
 
     @property
     def rate(self) -> float:
@@ -144,11 +147,18 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
             _, status, usage = os.wait4(c.pid, 0)  # the client's own CPU time, as it ends
             c.returncode = os.waitstatus_to_exitcode(status)
             client_cpu += usage.ru_utime + usage.ru_stime
-        wall = time.monotonic() - t0
+        span = time.monotonic() - t0
         idle, steal, every = (b - a for a, b in zip(machine0, _machine_ticks()))
         used = [c - c0 for c, c0 in zip(_cpu_seconds([p.pid for p in procs]), start_cpu)]
         graph_cpu = sum(used)
         records = [r for out in outs for r in json.loads(out.read_text())]
+        # The rate is over the time the graph served: until the last answer, not until the
+        # last client process had shut ROS down and exited (0.3-0.5 s, the same in either
+        # load, so a larger share of the shorter run's time).
+        answered = [r["answered"] for r in records if "answered" in r]
+        wall = max(answered) - t0 if len(answered) == len(records) == 50 else span
+        print(f"  {in_flight} in flight: last answer {wall:.2f} s after the calls, the clients ended at {span:.2f} s",
+              file=sys.stderr)
         print(f"  {in_flight} in flight: CPU ms a call by process ({', '.join(GRAPH)}, grasp_planner with its walkers): "
               + ", ".join(f"{1000 * c / max(1, len(records)):.0f}" for c in used), file=sys.stderr)
         lat = np.array([r["latency"] for r in records])
@@ -156,7 +166,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
         n = max(1, len(records))
         print(f"  {in_flight} in flight: CPU per call {graph_cpu / n:.3f} s in the graph, {client_cpu / n:.3f} s in the "
               "clients", file=sys.stderr)
-        return Load(len(records), wall, lat, same, graph_cpu + client_cpu, idle, steal, every - idle - steal)
+        return Load(len(records), wall, lat, same, graph_cpu + client_cpu, span, idle, steal, every - idle - steal)
     finally:
         stop_all(procs, 15)
 
@@ -169,8 +179,8 @@ def run() -> list[Row]:
             r = _load(in_flight, tmp, 93 + k)
             runs[in_flight].append(r)
             print(f"  {in_flight} in flight: {r.rate:.2f} calls/s, p50 {r.latency(50):.1f} s, p95 {r.latency(95):.1f} s, "
-                  f"{r.cpu / r.wall:.2f} cores busy ({r.idle / r.wall:.2f} idle, {r.steal / r.wall:.2f} stolen by the "
-                  f"hypervisor, {max(0.0, r.busy - r.cpu) / r.wall:.2f} other work), same plans {r.same}", file=sys.stderr)
+                  f"{r.cpu / r.span:.2f} cores busy ({r.idle / r.span:.2f} idle, {r.steal / r.span:.2f} stolen by the "
+                  f"hypervisor, {max(0.0, r.busy - r.cpu) / r.span:.2f} other work), same plans {r.same}", file=sys.stderr)
     one, three = (sum(runs[n][1:], runs[n][0]) for n in (1, 3))
     # Each pair's own ratio too: how far the machine's swings move one pair's figure.
     pairs = ", ".join(f"{b.rate / a.rate:.2f}x" for a, b in zip(runs[1], runs[3]))
@@ -182,13 +192,15 @@ def run() -> list[Row]:
         Row("13", f"50 concurrent calls through the graph, 3 requests in flight, {PAIRS} runs (pairs in turn: {pairs}; "
             f"answers unchanged: {three.same and one.same})", three.rate, "calls/s",
             f"1 in flight (before), {PAIRS} runs alternated", one.rate, ">= 1.8x", higher_is_better=True),
-        Row("13", f"  cores busy, 3 in flight (of {cores}; {one.cpu / one.wall:.2f} with 1)", three.cpu / three.wall, "",
+        Row("13", "  the same until every client had ended (the time measured before 2026-12-25), 3 in flight",
+            three.calls / three.span, "calls/s", "1 in flight", one.calls / one.span, "", higher_is_better=True),
+        Row("13", f"  cores busy, 3 in flight (of {cores}; {one.cpu / one.span:.2f} with 1)", three.cpu / three.span, "",
             "", None, ""),
         # What the load did not get of the cores: idle (the pipeline's gaps) or stolen by the
         # hypervisor for other machines (this machine's slow spells; no code change moves it).
-        Row("13", f"  cores idle, 3 in flight (stolen by the hypervisor {three.steal / three.wall:.2f}, other work "
-            f"{max(0.0, three.busy - three.cpu) / three.wall:.2f}; with 1 in flight {one.idle / one.wall:.2f} idle, "
-            f"{one.steal / one.wall:.2f} stolen)", three.idle / three.wall, "", "", None, ""),
+        Row("13", f"  cores idle, 3 in flight (stolen by the hypervisor {three.steal / three.span:.2f}, other work "
+            f"{max(0.0, three.busy - three.cpu) / three.span:.2f}; with 1 in flight {one.idle / one.span:.2f} idle, "
+            f"{one.steal / one.span:.2f} stolen)", three.idle / three.span, "", "", None, ""),
         Row("13", f"  CPU per call, graph, walkers and clients, 3 in flight ({one.cpu_per_call:.3f} s with 1)",
             three.cpu_per_call, "s", "", None, ""),
         Row("13", f"  ceiling on {cores} cores ({cores} / CPU per call): "

@@ -6,7 +6,8 @@ another), waits for every answer with a timeout, and writes one JSON line per ca
 With ``--ready R --go G`` it creates R once the service is found and calls only once G
 exists: a load of several client processes then starts together, after they have started.
 
-Each record: latency (s, from the call to its answer), error_code, and a digest of the plan
+Each record: latency (s, from the call to its answer), answered (time.monotonic() at the
+answer, the same clock in every process on Linux), error_code, and a digest of the plan
 (contacts, final state, approach and arm path), so that the test can check every answer
 against a reference plan.
 """
@@ -84,7 +85,8 @@ def main() -> int:
                 ex.spin_once(timeout_sec=1.0)
                 for f, rec in futures:
                     if f.done() and "latency" not in rec:
-                        rec["latency"] = time.monotonic() - rec.pop("sent")
+                        rec["answered"] = time.monotonic()  # the system-wide clock: a load's last answer
+                        rec["latency"] = rec["answered"] - rec.pop("sent")
                         ans = f.result()
                         rec.update(error_code=ans.error_code, message=ans.message, digest=plan_digest(ans))
 
