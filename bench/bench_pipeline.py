@@ -153,7 +153,7 @@ def _load(in_flight: int, tmp: Path, domain: int) -> Load:
         graph_cpu = sum(used)
         records = [r for out in outs for r in json.loads(out.read_text())]
         # The rate is over the time the graph served: until the last answer, not until the
-        # last client process had shut ROS down and exited (0.3-0.5 s, the same in either
+        # last client process had shut ROS down and exited (0.15-0.2 s, the same in either
         # load, so a larger share of the shorter run's time).
         answered = [r["answered"] for r in records if "answered" in r]
         wall = max(answered) - t0 if len(answered) == len(records) == 50 else span

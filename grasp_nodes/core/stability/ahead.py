@@ -42,6 +42,7 @@ IDLE_EXIT_S = 30.0  # a helper that hears nothing from the search this long exit
 
 _BEGIN, _RESULT, _ASKED, _SKIP = b"B", b"R", b"A", b"S"
 _INT = struct.Struct("<i")  # the value of every message but a result: a rank or a patch index
+_SHORT = 1 + _INT.size  # such a message: its kind and its value
 # a result: patch index, geometry failed, the grid its geometry carries (m), WKB bytes
 _HEAD = struct.Struct("<iBdi")
 
@@ -189,9 +190,9 @@ class ReachAhead:
     def _parse(self) -> None:
         buf = self._buffer
         while True:
-            if len(buf) >= 5 and buf[:1] == _BEGIN:
-                self.begun = _INT.unpack(buf[1:5])[0]
-                buf = buf[5:]
+            if len(buf) >= _SHORT and buf[:1] == _BEGIN:
+                self.begun = _INT.unpack(buf[1:_SHORT])[0]
+                buf = buf[_SHORT:]
                 continue
             if len(buf) >= 1 + _HEAD.size and buf[:1] == _RESULT:
                 index, failed, grid, n = _HEAD.unpack(buf[1:1 + _HEAD.size])
@@ -240,13 +241,13 @@ def _serve(faces: list, down: int, up: int) -> None:
         if not chunk:
             return False  # the search closed its end
         buf += chunk
-        while len(buf) >= 5:
-            kind, value = buf[:1], _INT.unpack(buf[1:5])[0]
+        while len(buf) >= _SHORT:
+            kind, value = buf[:1], _INT.unpack(buf[1:_SHORT])[0]
             if kind == _ASKED:
                 asked = max(asked, value)
             elif kind == _SKIP:
                 skip.add(value)
-            buf = buf[5:]
+            buf = buf[_SHORT:]
         return True
 
     for k, face in enumerate(faces):
