@@ -284,3 +284,57 @@ def test_a_failure_at_the_contacts_costs_a_few_steps(robot, default_scene, monke
     assert isinstance(out, Rejection) and out.code == ResultCode.APPROACH_COLLIDES
     assert len(ends) == 2 and all(np.array_equal(b, plan.final_state) for b in ends)  # coarse, then fine: into the grasp
     assert len(placed) == 1 + 2 + 2
+
+
+def test_an_arm_branch_left_behind_is_told_by_a_peer_walk(robot, rng):
+    """``_branch_left_behind`` says no continuous arm motion joins a grasp to its approach's
+    far end when the far end's nearest IK solution is on another shoulder or elbow branch and
+    the grasp's branch has no solution there within the limits.  roboticstoolbox's closed-form
+    IK walked along the wrist centre's line in 1 mm steps, on the grasp's configuration letters
+    (either wrist), finds a point where that branch is outside the joint limits in every such
+    case (177 of 3000 random grasps and 14 cm lines had a far end so)."""
+    from grasp_nodes.core.approach.straight_line import _branch_left_behind
+
+    rtb = pytest.importorskip("roboticstoolbox")
+    puma = rtb.models.DH.Puma560()
+    lo, hi = robot.lower[:6], robot.upper[:6]
+
+    def fits(q) -> bool:  # some representative of each angle within our limits
+        return all(any(lo[k] - 1e-9 <= v + 2 * math.pi * m <= hi[k] + 1e-9 for m in range(-2, 3)) for k, v in enumerate(q))
+
+    def letters_of(q_arm, T) -> str:  # the peer's shoulder and elbow letters of one solution
+        for cfg in ("lun", "luf", "ldn", "ldf", "run", "ruf", "rdn", "rdf"):
+            sol = puma.ikine_a(T, config=cfg)
+            if sol.success and np.allclose(np.angle(np.exp(1j * (sol.q - q_arm))), 0.0, atol=1e-6):
+                return cfg[:2]
+        raise AssertionError(f"no configuration letters reproduce {q_arm}")
+
+    told = kept = 0
+    w_len = 0.14
+    for _ in range(400):
+        q_grasp = rng.uniform(lo, hi)
+        T_grasp = robot.arm_fk(q_grasp)
+        w_dir = rng.normal(size=3)
+        w_dir /= np.linalg.norm(w_dir)
+        T_far = T_grasp.copy()
+        T_far[:3, 3] += w_len * w_dir
+        sols = robot.arm_ik(T_far, q_grasp)
+        if not sols:
+            continue
+        left = _branch_left_behind(robot, np.eye(4), robot.full_q(q_grasp), robot.full_q(sols[0]), T_grasp[:3, 3],
+                                   w_dir, w_len, 0.005)
+        if left:
+            letters = letters_of(q_grasp, T_grasp)
+            outside = False
+            for lam in np.linspace(0.0, w_len, 141):
+                T = T_grasp.copy()
+                T[:3, 3] += lam * w_dir
+                ok = [fits(s.q) for s in (puma.ikine_a(T, config=letters + w) for w in "nf") if s.success]
+                if not any(ok):
+                    outside = True
+                    break
+            assert outside, (q_grasp, w_dir)
+            told += 1
+        else:
+            kept += 1
+    assert told >= 10 and kept >= 100, (told, kept)

@@ -115,6 +115,51 @@ def test_arm_ik_finds_every_roboticstoolbox_branch(robot, rng):
     assert checked > 100
 
 
+def test_arm_sheet_tells_roboticstoolbox_branches_apart(robot, rng):
+    """roboticstoolbox names the Puma's solutions of one pose by their shoulder (l/r), elbow
+    (u/d) and wrist (n/f) letters: ``arm_sheet`` labels solutions alike exactly where their
+    first two letters agree, the shoulder by the first letter alone, the same way on every
+    pose (its elbow sign is the elbow angle's, so up and down swap with the shoulder), and
+    the wrist centre lies clear of where the branches meet (``sheet_margin`` > 0)."""
+    rtb = pytest.importorskip("roboticstoolbox")
+    puma = rtb.models.DH.Puma560()
+    checked = 0
+    naming: dict[str, tuple[int, int]] = {}
+    for _ in range(40):
+        T = puma.fkine(rng.uniform(robot.lower[:6], robot.upper[:6]))
+        labels: dict[str, tuple[int, int]] = {}
+        for cfg in ("lun", "luf", "ldn", "ldf", "run", "ruf", "rdn", "rdf"):
+            sol = puma.ikine_a(T, config=cfg)
+            if sol.success:
+                labels[cfg] = robot.arm_sheet(sol.q)
+        if len(labels) < 8:
+            continue
+        for a, la in labels.items():
+            assert naming.setdefault(a[:2], la) == la, (a, la, naming)
+            for b, lb in labels.items():
+                assert (la[0] == lb[0]) == (a[0] == b[0]), (a, b, la, lb)
+                assert (la == lb) == (a[:2] == b[:2]), (a, b, la, lb)
+        p_wrist = T.A[:3, 3] - robot.dh_d[5] * T.A[:3, 2]
+        for la in labels.values():
+            assert robot.sheet_margin(p_wrist, la[0]) > 0
+        checked += 1
+    assert checked > 20
+
+
+def test_sheet_margin_by_hand(robot):
+    """The wrist centre on the joint 1 axis' cylinder at the lateral offset, and stretched
+    out, are singular; a point 0.1 m inside the cylinder's rim is 0.1 m off on that count."""
+    off = abs(robot.dh_d[1] + robot.dh_d[2])  # 0.15005 m
+    L = math.hypot(robot.dh_a[2], robot.dh_d[3])
+    assert robot.sheet_margin(np.array([off, 0.0, 0.5]), 1) == pytest.approx(0.0, abs=1e-12)
+    assert robot.sheet_margin(np.array([off - 0.1, 0.0, 0.5]), 1) == pytest.approx(-0.1)
+    # Straight out ahead at shoulder height: rho = a2 + L, the elbow stretched.
+    lateral = robot.dh_a[1] + L + robot.dh_a[0]
+    p = np.array([off, lateral, robot.dh_d[0]])  # lateral offset along x, reach along y
+    assert robot.sheet_margin(p, 1) == pytest.approx(0.0, abs=1e-9)
+    assert robot.sheet_margin(p * np.array([1, 0.9, 1]), 1) > 0
+
+
 def test_arm_ik_unreachable_pose_has_no_solution(robot):
     T = np.eye(4)
     T[:3, 3] = [2.0, 0.0, 0.7]  # 2 m out: beyond the 0.86 m arm

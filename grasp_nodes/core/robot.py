@@ -610,6 +610,35 @@ class RobotModel:
         sols.sort(key=lambda s: float(np.linalg.norm(s - ref)))
         return sols
 
+    def arm_sheet(self, q_arm) -> tuple[int, int]:
+        """(shoulder, elbow) branch of an arm configuration (6,), each +1 or -1, as
+        :meth:`arm_ik` makes them: shoulder +1 where the wrist centre lies ahead of the joint 2
+        axis (its first q1), elbow +1 for its first elbow angle (the angle's sign, so
+        roboticstoolbox's up and down swap with the shoulder).  Along a continuous run of
+        flange poses each branch's solutions form one continuous sheet, and two sheets meet
+        only where the wrist centre is singular (:meth:`sheet_margin`)."""
+        q = np.asarray(q_arm, dtype=float)
+        T = self.arm_fk(q[:6])
+        pw = T[:3, 3] - self.dh_d[5] * T[:3, 2]
+        forward = math.cos(q[0]) * pw[0] + math.sin(q[0]) * pw[1]
+        beta = math.atan2(self.dh_d[3], self.dh_a[2])
+        return (1 if forward >= 0 else -1, 1 if math.sin(q[2] + beta) >= 0 else -1)
+
+    def sheet_margin(self, p_base_wrist: np.ndarray, shoulder: int) -> float:
+        """How far (m) a wrist centre (3,) in the base frame lies from where the arm's IK
+        branches meet, for the given shoulder branch: the cylinder about the joint 1 axis at
+        the wrist's lateral offset (the shoulder branches meet there) and the arm stretched
+        out or folded (the elbow branches).  Negative or zero: singular or out of reach."""
+        d, a = self.dh_d, self.dh_a
+        px, py, pz = (float(v) for v in p_base_wrist)
+        r = math.hypot(px, py)
+        off = abs(d[1] + d[2])
+        if r <= off:
+            return r - off
+        L = math.hypot(a[2], d[3])
+        rho = math.hypot(shoulder * math.sqrt(r * r - off * off) - a[0], pz - d[0])
+        return min(r - off, rho - abs(a[1] - L), a[1] + L - rho)
+
     def wrist_reach_margin(self, T_base_flange: np.ndarray) -> float:
         """How far (m) the wrist centre of a flange pose lies inside the arm's workspace
         (negative: outside it), whatever the joint limits: the distance from shoulder to wrist

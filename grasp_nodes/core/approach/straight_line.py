@@ -239,6 +239,9 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     far_end = place(0, steps, final_state)
     if isinstance(far_end, Rejection):
         return far_end
+    if _branch_left_behind(robot, T_wb, final_state, far_end[0], wrist_goal, w_dir, w_len, cfg.step):
+        return _rejected(ResultCode.APPROACH_NO_IK, "the arm's shoulder and elbow branch of the grasp cannot reach "
+                         "the approach's start within the joint limits: no continuous IK along the way in")
     # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
     # moves more than two steps' length between constructed points (the checked
     # interpolation covers the rest).
@@ -250,6 +253,39 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     dense, palms, tips_log, openings, pushes, remaining = built
     return Approach(dense, np.array(palms), theta, phi, d, np.array(remaining), np.array(tips_log),
                     np.array(openings), np.array(pushes), search.moved_origin)
+
+
+# How far (m) the wrist centre must keep from where the arm's IK branches meet, at points of
+# its line half a step apart, for the branches to be told apart all along it.
+SHEET_CLEARANCE = 0.01
+
+
+def _branch_left_behind(robot: RobotModel, T_wb: np.ndarray, final_state: np.ndarray, q_far: np.ndarray,
+                        wrist_goal: np.ndarray, w_dir: np.ndarray, w_len: float, step: float) -> bool:
+    """Whether no continuous arm motion joins the grasp final_state (15,) to the approach's
+    far end: the far end q_far (15,), placed by the IK solution nearest the grasp, is on
+    another shoulder or elbow branch, none of the far end's solutions within the limits is on
+    the grasp's, and the wrist centre's line (from wrist_goal (3,) along w_dir for w_len, m,
+    in the world; the palm is the flange) passes no point where two branches meet.
+
+    The arm's solutions along that line then lie on separate continuous sheets, one per
+    branch, and the grasp's sheet leaves the joint limits before the far end: every approach
+    would jump between sheets somewhere on the way in (each step's IK nearest the one before),
+    which the checked interpolation refuses after building most of the approach twice.  Over
+    the everyday items all 29 approaches whose far end was so ended that way (0 of 110 on the
+    evaluation meshes had such a far end)."""
+    sheet = robot.arm_sheet(final_state[:6])
+    if robot.arm_sheet(q_far[:6]) == sheet:
+        return False
+    if any(robot.arm_sheet(q) == sheet for q in robot.arm_ik(robot.arm_fk(q_far[:6]))):
+        return False
+    T_base_world = invert_transform(T_wb)
+    n = max(2, int(math.ceil(2 * w_len / step)) + 1)  # points half a step apart
+    for lam in np.linspace(0.0, w_len, n):
+        p = T_base_world[:3, :3] @ (wrist_goal + lam * w_dir) + T_base_world[:3, 3]
+        if robot.sheet_margin(p, sheet[0]) < SHEET_CLEARANCE:
+            return False  # near a singularity the sheets may join: leave it to the build
+    return True
 
 
 def _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand, q_ref, lam0,
