@@ -18,8 +18,15 @@ from __future__ import annotations
 import signal
 import sys
 import time
+import uuid
 
 from . import interfaces as ifc
+
+# How long a goal's answer may take before the client also looks for the goal in the
+# action's status (its answer lost, see GraspClient._held_goal), and how much longer it
+# waits for either, s.
+GOAL_ANSWER_S = 3.0
+GOAL_STATUS_S = 12.0
 
 
 class Interrupted(Exception):
@@ -67,6 +74,9 @@ class GraspClient:
         self.Service = ifc.interface_class(ifc.PLAN_GRASP.type)
         self._action = ActionClient(node, self.Action, ifc.PLAN_GRASP_ACTION.name)
         self._service = ifc.client(node, ifc.PLAN_GRASP)
+        # The goals the planner's action status has listed: goal id bytes -> acceptance stamp.
+        self._listed: dict[bytes, object] = {}
+        self._status_sub = ifc.action_status_subscription(node, ifc.PLAN_GRASP_ACTION, self._note_statuses)
         # Subscribed before any call: the latched result of an earlier plan arrives first and
         # is told from this one's by its stage times and message.
         self.results: list = []
@@ -92,12 +102,22 @@ class GraspClient:
         old = signal.signal(signal.SIGINT, lambda *_: interrupted.append(True)) if cancel_on_sigint else None
         try:
             feedback = (lambda m: progress.show(m.feedback)) if progress is not None else None
-            sent = self._action.send_goal_async(goal, feedback_callback=feedback)
-            if not self._spin_until(sent.done, 10.0):
-                raise RuntimeError(f"the planner did not answer the goal within 10 s ({ifc.PLAN_GRASP_ACTION.name})")
-            if not sent.result().accepted:
-                raise RuntimeError("the planner refused the goal")
-            handle = sent.result()
+            from unique_identifier_msgs.msg import UUID
+
+            goal_id = UUID(uuid=list(uuid.uuid4().bytes))
+            sent = self._action.send_goal_async(goal, feedback_callback=feedback, goal_uuid=goal_id)
+            if not self._spin_until(sent.done, GOAL_ANSWER_S):
+                key = bytes(goal_id.uuid)
+                self._spin_until(lambda: sent.done() or key in self._listed, GOAL_STATUS_S)
+            if sent.done():
+                if not sent.result().accepted:
+                    raise RuntimeError("the planner refused the goal")
+                handle = sent.result()
+            else:
+                handle = self._held_goal(goal_id)
+                if handle is None:
+                    raise RuntimeError(f"the planner did not answer the goal within {GOAL_ANSWER_S + GOAL_STATUS_S:g} s "
+                                       f"({ifc.PLAN_GRASP_ACTION.name})")
             got = handle.get_result_async()
             self._spin_until(got.done, budget + 15.0, stop=lambda: bool(interrupted))
             if not got.done() and interrupted:
@@ -114,6 +134,25 @@ class GraspClient:
                 signal.signal(signal.SIGINT, old)
             if progress is not None:
                 progress.end()
+
+    def _note_statuses(self, msg) -> None:
+        for status in msg.status_list:
+            self._listed.setdefault(bytes(status.goal_info.goal_id.uuid), status.goal_info.stamp)
+
+    def _held_goal(self, goal_id):
+        """A handle on goal ``goal_id`` (unique_identifier_msgs/UUID) when the planner holds
+        it though its answer never came, else None.  Fast DDS drops a server's answer to a
+        client whose response reader it has not matched yet (interfaces.SERVER_SETTLE_S),
+        while the goal itself arrives and is planned; the action's status then lists it
+        (latched, so a reader matched late still gets it), and the result is asked for by
+        the goal's id as usual.  The goal is never sent twice, so it is never planned twice."""
+        from rclpy.action.client import ClientGoalHandle
+
+        key = bytes(goal_id.uuid)
+        if key not in self._listed:
+            return None
+        answer = self.Action.Impl.SendGoalService.Response(accepted=True, stamp=self._listed[key])
+        return ClientGoalHandle(self._action, goal_id, answer)
 
     def plan_by_service(self, object_id: str = "", faces=(), budget: float = 30.0, bag_name: str = ""):
         """Call the PlanGrasp service and wait for the answer (TimeoutError after the budget and 15 s)."""

@@ -106,7 +106,9 @@ def service(node, srv: Service, callback, **kwargs):
 # waits 100 ms for it); wait_for_service can return before that match, and a first call
 # made at once then loses its answer (seen in about 1 test run in 15).  The match takes
 # longer the more participants the domain holds: with the planner's three walkers, 0.5 s
-# lost a first goal of `grasp call` once in a CI run.
+# lost a first goal of `grasp call` once in a CI run, and 1.0 s once in a test run on a slow
+# day (2026-12-25).  An action goal whose answer is lost anyway is found in the action's
+# status (client.GraspClient._held_goal).
 SERVER_SETTLE_S = 1.0
 
 
@@ -121,6 +123,16 @@ def wait_for_server(cli, timeout: float) -> bool:
         return False
     time.sleep(SERVER_SETTLE_S)
     return True
+
+
+def action_status_subscription(node, action: Action, callback):
+    """A subscription to ``action``'s goal statuses (action_msgs/msg/GoalStatusArray on
+    <name>/_action/status, with the QoS its server publishes them at: the last one latched)."""
+    from action_msgs.msg import GoalStatusArray
+    from rclpy.qos import qos_profile_action_status_default
+
+    return node.create_subscription(GoalStatusArray, f"{action.name}/_action/status", callback,
+                                    qos_profile_action_status_default)
 
 
 def client(node, srv: Service, **kwargs):

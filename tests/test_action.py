@@ -207,3 +207,57 @@ def test_bag_info_agrees_with_rosbags():
     assert f"Result:    code {result.error_code}: {result.message}" in out.stdout
     bad = grasp_cmd("bag", "info", str(REPO / "bags" / "README.md"), timeout=60)
     assert bad.returncode == 2 and "not a readable MCAP file" in bad.stderr
+
+
+def test_a_lost_goal_answer_is_recovered_from_the_action_status(ros_env, monkeypatch):
+    """Fast DDS may drop the answer to a goal whose client it has not matched yet, while the
+    goal itself arrives and is planned (interfaces.SERVER_SETTLE_S).  GraspClient then finds
+    the goal in the action's latched status and asks for its result by the goal's id: with the
+    first goal answer dropped on the client's side, the plan comes back, and the server ran
+    the goal once."""
+    import rclpy
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionServer
+    from rclpy.executors import SingleThreadedExecutor
+
+    import grasp_nodes.client as gc
+    from grasp_nodes import interfaces as ifc
+
+    monkeypatch.setattr(gc, "GOAL_ANSWER_S", 0.5)
+    Action = ifc.interface_class(ifc.PLAN_GRASP_ACTION.type)
+    executed: list[str] = []
+
+    def execute(handle):
+        executed.append(handle.request.object_id)
+        handle.succeed()
+        return Action.Result(error_code=1, message=f"planned {handle.request.object_id}")
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        server_node = rclpy.create_node("fake_planner", context=ctx)
+        client_node = rclpy.create_node("lost_answer_client", context=ctx)
+        server = ActionServer(server_node, Action, ifc.PLAN_GRASP_ACTION.name, execute)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(server_node)
+        executor.add_node(client_node)
+        client = gc.GraspClient(client_node, spin=lambda t: executor.spin_once(timeout_sec=t))
+        real_execute = client._action.execute
+        dropped: list = []
+
+        async def dropping_the_first_answer(taken_data):
+            if "goal" in taken_data and not dropped:
+                dropped.append(taken_data.pop("goal"))
+            return await real_execute(taken_data)
+
+        monkeypatch.setattr(client._action, "execute", dropping_the_first_answer)
+        assert client.wait_until_ready(10.0)
+        answer = client.plan("block_a", budget=5.0)
+        assert len(dropped) == 1 and executed == ["block_a"]
+        assert answer.error_code == 1 and answer.message == "planned block_a"
+        assert client.last_status == GoalStatus.STATUS_SUCCEEDED
+        # The next goal is answered as usual.
+        assert client.plan("block_b", budget=5.0).message == "planned block_b" and executed == ["block_a", "block_b"]
+        server.destroy()
+    finally:
+        rclpy.shutdown(context=ctx)
