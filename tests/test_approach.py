@@ -321,8 +321,8 @@ def test_an_arm_branch_left_behind_is_told_by_a_peer_walk(robot, rng):
         sols = robot.arm_ik(T_far, q_grasp)
         if not sols:
             continue
-        left = _branch_left_behind(robot, np.eye(4), robot.full_q(q_grasp), robot.full_q(sols[0]), T_grasp[:3, 3],
-                                   w_dir, w_len, 0.005)
+        left = _branch_left_behind(robot, np.eye(4), robot.full_q(q_grasp), robot.full_q(sols[0]), T_grasp, w_dir,
+                                   w_len, np.array([0.0, 0.0, 1.0]), 0.0, 0.005)
         if left:
             letters = letters_of(q_grasp, T_grasp)
             outside = False

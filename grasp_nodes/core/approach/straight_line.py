@@ -239,7 +239,8 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     far_end = place(0, steps, final_state)
     if isinstance(far_end, Rejection):
         return far_end
-    if _branch_left_behind(robot, T_wb, final_state, far_end[0], wrist_goal, w_dir, w_len, cfg.step):
+    if _branch_left_behind(robot, T_wb, final_state, far_end[0], T_palm_goal, w_dir, w_len, k_axis, total_angle,
+                           cfg.step):
         return _rejected(ResultCode.APPROACH_NO_IK, "the arm's shoulder and elbow branch of the grasp cannot reach "
                          "the approach's start within the joint limits: no continuous IK along the way in")
     # Finer steps where the fingertips bend round the envelope, until no fingertip or the wrist
@@ -256,19 +257,22 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
 
 
 # How far (m) the wrist centre must keep from where the arm's IK branches meet, at points of
-# its line half a step apart, for the branches to be told apart all along it.
+# its way in half a step apart, for the branches to be told apart all along it.
 SHEET_CLEARANCE = 0.01
 
 
 def _branch_left_behind(robot: RobotModel, T_wb: np.ndarray, final_state: np.ndarray, q_far: np.ndarray,
-                        wrist_goal: np.ndarray, w_dir: np.ndarray, w_len: float, step: float) -> bool:
+                        T_palm_goal: np.ndarray, w_dir: np.ndarray, w_len: float, k_axis: np.ndarray,
+                        total_angle: float, step: float) -> bool:
     """Whether no continuous arm motion joins the grasp final_state (15,) to the approach's
     far end: the far end q_far (15,), placed by the IK solution nearest the grasp, is on
     another shoulder or elbow branch, none of the far end's solutions within the limits is on
-    the grasp's, and the wrist centre's line (from wrist_goal (3,) along w_dir for w_len, m,
-    in the world; the palm is the flange) passes no point where two branches meet.
+    the grasp's, and the wrist centre passes no point where two branches meet on the palm's
+    way in (the palm, which is the flange, at T_palm_goal (4, 4) in the world moved w_len, m,
+    along w_dir and turned by lam / w_len of total_angle about k_axis, as :func:`_place_hand`
+    puts it, lam anywhere in [0, w_len]).
 
-    The arm's solutions along that line then lie on separate continuous sheets, one per
+    The arm's solutions along that way then lie on separate continuous sheets, one per
     branch, and the grasp's sheet leaves the joint limits before the far end: every approach
     would jump between sheets somewhere on the way in (each step's IK nearest the one before),
     which the checked interpolation refuses after building most of the approach twice.  Over
@@ -280,9 +284,13 @@ def _branch_left_behind(robot: RobotModel, T_wb: np.ndarray, final_state: np.nda
     if any(robot.arm_sheet(q) == sheet for q in robot.arm_ik(robot.arm_fk(q_far[:6]))):
         return False
     T_base_world = invert_transform(T_wb)
-    n = max(2, int(math.ceil(2 * w_len / step)) + 1)  # points half a step apart
+    d6 = float(robot.dh_d[5])  # the wrist centre lies d6 behind the flange along its z axis
+    # Points half a step apart along the palm's line, and as close along the wrist's turn.
+    n = max(2, int(math.ceil(2 * (w_len + abs(d6) * abs(total_angle)) / step)) + 1)
     for lam in np.linspace(0.0, w_len, n):
-        p = T_base_world[:3, :3] @ (wrist_goal + lam * w_dir) + T_base_world[:3, 3]
+        R = _rotation(k_axis, lam / w_len * total_angle) @ T_palm_goal[:3, :3] if w_len > 0 else T_palm_goal[:3, :3]
+        centre = T_palm_goal[:3, 3] + lam * w_dir - d6 * R[:, 2]
+        p = T_base_world[:3, :3] @ centre + T_base_world[:3, 3]
         if robot.sheet_margin(p, sheet[0]) < SHEET_CLEARANCE:
             return False  # near a singularity the sheets may join: leave it to the build
     return True
