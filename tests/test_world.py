@@ -380,3 +380,31 @@ def test_a_moved_solid_is_the_solid_built_from_its_moved_vertices():
     warped.vertices[7] += [0.0, 0.0, 0.004]
     with pytest.raises(PolyhedronError, match="not planar"):
         warped.validate(edge_owners=box.edge_owners())
+
+
+def test_a_solid_valid_where_it_was_made_is_valid_wherever_it_is_put():
+    """A 75 mm plate with one corner cut off 65 nm deep: the cut's face is 3.7e-15 m^2, above
+    the 'no area' tolerance (from the box's longest side, 75 mm) where the plate is made.
+    Turned 140 degrees about the vertical the box's longest side is 106 mm, and the same test
+    refused the same face ("face 6 has no area": a united random_urdfs blob at a held-out
+    placement was refused so).  A move keeps every area: the moved plate is accepted, its
+    areas those of the plate by hand (the cut sqrt(3)/2 d^2) to rounding."""
+    a, h, d = 0.075, 0.004, 6.5e-8
+    V = np.array([(0, 0, 0), (0, 0, h), (0, a, 0), (0, a, h), (a, 0, 0), (a, 0, h), (a, a, 0), (a - d, a, h),
+                  (a, a - d, h), (a, a, h - d)], float)
+    outward = {(-1, 0, 0): [0, 1, 3, 2], (0, -1, 0): [0, 4, 5, 1], (0, 0, -1): [0, 2, 6, 4], (1, 0, 0): [4, 6, 9, 8, 5],
+               (0, 1, 0): [2, 3, 7, 9, 6], (0, 0, 1): [1, 5, 8, 7, 3], (1, 1, 1): [7, 8, 9]}
+    faces = []
+    for n, f in outward.items():  # each loop counter-clockwise seen from outside
+        P = V[f]
+        area_vec = sum(np.cross(P[i], P[(i + 1) % len(f)]) for i in range(len(f)))
+        faces.append(f if area_vec @ np.array(n, float) > 0 else f[::-1])
+    plate = Polyhedron(V, faces)
+    cut = math.sqrt(3) / 2 * d * d
+    assert plate.areas.min() == pytest.approx(cut, rel=1e-6)
+    for yaw in np.linspace(0.0, 2 * math.pi, 13):
+        c, s = math.cos(yaw + 0.3), math.sin(yaw + 0.3)
+        T = np.array([[c, -s, 0, 0.6], [s, c, 0, 0.08], [0, 0, 1, 0.4], [0, 0, 0, 1.0]])
+        moved = plate.transformed(T)
+        assert np.allclose(moved.areas, plate.areas, rtol=1e-6, atol=1e-18)
+        assert moved.areas.min() == pytest.approx(cut, rel=1e-6)

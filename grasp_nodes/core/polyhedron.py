@@ -337,6 +337,17 @@ class Polyhedron:
             raise PolyhedronError("all vertices coincide", "vertices")
         tol = 1e-6 * max(extent, 1e-3)
         plane_tol = 10 * tol  # 0.6 um on a 6 cm object: what a merged mesh face may deviate
+        if edge_owners is not None:
+            # A rigid move keeps every area and every face's flatness, but not the box's
+            # longest side the tolerances scale with (a 75 mm square plate turned 140 degrees
+            # about the vertical: 107 mm), so a solid checked where it was made could fail
+            # where it is put (a 0.4 um triangle of a united random_urdfs blob did).  Moved,
+            # it is held to tolerances from its size about its vertices' mean, which a move
+            # keeps, and that stay looser than the first check's in every pose: that size is
+            # at least the box's longest side and at most 2 sqrt(3) times it.
+            size = 2.0 * float(np.sqrt(((V - V.mean(axis=0)) ** 2).sum(axis=1).max()))
+            tol = 1e-6 * max(size, 1e-3) / 4
+            plane_tol = 10 * 1e-6 * max(size, 1e-3) * 4
         # Each face's checks in turn, the first failure named: its vertex indices first, then
         # (for the faces before it, all at once) its area and planarity.
         bad_indices: tuple[int, str] | None = None
