@@ -1700,3 +1700,32 @@ def test_inside_tests_by_rays_are_the_winding_numbers(kind, monkeypatch):
     if kind != "mug":  # (where the mug's handle meets its wall, 0.1 mm off a sub-millimetre triangle is inside)
         # by hand: 0.1 mm out along a face's normal from its centre is outside, 0.1 mm in inside
         assert not ours[600:900].any() and ours[900:1200].all()
+
+
+def test_a_search_whose_largest_patches_give_nothing_searches_more_of_them(tmp_path, robot, monkeypatch):
+    """The bounded enumeration takes the largest patches whatever their reachability.  A 60 x
+    40 x 30 mm box on the table with the caps cut to its three largest patches (its bottom,
+    on the table and unreachable, its top and one 60 x 30 mm side, none opposing another
+    reachable one): the first search solves nothing, so the synthesizer searches again over
+    twice as many patches (caps four times as large: five patches in pairs, five in triples)
+    and holds the box across its 40 mm; every candidate's contacts lie on the two 60 x 30 mm
+    sides, with forces in equilibrium by an LP of its own.  With the second search taken away
+    there is no candidate at all (a 44 mm VHACD teddy at a held-out placement had none so)."""
+    import grasp_nodes.core.stability.synthesizer as sy
+
+    box = trimesh.creation.box(extents=(0.06, 0.04, 0.03))
+    scene = load_scene(_mesh_scene(tmp_path, box, 0.4 + 0.015), robot.lower, robot.upper)
+    monkeypatch.setattr(sy._SetQueue, "MAX_PAIR_SETS", 4)  # the largest 3 patches in pairs
+    monkeypatch.setattr(sy._SetQueue, "MAX_TRIPLE_SETS", 1)  # and in triples
+    result = synthesize(scene, "m", R)
+    assert result.candidates and result.weeded.get(sy.WIDENED) == 1, result.reason
+    T = scene.object("m").T_world_object
+    y_axis = T[:3, 1]  # the box's 40 mm direction in the world
+    for c in result.candidates:
+        across = (c.points - T[:3, 3]) @ y_axis
+        assert np.allclose(np.abs(across), 0.02, atol=1e-9)  # on the +-y sides
+        assert {round(float(np.sign(v))) for v in across} == {-1, 1}
+        assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
+    monkeypatch.setattr(sy, "WIDEN_CAPS", 1)
+    scene = load_scene(_mesh_scene(tmp_path, box, 0.4 + 0.015, name="again.stl"), robot.lower, robot.upper)
+    assert not synthesize(scene, "m", R).candidates

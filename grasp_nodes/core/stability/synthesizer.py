@@ -752,6 +752,8 @@ NO_SURFACE = "a fingertip found no surface to settle on"
 SEALED_KEY = ("patches in a pocket closed all round (no line out of a fingertip centre there misses the target, "
               "the table and the other objects)")
 GEOMETRY_FAILED = "patches whose blocked set the 2-D geometry could not work out (taken as unreachable)"
+WIDENED = "search again over twice as many of the largest patches, the first finding none (bounded search)"
+WIDEN_CAPS = 2  # how many times as many of the largest patches the second search takes
 SOLVE_REFUSALS = (TIPS_OVERLAP, NO_PLANE_CUTS, PATCH_BULGES, SETTLED_SINKS, NO_SURFACE)
 
 
@@ -1044,6 +1046,10 @@ class _Enumeration:
         and one on another, and of three on three distinct patches of T."""
         return P * (P - 1) * 3 + T * (T - 1) * (T - 2)
 
+    def left_out(self) -> bool:
+        """Whether the caps left patches out of some sets (the bounded search)."""
+        return self.beyond_caps > 0 or self.k_triples < self.k_pairs
+
     @property
     def all_mappings(self) -> int:
         """The ordered mappings within the caps (SynthesisResult.mappings_considered)."""
@@ -1157,8 +1163,10 @@ class _SetQueue:
 
     def __init__(self, ctx: _Context, diameters: np.ndarray, cfg: SynthesisConfig, result: SynthesisResult,
                  reachable, faces=None, deadline: float | None = None, rims_only: bool = False,
-                 enumerations: dict | None = None):
+                 enumerations: dict | None = None, widen: int = 1):
         self.ctx, self.cfg, self.result, self.reachable = ctx, cfg, result, reachable
+        # ``widen`` times as many of the largest patches in the bounded enumeration
+        pair_sets, triple_sets = self.MAX_PAIR_SETS * widen ** 2, self.MAX_TRIPLE_SETS * widen ** 3
         self.deadline, self.timed_out = deadline, False
         self.exposed_diameters: dict[int, float] = {}
         self._farthest: dict[tuple[int, int], float] = {}
@@ -1172,13 +1180,13 @@ class _SetQueue:
         # The enumeration depends on the patches and the tunables only: the walk's later
         # requests for more candidates (and the wrist stage's) take it from ``enumerations``.
         key = (ctx.object_id, round(ctx.r, 12), ctx.mu, len(ctx.exposures), rims_only, cfg.max_span,
-               cfg.min_reachable_area, cfg.nearly_parallel_deg, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS)
+               cfg.min_reachable_area, cfg.nearly_parallel_deg, pair_sets, triple_sets)
         if faces is not None:
-            self.enum = _Enumeration(ctx, diameters, cfg, rims_only, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS, faces)
+            self.enum = _Enumeration(ctx, diameters, cfg, rims_only, pair_sets, triple_sets, faces)
         elif enumerations is not None and key in enumerations:
             self.enum = enumerations[key]
         else:
-            self.enum = _Enumeration(ctx, diameters, cfg, rims_only, self.MAX_PAIR_SETS, self.MAX_TRIPLE_SETS)
+            self.enum = _Enumeration(ctx, diameters, cfg, rims_only, pair_sets, triple_sets)
             if enumerations is not None:
                 if len(enumerations) > 64:  # a long-running node keeps a bounded cache
                     enumerations.clear()
@@ -1470,7 +1478,7 @@ def _reach_ahead(ctx: _Context, cfg: SynthesisConfig, diameters: np.ndarray) -> 
 
 
 def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
-            solved: dict, certificates: dict, rims_only: bool, enumerations: dict | None = None):
+            solved: dict, certificates: dict, rims_only: bool, enumerations: dict | None = None, widen: int = 1):
     """The best-first search of one synthesis over the patches of ``ctx`` (with
     ``rims_only``, over the sets that hold a rim patch): (the certified candidates kept,
     the queue).  ``solved`` keeps each set's solution across requests, ``certificates``
@@ -1480,7 +1488,8 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
     # out on the other core meanwhile (ahead.py; the same parts, so the same search).
     helper = None if rims_only or faces is not None else _reach_ahead(ctx, cfg, diameters)
     try:
-        return _best_first(ctx, cfg, result, faces, deadline, solved, certificates, rims_only, enumerations, diameters)
+        return _best_first(ctx, cfg, result, faces, deadline, solved, certificates, rims_only, enumerations, diameters,
+                           widen)
     finally:
         if helper is not None:
             result.reached_ahead += helper.taken
@@ -1488,7 +1497,8 @@ def _search(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces,
 
 
 def _best_first(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
-                solved: dict, certificates: dict, rims_only: bool, enumerations: dict | None, diameters: np.ndarray):
+                solved: dict, certificates: dict, rims_only: bool, enumerations: dict | None, diameters: np.ndarray,
+                widen: int = 1):
     """:func:`_search` itself, given the patches' diameters (P,), m."""
     exposures, mu = ctx.exposures, ctx.mu
     min_area = cfg.min_reachable_area
@@ -1497,7 +1507,7 @@ def _best_first(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, fa
         return exposures[f].exposed_area >= min_area and not ctx.sealed(f)
 
     queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only,
-                      enumerations=enumerations)
+                      enumerations=enumerations, widen=widen)
 
     def mappings_of(canonical) -> list[tuple[int, int, int]]:
         if faces is not None:
@@ -1671,6 +1681,18 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
     enumerations: dict = scene.__dict__.setdefault("_set_enumerations", {})
     kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False,
                           enumerations=enumerations)
+    if not kept and faces is None and queue.enum.left_out() and not queue.timed_out:
+        # The bounded enumeration takes the largest patches whatever their reachability; on
+        # a mesh of many small patches most of those may be unreachable (a 44 mm VHACD teddy:
+        # 1527 of its 2417 patches), leaving no set to solve while smaller reachable patches
+        # were never enumerated.  With nothing found, search once more over WIDEN_CAPS times
+        # as many of them.
+        # The second search holds every set of the first: its counts replace the first's.
+        result.weeded.clear()
+        result.mappings_considered = result.dropped_by_certificate = 0
+        result.weeded[WIDENED] = 1
+        kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False,
+                              enumerations=enumerations, widen=WIDEN_CAPS)
     if not kept and faces is None and patch_grouping(scene, object_id, cfg).rims:
         # No grasp on the faces: press on convex edges too (a thin object's rims).
         ctx = _context(scene, object_id, fingertip_radius, cfg, rims=True)
