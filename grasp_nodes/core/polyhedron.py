@@ -345,7 +345,7 @@ class Polyhedron:
             # it is held to tolerances from its size about its vertices' mean, which a move
             # keeps, and that stay looser than the first check's in every pose: that size is
             # at least the box's longest side and at most 2 sqrt(3) times it.
-            size = 2.0 * float(np.sqrt(((V - V.mean(axis=0)) ** 2).sum(axis=1).max()))
+            size = 2.0 * float(np.sqrt(((V - self.centroid()) ** 2).sum(axis=1).max()))
             tol = 1e-6 * max(size, 1e-3) / 4
             plane_tol = 10 * 1e-6 * max(size, 1e-3) * 4
         # Each face's checks in turn, the first failure named: its vertex indices first, then

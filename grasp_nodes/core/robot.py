@@ -629,15 +629,23 @@ class RobotModel:
         branches meet, for the given shoulder branch: the cylinder about the joint 1 axis at
         the wrist's lateral offset (the shoulder branches meet there) and the arm stretched
         out or folded (the elbow branches).  Negative or zero: singular or out of reach."""
-        d, a = self.dh_d, self.dh_a
+        d = self.dh_d
         px, py, pz = (float(v) for v in p_base_wrist)
         r = math.hypot(px, py)
         off = abs(d[1] + d[2])
         if r <= off:
             return r - off
+        return min(r - off, self._elbow_margin(math.sqrt(r * r - off * off), pz, shoulder))
+
+    def _elbow_margin(self, lateral: float, pz: float, shoulder: int) -> float:
+        """How far (m) the shoulder-to-wrist-centre distance lies within [|a2 - L|, a2 + L] (L
+        the forearm to the wrist centre) on one shoulder branch, for a wrist centre ``lateral``
+        (m) from the joint 1 axis past the wrist's lateral offset and ``pz`` (m) up in the base
+        frame: where the elbow branches meet (stretched out or folded) at zero."""
+        d, a = self.dh_d, self.dh_a
         L = math.hypot(a[2], d[3])
-        rho = math.hypot(shoulder * math.sqrt(r * r - off * off) - a[0], pz - d[0])
-        return min(r - off, rho - abs(a[1] - L), a[1] + L - rho)
+        rho = math.hypot(shoulder * lateral - a[0], pz - d[0])
+        return min(rho - abs(a[1] - L), a[1] + L - rho)
 
     def wrist_reach_margin(self, T_base_flange: np.ndarray) -> float:
         """How far (m) the wrist centre of a flange pose lies inside the arm's workspace
@@ -645,19 +653,14 @@ class RobotModel:
         centre must lie between |a2 - L| and a2 + L, L the forearm to the wrist centre, for
         one of the two shoulder branches.  The first and cheapest test of a wrist pose."""
         T = np.asarray(T_base_flange, dtype=float)
-        d, a = self.dh_d, self.dh_a
+        d = self.dh_d
         px, py, pz = T[:3, 3] - d[5] * T[:3, 2]
         r = math.hypot(px, py)
         off = d[1] + d[2]
         if r < abs(off):
             return float(r - abs(off))
-        L = math.hypot(a[2], d[3])
         lateral = math.sqrt(r * r - off * off)
-        best = -math.inf
-        for x in (lateral - a[0], -lateral - a[0]):
-            rho = math.hypot(x, pz - d[0])
-            best = max(best, min(rho - abs(a[1] - L), a[1] + L - rho))
-        return float(best)
+        return float(max(self._elbow_margin(lateral, pz, 1), self._elbow_margin(lateral, pz, -1)))
 
     def finger_tip_in_palm(self, finger: str, q_finger) -> np.ndarray:
         """Fingertip centre (3,) in the palm frame for the finger's joints (3,)."""

@@ -156,7 +156,6 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
     T_palm_start = T_palm_goal.copy()
     T_palm_start[:3, 3] += offset_palm
     k_axis, total_angle = _axis_angle(T_palm_start[:3, :3] @ T_palm_goal[:3, :3].T)
-    wrist_goal = T_palm_goal[:3, 3]
     w_dir = offset_palm / np.linalg.norm(offset_palm)
     w_len = float(np.linalg.norm(offset_palm))
     steps = max(1, int(math.ceil(cfg.distance / cfg.step)))
@@ -185,7 +184,7 @@ def plan_approach(robot: RobotModel, scene: Scene, checker: CollisionChecker, ob
                 opened[i] = o
                 tips[i] = tips[i] + o * outward[i]
         # Wrist point: on the line from the goal wrist point towards the start's, fully extended.
-        q_step, _lam = _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
+        q_step, _lam = _place_hand(robot, T_wb, T_palm_goal, w_dir, w_len, k_axis, total_angle, tips, hand,
                                    q_ref, (1 - s) * w_len, knuckles2, extension)
         if q_step is None:
             return _rejected(ResultCode.APPROACH_NO_IK, f"no IK for the hand {mm} before the contact")
@@ -268,9 +267,8 @@ def _branch_left_behind(robot: RobotModel, T_wb: np.ndarray, final_state: np.nda
     far end: the far end q_far (15,), placed by the IK solution nearest the grasp, is on
     another shoulder or elbow branch, none of the far end's solutions within the limits is on
     the grasp's, and the wrist centre passes no point where two branches meet on the palm's
-    way in (the palm, which is the flange, at T_palm_goal (4, 4) in the world moved w_len, m,
-    along w_dir and turned by lam / w_len of total_angle about k_axis, as :func:`_place_hand`
-    puts it, lam anywhere in [0, w_len]).
+    way in (the palm, which is the flange, anywhere on its line from T_palm_goal (4, 4) in
+    the world, :func:`_palm_on_line`).
 
     The arm's solutions along that way then lie on separate continuous sheets, one per
     branch, and the grasp's sheet leaves the joint limits before the far end: every approach
@@ -288,24 +286,31 @@ def _branch_left_behind(robot: RobotModel, T_wb: np.ndarray, final_state: np.nda
     # Points half a step apart along the palm's line, and as close along the wrist's turn.
     n = max(2, int(math.ceil(2 * (w_len + abs(d6) * abs(total_angle)) / step)) + 1)
     for lam in np.linspace(0.0, w_len, n):
-        R = _rotation(k_axis, lam / w_len * total_angle) @ T_palm_goal[:3, :3] if w_len > 0 else T_palm_goal[:3, :3]
-        centre = T_palm_goal[:3, 3] + lam * w_dir - d6 * R[:, 2]
+        R, origin = _palm_on_line(T_palm_goal, w_dir, w_len, k_axis, total_angle, lam)
+        centre = origin - d6 * R[:, 2]
         p = T_base_world[:3, :3] @ centre + T_base_world[:3, 3]
         if robot.sheet_margin(p, sheet[0]) < SHEET_CLEARANCE:
             return False  # near a singularity the sheets may join: leave it to the build
     return True
 
 
-def _place_hand(robot, T_wb, T_palm_goal, wrist_goal, w_dir, w_len, k_axis, total_angle, tips, hand, q_ref, lam0,
+def _palm_on_line(T_palm_goal: np.ndarray, w_dir: np.ndarray, w_len: float, k_axis: np.ndarray, total_angle: float,
+                  lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """The palm's rotation (3, 3) and origin (3,) in the world lam (m, 0 to w_len) out along its
+    line of the way in: from the grasp's T_palm_goal (4, 4) moved lam along w_dir (3,) and
+    turned lam / w_len of total_angle (rad) about k_axis (3,)."""
+    m = lam / w_len if w_len > 0 else 0.0
+    return _rotation(k_axis, m * total_angle) @ T_palm_goal[:3, :3], T_palm_goal[:3, 3] + lam * w_dir
+
+
+def _place_hand(robot, T_wb, T_palm_goal, w_dir, w_len, k_axis, total_angle, tips, hand, q_ref, lam0,
                 knuckles2, extension):
     """All 15 joints with the fingertips at ``tips`` and the palm on its line, as far out as the
     fingers reach (bisection on the distance along the line)."""
     T_base_world = invert_transform(T_wb)
 
     def solve(lam):
-        m = lam / w_len if w_len > 0 else 0.0
-        R = _rotation(k_axis, m * total_angle) @ T_palm_goal[:3, :3]
-        T_palm = transform(R, wrist_goal + lam * w_dir)
+        T_palm = transform(*_palm_on_line(T_palm_goal, w_dir, w_len, k_axis, total_angle, lam))
         T_palm_world = invert_transform(T_palm)
         local = (T_palm_world[:3, :3] @ tips.T).T + T_palm_world[:3, 3]
         # "Fully extended" as in the final grasp: no finger further from its second joint than
