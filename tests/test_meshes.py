@@ -1729,3 +1729,40 @@ def test_a_search_whose_largest_patches_give_nothing_searches_more_of_them(tmp_p
     monkeypatch.setattr(sy, "WIDEN_CAPS", 1)
     scene = load_scene(_mesh_scene(tmp_path, box, 0.4 + 0.015, name="again.stl"), robot.lower, robot.upper)
     assert not synthesize(scene, "m", R).candidates
+
+
+def test_a_rim_search_whose_largest_patches_give_nothing_searches_more_of_them(tmp_path, robot, monkeypatch):
+    """The rims get the same second search as the faces.  A 41 x 8.7 x 8.5 mm stick lying on
+    the table: no face holds it (a fingertip sphere on an 8.5 mm end or side would sink into
+    the table, and the top alone pushes down), so the synthesizer presses on its convex edges.
+    With the caps cut to seven patches in pairs, the first rim search finds nothing (at yaws
+    0.3-2 rad alike); the second, over twice as many, holds the stick by its two long top edges, two fingers on one
+    and the thumb on the other.  By hand: each contact lies on a top edge (|y| = 4.35 mm,
+    z = 4.25 mm in the stick's frame), its inward normal points across the stick and down
+    into it, far enough that the sphere clears the table (its centre at least r above it)
+    and within the friction angle of the horizontal; the forces balance by an LP of its own.
+    With the second search taken away there is no candidate (a 395-triangle blob at a
+    held-out placement had none so)."""
+    import grasp_nodes.core.stability.synthesizer as sy
+
+    stick = trimesh.creation.box(extents=(0.041, 0.0087, 0.0085))
+    monkeypatch.setattr(sy._SetQueue, "MAX_PAIR_SETS", 36)  # the largest 7 patches in pairs
+    monkeypatch.setattr(sy._SetQueue, "MAX_TRIPLE_SETS", 1)  # and 3 in triples
+    scene = load_scene(_mesh_scene(tmp_path, stick, 0.4 + 0.00425), robot.lower, robot.upper)
+    result = synthesize(scene, "m", R)
+    # the face search and the rim search each searched twice
+    assert result.candidates and result.weeded.get(sy.WIDENED) == 2, result.reason
+    T = scene.object("m").T_world_object
+    for c in result.candidates:
+        local = (c.points - T[:3, 3]) @ T[:3, :3]
+        n_local = c.normals @ T[:3, :3]
+        assert np.allclose(np.abs(local[:, 1]), 0.00435, atol=1e-6) and np.allclose(local[:, 2], 0.00425, atol=1e-6)
+        assert sorted(np.sign(local[:, 1]).tolist()) in ([-1, -1, 1], [-1, 1, 1])
+        assert np.all(n_local[:, 1] * np.sign(local[:, 1]) < 0)  # across the stick, inwards
+        centres = c.points - R * c.normals
+        assert centres[:, 2].min() >= 0.4 + R - 1e-9  # clear of the table
+        assert np.all(-n_local[:, 2] < math.sin(math.atan(scene.friction)))
+        assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
+    monkeypatch.setattr(sy, "WIDEN_CAPS", 1)
+    scene = load_scene(_mesh_scene(tmp_path, stick, 0.4 + 0.00425, name="again.stl"), robot.lower, robot.upper)
+    assert not synthesize(scene, "m", R).candidates

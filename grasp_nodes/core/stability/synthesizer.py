@@ -1618,6 +1618,28 @@ def _best_first(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, fa
     return kept, queue
 
 
+def _search_widening(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, faces, deadline: float | None,
+                     solved: dict, certificates: dict, rims_only: bool, enumerations: dict):
+    """:func:`_search`, and when it finds nothing while its caps left patches out, the same
+    search once more over WIDEN_CAPS times as many of the largest patches.
+
+    The bounded enumeration takes the largest patches whatever their reachability; on a mesh
+    of many small patches most of those may be unreachable (a 44 mm VHACD teddy: 1527 of its
+    2417 patches), leaving no set to solve while smaller reachable patches were never
+    enumerated.  The same holds for a thin object's rims, each a sliver beside the faces (a
+    395-triangle blob of the evaluation held only there).  The second search holds every set
+    of the first: its counts replace the first's."""
+    weeded, mappings, dropped = dict(result.weeded), result.mappings_considered, result.dropped_by_certificate
+    kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=rims_only,
+                          enumerations=enumerations)
+    if kept or faces is not None or not queue.enum.left_out() or queue.timed_out:
+        return kept, queue
+    result.weeded, result.mappings_considered, result.dropped_by_certificate = weeded, mappings, dropped
+    result.weeded[WIDENED] = result.weeded.get(WIDENED, 0) + 1
+    return _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=rims_only,
+                   enumerations=enumerations, widen=WIDEN_CAPS)
+
+
 def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None,
                config: SynthesisConfig | None = None, deadline: float | None = None) -> SynthesisResult:
     """Ranked stable contact candidates for ``object_id``.
@@ -1679,27 +1701,13 @@ def synthesize(scene: Scene, object_id: str, fingertip_radius: float, faces=None
         solved.clear()
     certificates: dict = {}
     enumerations: dict = scene.__dict__.setdefault("_set_enumerations", {})
-    kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False,
-                          enumerations=enumerations)
-    if not kept and faces is None and queue.enum.left_out() and not queue.timed_out:
-        # The bounded enumeration takes the largest patches whatever their reachability; on
-        # a mesh of many small patches most of those may be unreachable (a 44 mm VHACD teddy:
-        # 1527 of its 2417 patches), leaving no set to solve while smaller reachable patches
-        # were never enumerated.  With nothing found, search once more over WIDEN_CAPS times
-        # as many of them.
-        # The second search holds every set of the first: its counts replace the first's.
-        result.weeded.clear()
-        result.mappings_considered = result.dropped_by_certificate = 0
-        result.weeded[WIDENED] = 1
-        kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=False,
-                              enumerations=enumerations, widen=WIDEN_CAPS)
+    kept, queue = _search_widening(ctx, cfg, result, faces, deadline, solved, certificates, False, enumerations)
     if not kept and faces is None and patch_grouping(scene, object_id, cfg).rims:
         # No grasp on the faces: press on convex edges too (a thin object's rims).
         ctx = _context(scene, object_id, fingertip_radius, cfg, rims=True)
         result.exposures = ctx.exposures
         queue.account()
-        kept, queue = _search(ctx, cfg, result, faces, deadline, solved, certificates, rims_only=True,
-                              enumerations=enumerations)
+        kept, queue = _search_widening(ctx, cfg, result, faces, deadline, solved, certificates, True, enumerations)
     queue.account()
     if queue.timed_out and "sets left unsolved when the time budget ran out" not in result.weeded:
         result.weeded["sets left unsolved when the time budget ran out"] = queue.waiting()
