@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+import shapely
 import trimesh
 from conftest import TABLE_SCENE, grasp_cmd, write_scene
 from independent import equilibrium_by_linprog, normal_cone_error_deg
@@ -598,6 +599,10 @@ def test_passing_refused_sets_in_chunks_keeps_the_search(tmp_path, robot, monkey
 
     path = _ranking_scene(tmp_path, shape)
     solved = _count_set_solutions(monkeypatch)
+    # The table blocks these meshes' undersides whole, which marks them before the search
+    # (mark_blocked_whole) and leaves it no refused patch to pass over: unmarked here, they
+    # are refused when their sets come up, as a patch blocked by a non-convex solid is.
+    monkeypatch.setattr(synthesizer, "mark_blocked_whole", lambda *args: 0)
     passed = [0]  # sets the chunks passed over
     real_skip = synthesizer._SetQueue._skip_refused
 
@@ -1703,19 +1708,19 @@ def test_inside_tests_by_rays_are_the_winding_numbers(kind, monkeypatch):
 
 
 def test_a_search_whose_largest_patches_give_nothing_searches_more_of_them(tmp_path, robot, monkeypatch):
-    """The bounded enumeration takes the largest patches whatever their reachability.  A 60 x
-    40 x 30 mm box on the table with the caps cut to its three largest patches (its bottom,
-    on the table and unreachable, its top and one 60 x 30 mm side, none opposing another
-    reachable one): the first search solves nothing, so the synthesizer searches again over
-    twice as many patches (caps four times as large: five patches in pairs, five in triples)
-    and holds the box across its 40 mm; every candidate's contacts lie on the two 60 x 30 mm
+    """The bounded enumeration takes the largest patches whatever their reachability (unless
+    a convex solid blocks them whole, as the table does the bottom).  A 60 x 40 x 30 mm box on
+    the table with the caps cut to the two largest patches the search has (its top and one
+    60 x 30 mm side, not opposing each other): the first search solves nothing, so the
+    synthesizer searches again over twice as many patches (caps four times as large: three
+    patches in pairs and in triples) and holds the box across its 40 mm; every candidate's contacts lie on the two 60 x 30 mm
     sides, with forces in equilibrium by an LP of its own.  With the second search taken away
     there is no candidate at all (a 44 mm VHACD teddy at a held-out placement had none so)."""
     import grasp_nodes.core.stability.synthesizer as sy
 
     box = trimesh.creation.box(extents=(0.06, 0.04, 0.03))
     scene = load_scene(_mesh_scene(tmp_path, box, 0.4 + 0.015), robot.lower, robot.upper)
-    monkeypatch.setattr(sy._SetQueue, "MAX_PAIR_SETS", 4)  # the largest 3 patches in pairs
+    monkeypatch.setattr(sy._SetQueue, "MAX_PAIR_SETS", 1)  # the largest 2 patches in pairs
     monkeypatch.setattr(sy._SetQueue, "MAX_TRIPLE_SETS", 1)  # and in triples
     result = synthesize(scene, "m", R)
     assert result.candidates and result.weeded.get(sy.WIDENED) == 1, result.reason
@@ -1735,8 +1740,9 @@ def test_a_rim_search_whose_largest_patches_give_nothing_searches_more_of_them(t
     """The rims get the same second search as the faces.  A 41 x 8.7 x 8.5 mm stick lying on
     the table: no face holds it (a fingertip sphere on an 8.5 mm end or side would sink into
     the table, and the top alone pushes down), so the synthesizer presses on its convex edges.
-    With the caps cut to seven patches in pairs, the first rim search finds nothing (at yaws
-    0.3-2 rad alike); the second, over twice as many, holds the stick by its two long top edges, two fingers on one
+    With the caps cut to three patches in pairs, the first rim search finds nothing (at
+    this placement; where ties between the stick's equal edges fall otherwise, the first holds
+    it already); the second, over twice as many, holds the stick by its two long top edges, two fingers on one
     and the thumb on the other.  By hand: each contact lies on a top edge (|y| = 4.35 mm,
     z = 4.25 mm in the stick's frame), its inward normal points across the stick and down
     into it, far enough that the sphere clears the table (its centre at least r above it)
@@ -1746,12 +1752,13 @@ def test_a_rim_search_whose_largest_patches_give_nothing_searches_more_of_them(t
     import grasp_nodes.core.stability.synthesizer as sy
 
     stick = trimesh.creation.box(extents=(0.041, 0.0087, 0.0085))
-    monkeypatch.setattr(sy._SetQueue, "MAX_PAIR_SETS", 36)  # the largest 7 patches in pairs
-    monkeypatch.setattr(sy._SetQueue, "MAX_TRIPLE_SETS", 1)  # and 3 in triples
+    monkeypatch.setattr(sy._SetQueue, "MAX_PAIR_SETS", 4)  # the largest 3 patches in pairs
+    monkeypatch.setattr(sy._SetQueue, "MAX_TRIPLE_SETS", 1)  # and in triples
     scene = load_scene(_mesh_scene(tmp_path, stick, 0.4 + 0.00425), robot.lower, robot.upper)
     result = synthesize(scene, "m", R)
-    # the face search and the rim search each searched twice
-    assert result.candidates and result.weeded.get(sy.WIDENED) == 2, result.reason
+    # the rim search searched twice (the face search had only the top: the table blocks
+    # the sides and ends whole, every sphere on them sinking into it)
+    assert result.candidates and result.weeded.get(sy.WIDENED) == 1, result.reason
     T = scene.object("m").T_world_object
     for c in result.candidates:
         local = (c.points - T[:3, 3]) @ T[:3, :3]
@@ -1765,4 +1772,53 @@ def test_a_rim_search_whose_largest_patches_give_nothing_searches_more_of_them(t
         assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
     monkeypatch.setattr(sy, "WIDEN_CAPS", 1)
     scene = load_scene(_mesh_scene(tmp_path, stick, 0.4 + 0.00425, name="again.stl"), robot.lower, robot.upper)
+    assert not synthesize(scene, "m", R).candidates
+
+
+def test_patches_whose_every_fingertip_cuts_a_convex_solid_are_unreachable_at_once(tmp_path, robot, monkeypatch):
+    """A patch whose fingertip centres over its corners all lie within r of one convex solid
+    is marked unreachable before any blocked set is worked out (exposure.mark_blocked_whole).
+
+    By hand: of a 40 x 40 x 30 mm box on the table only the bottom is marked, the sides'
+    upper corners being 30 mm above the table.  On a 60 x 15 mm ring lying flat (2048
+    triangles, 557 patches), every marked patch is blocked by the table at every point of its
+    corners' hull: random points of it lifted r along its normal lie within r of the table
+    by the test's own box distance.  The ring's underside then no longer takes the bounded
+    enumeration's places: the synthesizer holds it by the outer side of its tube (three
+    fingers, the forces in equilibrium by an LP of its own, every fingertip centre at least r
+    above the table), where with the marking taken away it finds no candidate at all."""
+    from independent import box_signed_distance
+
+    import grasp_nodes.core.stability.synthesizer as sy
+
+    table_size, T_table = np.array([0.6, 1.0, 0.05]), np.eye(4)
+    T_table[:3, 3] = (0.75, 0.0, 0.375)
+    box = trimesh.creation.box(extents=(0.04, 0.04, 0.03))
+    scene = load_scene(_mesh_scene(tmp_path, box, 0.4 + 0.015, name="box.stl"), robot.lower, robot.upper)
+    exposures = sy._context(scene, "m", R, SynthesisConfig()).exposures
+    assert [np.round(e.normal, 9).tolist() for e in exposures if e.blocked_whole] == [[0.0, 0.0, -1.0]]
+    assert all(e.exposed_area == 0.0 for e in exposures if e.blocked_whole)
+
+    ring = trimesh.creation.torus(major_radius=0.0225, minor_radius=0.0075)
+    scene = load_scene(_mesh_scene(tmp_path, ring, 0.4 + 0.0075 + 0.0005, name="ring.stl"), robot.lower, robot.upper)
+    exposures = sy._context(scene, "m", R, SynthesisConfig()).exposures
+    marked = [e for e in exposures if e.blocked_whole]
+    # by hand: the patches facing down, whose corners lie at most 7.5 mm above the table
+    # (their fingertip centres lower still), and no other: one facing up has its upper
+    # corners' centres more than r above the table
+    assert {e.index for e in marked} == {e.index for e in exposures if e.normal[2] < 0}
+    rng = np.random.default_rng(3)
+    for e in marked:
+        corners = e.to_3d(np.asarray(shapely.get_coordinates(e.polygon)))
+        w = rng.dirichlet(np.ones(len(corners)), size=20)
+        centres = w @ corners + R * e.normal
+        assert box_signed_distance(centres, table_size, T_table).max() < R
+    result = synthesize(scene, "m", R)
+    assert result.candidates, result.reason
+    for c in result.candidates:
+        assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
+        assert (c.points - R * c.normals)[:, 2].min() >= 0.4 + R - 1e-6
+        assert np.all(np.linalg.norm((c.points - scene.object("m").T_world_object[:3, 3])[:, :2], axis=1) > 0.0225)
+    monkeypatch.setattr(sy, "mark_blocked_whole", lambda *args: 0)
+    scene = load_scene(_mesh_scene(tmp_path, ring, 0.4 + 0.0075 + 0.0005, name="again.stl"), robot.lower, robot.upper)
     assert not synthesize(scene, "m", R).candidates

@@ -77,6 +77,7 @@ class FaceExposure:
     _blockers: tuple | None = field(default=None, repr=False)  # (target, others, r) to compute it from
     rim: bool = False  # a rim patch: a strip along a convex edge between two patches (see rim_patches)
     geometry_failed: bool = False  # GEOS could not work out its blocked set: taken as unreachable
+    blocked_whole: bool = False  # every fingertip centre over it lies within r of one convex solid (mark_blocked_whole)
     _ahead: object = field(default=None, repr=False)  # a helper working patches out ahead (ahead.py), while one runs
 
     @property
@@ -721,6 +722,46 @@ def _nearest_surface(face: FaceExposure, near: tuple[np.ndarray, np.ndarray, np.
         d = np.linalg.norm(q - centres[ii], axis=1)
         np.minimum.at(nearest, ii, np.where(np.isnan(d) | (d >= r), np.inf, d))
     return nearest
+
+
+BLOCKED_MARGIN = 1e-6  # m: how far inside r of a convex solid every fingertip centre of a patch marked blocked lies
+
+
+def mark_blocked_whole(faces: list[FaceExposure], others: list[Polyhedron], r: float) -> int:
+    """Mark unreachable, before any blocked set is worked out, each patch of ``faces`` whose
+    fingertip centres (r above its polygon) all lie within r of one convex solid of
+    ``others``; returns how many were marked.
+
+    The points within r of a convex solid (or inside it) form a convex set, so when the
+    centres over the polygon's corners all lie in it, so does every centre over the polygon:
+    every sphere touching the patch cuts that solid, and the exact blocked set would block
+    all of it.  The underside of a mesh resting on the table is such patches, often half of
+    its largest: marked, they neither cost a blocked set when a set of the search holds them
+    nor take the bounded enumeration's places from patches a fingertip can reach (a 60 mm
+    ring lying flat: its graspable outer side ranked past the caps behind its underside).
+    All patches at once: the polygons' corners against each convex solid's surface."""
+    todo = [f for f in faces if not f.worked_out and not f.polygon.is_empty]
+    convex = [o for o in others if o.is_convex()]
+    if not todo or not convex:
+        return 0
+    coords = [np.asarray(shapely.get_coordinates(f.polygon)) for f in todo]
+    owner = np.repeat(np.arange(len(todo)), [len(c) for c in coords])
+    centres = np.concatenate([f.to_3d(c) + r * f.normal for f, c in zip(todo, coords)])
+    blocked = np.zeros(len(todo), dtype=bool)
+    for solid in convex:
+        lo, hi = solid.vertices.min(axis=0) - r, solid.vertices.max(axis=0) + r
+        near = np.zeros(len(centres), dtype=bool)
+        box = np.flatnonzero(np.all((centres >= lo) & (centres <= hi), axis=1))
+        if len(box):
+            pts = centres[box]
+            inside = np.all(pts @ solid.normals.T <= solid.offsets, axis=1)
+            _, dist = solid.closest_points(pts)
+            near[box] = inside | (dist < r - BLOCKED_MARGIN)
+        # a patch is marked when no corner of it escapes this one solid
+        blocked |= np.bincount(owner, weights=~near, minlength=len(todo)) == 0
+    for f in np.array(todo, dtype=object)[blocked]:
+        f._exposed, f.blocked_whole = Polygon(), True
+    return int(blocked.sum())
 
 
 def _reachable(face: FaceExposure, target: Polyhedron, others: list[Polyhedron], r: float):

@@ -32,7 +32,7 @@ from . import ahead
 from .ahead import MIN_PATCHES as AHEAD_MIN_PATCHES
 from .ahead import ReachAhead, spare_core
 from .certificate import certify
-from .exposure import FaceExposure, PatchGrouping, group_patches, patch_exposures, rim_exposures, rim_patches
+from .exposure import FaceExposure, PatchGrouping, group_patches, mark_blocked_whole, patch_exposures, rim_exposures, rim_patches
 from .grasp_plane import candidate_orientations
 from .planar import (
     Edge,
@@ -431,11 +431,13 @@ def _context(scene: Scene, object_id: str, fingertip_radius: float, cfg: Synthes
     key = (object_id, round(fingertip_radius, 12), round(_cone(scene, object_id, cfg), 12))
     if key not in cache:
         cache[key] = patch_exposures(target.solid, others, fingertip_radius, face_patches(scene, object_id, cfg))
+        mark_blocked_whole(cache[key], others, fingertip_radius)
     exposures = cache[key]
     if rims:
         if key + ("rims",) not in cache:
             cache[key + ("rims",)] = rim_exposures(target.solid, others, fingertip_radius,
                                                    patch_grouping(scene, object_id, cfg))
+            mark_blocked_whole(cache[key + ("rims",)], others, fingertip_radius)
         exposures = exposures + cache[key + ("rims",)]
     return _Context(target.solid, exposures, fingertip_radius, scene.friction, cfg, target.solid.centroid(), object_id, others,
                     cache.setdefault(key + ("lines",), {}), cache.setdefault(key + ("sealed",), {}))
@@ -1022,7 +1024,9 @@ class _Enumeration:
                 self.bounds[want], self.sets[want] = bounds, sets
             return
         areas = np.array([e.area for e in ctx.exposures])
-        self.candidates = np.flatnonzero(areas >= cfg.min_reachable_area)
+        # (a patch every fingertip over which cuts a convex solid is unreachable, known at once)
+        blocked = np.array([e.blocked_whole for e in ctx.exposures], dtype=bool)
+        self.candidates = np.flatnonzero((areas >= cfg.min_reachable_area) & ~blocked)
         self.small = len(ctx.exposures) - len(self.candidates)
         by_size = self.candidates[np.argsort(-diameters[self.candidates], kind="stable")]
         U = len(by_size)
