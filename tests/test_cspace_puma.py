@@ -134,3 +134,35 @@ objects:
     truth = world_ell.contains(pts) | (dist <= h)
     assert truth.sum() >= 8
     assert np.array_equal(occ.ravel()[near], truth)
+
+
+def test_a_goal_whose_own_cell_centre_is_blocked_is_joined_through_a_neighbour(robot, cmap, rng, tmp_path):
+    """The exact join of a configuration to the grid's free space starts from its own cell's
+    centre, and from the block of 27 cells about it when the piece to that centre collides.
+    The case is an approach's start on the walk scenes (a 27 x 27 x 160 mm box standing
+    behind others, seed 7): the hand 140 mm from the box and low over the table, the elbow
+    at -3.36 rad.  By the exact checker the straight piece from it to its own cell's centre
+    collides and no piece reaches a free cell within three cells (the first join), which is
+    where the join gave up; now the path is found, joins the start to that goal exactly,
+    stays within the joint limits, and no sampled point of any link lies inside an object
+    along it (the test's own check)."""
+    from bench.walk_scenes import write_scenes
+    from grasp_nodes.core.cspace.planner import ArmPlanner, _join_directly
+
+    ws = next(w for w in write_scenes(tmp_path, 7) if w.name == "tall_1")
+    scene = load_scene(ws.path, robot.lower, robot.upper)
+    checker = CollisionChecker(robot, scene)
+    planner = ArmPlanner(robot, scene, cmap, checker)
+    q_goal = np.array([0.9408, 0.50637, -3.364557, 1.686529, 1.604415, 1.289338, -1.058073, 0.047287, 0.644863,
+                       1.058073, 0.047287, 0.644863, 0.0, -0.314913, 0.892742])
+    own = cmap.cell_of(q_goal)
+    assert not checker.in_collision(q_goal)
+    assert not piece_is_free(checker, q_goal, np.r_[cmap.centre_of(own), q_goal[3:]], planner.config.resolution)
+    assert _join_directly(planner.free, cmap, checker, [q_goal], planner.config.resolution) == [None]
+    q_start = robot.full_q(scene.start_arm)
+    path = planner.plan(q_start, q_goal)
+    assert np.allclose(path.q[0], q_start, atol=1e-12) and np.allclose(path.q[-1], q_goal, atol=1e-12)
+    assert np.all(path.q >= robot.lower - 1e-9) and np.all(path.q <= robot.upper + 1e-9)
+    urdf = yourdfpy.URDF.load(str(robot.urdf_path))
+    for q in path.q[::3]:
+        assert links_inside_objects(urdf, scene, q, rng) == []

@@ -12,6 +12,7 @@ every piece of the path at a resolution of at most 1 cm of any link's motion.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -227,15 +228,27 @@ def _join_exactly(free: np.ndarray, cmap: CSpaceMap, checker: CollisionChecker, 
     """Local control from an exact configuration to the grid's free space, where no straight
     piece reaches a nearby free cell (:func:`_join_directly`): a breadth-first walk over
     neighbouring cells whose centres (other joints as in q) and the pieces between them the
-    exact checker finds free, until a cell the grid marks free.  Returns the cells from q's
-    own cell to that free cell, or None."""
-    start = cmap.cell_of(q)
+    exact checker finds free, until a cell the grid marks free.  The walk starts from q's own
+    cell when the straight piece from q to its centre is free, else from every cell of the
+    block of 27 about it whose centre q reaches by a free piece (the arm near the table at an
+    approach's start: its own cell's centre may be half a cell of elbow away, into the table,
+    while a neighbour's lies clear).  Returns the cells from the first to that free cell, or
+    None."""
+    own = cmap.cell_of(q)
     centre = lambda c: np.r_[cmap.centre_of(c), q[3:]]  # noqa: E731
-    if not piece_is_free(checker, q, centre(start), resolution):
-        return None
-    prev: dict[tuple[int, ...], tuple[int, ...] | None] = {start: None}
-    queue = [start]
     shape = free.shape
+    starts = [own]
+    if not piece_is_free(checker, q, centre(own), resolution):
+        block = [tuple(int(v) for v in np.add(own, d)) for d in itertools.product((-1, 0, 1), repeat=3) if any(d)]
+        block = [c for c in block if all(0 <= c[k] < shape[k] for k in range(3))]
+        if not block:
+            return None
+        reached = pieces_free(checker, np.array([q] * len(block)), np.array([centre(c) for c in block]), resolution)
+        starts = [c for c, ok in zip(block, reached) if ok]
+        if not starts:
+            return None
+    prev: dict[tuple[int, ...], tuple[int, ...] | None] = {c: None for c in starts}
+    queue = list(starts)
     for cell in queue:
         if free[cell]:
             path = [cell]
