@@ -351,6 +351,39 @@ def test_contacts_on_a_curved_mesh_lie_on_the_surface_with_its_normals(tmp_path,
         assert dc.min() >= R - 1e-6 and not world.contains(centres).any()
 
 
+def test_a_pen_lying_is_held_alike_at_every_yaw(tmp_path, robot):
+    """A 9 x 140 mm pen of 16 facets lying on the table: the fingertips pinch it at the rims
+    just above its middle, where the inward normals tilt about 23 degrees down, just inside
+    the friction cone the certificate keeps (0.9 mu = 0.45, less the 12-sided pyramid's
+    share: 23.5 degrees).  Turned about the vertical, the object is the same, and so must
+    its grasps be: at each of five yaws the best candidate has the same smallest region, its
+    surface points lie on the pen, and the independent LP holds it at 0.9 mu.  (With the
+    certificate's pyramids turned with the world, the last three yaws had no candidate: 5
+    of 33 yaws 0.2 rad apart.)"""
+    pen = trimesh.creation.cylinder(radius=0.0045, height=0.14, sections=16)
+    pen.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))
+    pen.export(str(tmp_path / "pen.stl"))
+    best = []
+    for yaw in (0.0, 0.4, -0.74, 0.86, -2.39):
+        path = write_scene(tmp_path, HEAD + f"""  - id: pen
+    shape: mesh
+    file: pen.stl
+    pose: {{xyz: [0.6, 0.0, {0.4 - pen.bounds[0][2]}], rpy: [0, 0, {yaw}]}}
+""", name=f"pen_{yaw}.yaml")
+        scene = load_scene(path, robot.lower, robot.upper)
+        result = synthesize(scene, "pen", R)
+        assert result.candidates, (yaw, result.reason)
+        c = result.candidates[0]
+        T = scene.object("pen").T_world_object
+        world = trimesh.Trimesh(np.asarray(pen.vertices) @ T[:3, :3].T + T[:3, 3], pen.faces)
+        _, d, _ = trimesh.proximity.closest_point(world, c.points)
+        assert d.max() < 1e-6
+        assert equilibrium_by_linprog(c.points, c.normals, scene.friction, margin=0.9)
+        best.append(c.smallest_region)
+    assert max(best) - min(best) < 1e-6, best
+    assert best[0] > 0.04  # along the pen's length, not across a facet
+
+
 def test_stepped_solid_keeps_the_faces_beside_a_step(tmp_path, robot):
     # An L of two boxes (as random_urdfs blobs are): the inner corner's faces are reachable
     # except within a fingertip radius of the step; the old footprint rule is gone.

@@ -505,3 +505,76 @@ def test_pool_reads_copies_in_the_order_a_sorted_insert_of_every_copy_gives():
     # what is left reads on from the same place: the copies not read yet, in order
     rest = pool.first_certified(len(pool), lambda c: True)
     assert [(c.faces, c.orientation) for c in rest[need:]] == [(c.faces, c.orientation) for c in plain[len(read):]]
+
+
+def _random_rotations(rng, n):
+    """n rotation matrices (n, 3, 3), uniform (QR of Gaussian matrices, signs fixed)."""
+    out = []
+    for _ in range(n):
+        Q, R = np.linalg.qr(rng.normal(size=(3, 3)))
+        Q = Q * np.sign(np.diag(R))
+        out.append(Q if np.linalg.det(Q) > 0 else -Q)
+    return out
+
+
+def _pinch(tilt_deg: float):
+    """A pen's pinch by hand: two fingertips on one side 93 mm apart, the thumb between them
+    on the other, all in the plane z = 0, each inward normal tilted ``tilt_deg`` below that
+    plane (the pen's faces slope up).  Three forces in equilibrium lie in the plane of their
+    points, so here each must push along y: the grasp holds exactly when the tilt is inside
+    the friction cone.  Points (3, 3) m, inward normals (3, 3)."""
+    t = math.radians(tilt_deg)
+    points = np.array([[-0.0467, 0.0045, 0.0], [0.0467, 0.0045, 0.0], [0.0, -0.0045, 0.0]])
+    inward = np.array([[0.0, -math.cos(t), -math.sin(t)], [0.0, -math.cos(t), -math.sin(t)],
+                       [0.0, math.cos(t), -math.sin(t)]])
+    return points, inward
+
+
+def test_the_certificate_holds_a_pinch_the_same_however_the_object_is_turned():
+    """The certificate's cone is 0.9 mu shrunk to the circle inside a 12-sided pyramid on it:
+    atan(0.9 * 0.5 * cos 15 deg) = 23.49 deg by hand.  A pinch whose normals tilt 23.3 deg is
+    certified and one of 23.7 deg refused, at every one of 60 turns of the whole grasp.
+    (Pyramids turned with the world gave either answer for either tilt, as they turned: their
+    cone is between atan(0.45 cos 22.5 deg) = 22.6 deg and atan(0.45) = 24.2 deg along y.)"""
+    from grasp_nodes.core.stability.certificate import certify
+
+    mu, rng = 0.5, np.random.default_rng(5)
+    limit = math.degrees(math.atan(0.9 * mu * math.cos(math.pi / 12)))
+    assert limit == pytest.approx(23.49, abs=0.01)
+    for tilt, holds in ((limit - 0.2, True), (limit + 0.2, False)):
+        points, inward = _pinch(tilt)
+        for R in _random_rotations(rng, 60):
+            P, N = points @ R.T + rng.normal(scale=0.2, size=3), inward @ R.T
+            cert = certify(P, N, mu, P.mean(axis=0), 0.07)
+            assert cert.equilibrium == holds, (tilt, R)
+            # and the independent LP on 12-sided pyramids of 0.9 mu, in the world's own axes
+            if holds:
+                assert equilibrium_by_linprog(P, N, mu, margin=0.9, sides=12)
+
+
+def test_what_the_certificate_holds_the_independent_check_holds_too():
+    """Random three-finger grasps on a 60 mm ball (normals off the surface's by up to 20 deg),
+    each in a random turn of the world: every one the certificate holds passes the
+    independent LP's check at 0.9 mu (12-sided pyramids in the world's axes), and every one
+    the LP holds well inside the certificate's own cone (48-sided pyramids on 0.98 of
+    0.9 mu cos 15 deg) the certificate holds too: it is exact in the plane of the contacts."""
+    from grasp_nodes.core.stability.certificate import certify
+
+    rng, mu = np.random.default_rng(11), 0.5
+    held = both_inner = inner = 0
+    for R in _random_rotations(rng, 150):
+        d = rng.normal(size=(3, 3))
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        P = 0.03 * d
+        N = -d + rng.uniform(0.0, 0.35) * rng.normal(size=(3, 3))
+        N /= np.linalg.norm(N, axis=1, keepdims=True)
+        P, N = P @ R.T, N @ R.T
+        ok = certify(P, N, mu, np.zeros(3), 0.03).equilibrium
+        if ok:
+            held += 1
+            assert equilibrium_by_linprog(P, N, mu, margin=0.9, sides=12)
+        if equilibrium_by_linprog(P, N, mu, margin=0.9 * math.cos(math.pi / 12) * 0.98, sides=48):
+            inner += 1
+            both_inner += ok
+    assert held >= 10 and inner >= 10
+    assert both_inner == inner  # what holds well inside the certificate's cone, it holds

@@ -11,10 +11,24 @@ contact points, their inward normals and the friction coefficient, in 3-D.
   ball inside the convex hull of the contact wrenches of unit contact force along
   the edges of six-sided pyramids inscribed in the cones of ``mu``, torques divided
   by the object's radius.
+
+The pyramids are turned with the grasp, not with the world: three forces in equilibrium
+lie in one plane, which holds their three points of contact (their lines meet in a point
+or are parallel), so only each cone's cut by the plane of the contacts matters.  Each
+pyramid has its first edge along that plane and, besides its own edges, the two lines
+where the plane cuts its cone; so it holds that cut whole, and the answer is the same
+however the object is turned.  (Pyramids turned with the world let a pen lying on the
+table be held at one yaw and refused at another: its pinch needs forces 1.1 degrees
+inside the cones, which an eight-sided pyramid gives or takes away as it turns.)  The
+cone the equilibrium is found in is that of ``margin * mu`` shrunk to the circle inside
+a pyramid of CHECK_SIDES sides on it: forces found in it lie inside every such pyramid on
+the cone of ``margin * mu``, however that one is turned, so a check of the grasp by one
+finds them too.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -47,23 +61,64 @@ class Certificate:
         return epsilon_quality(self.points, self.normals_in, self.mu, self.centre, self.radius, 6)
 
 
-def cone_generators(normal_in: np.ndarray, mu: float, sides: int = 8) -> np.ndarray:
+CHECK_SIDES = 12  # the fewest sides of a pyramid on the cone of margin * mu that must hold the forces found
+
+
+def contact_plane(points: np.ndarray) -> np.ndarray | None:
+    """Unit normal (3,) of the plane through three contact points (3, 3), or None when they
+    lie (nearly) on one line."""
+    points = np.asarray(points, dtype=float)
+    c = np.cross(points[1] - points[0], points[2] - points[0])
+    size = max(float(np.linalg.norm(points[1] - points[0])), float(np.linalg.norm(points[2] - points[0])), 1e-12)
+    length = float(np.linalg.norm(c))
+    return c / length if length > 1e-6 * size * size else None
+
+
+def cone_generators(normal_in: np.ndarray, mu: float, sides: int = 8, plane: np.ndarray | None = None) -> np.ndarray:
     """Edges (sides, 3) of the pyramid inscribed in the cone of half-angle atan(mu) about
-    normal_in (3,); for normals (k, 3), the edges of each cone (k, sides, 3)."""
+    normal_in (3,); for normals (k, 3), the edges of each cone (k, sides, 3).
+
+    With ``plane`` (3,), the unit normal of the contacts' plane: the first edge lies along
+    that plane (where the plane holds the cone's axis), and each pyramid gets two edges
+    more (k, sides + 2, 3), the lines where the plane cuts its cone (two copies of its first
+    edge where the plane misses the cone but at its apex)."""
     n = np.asarray(normal_in, dtype=float)
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
     a = np.where((np.abs(n[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     u = cross_rows(n, a)
+    if plane is not None:
+        along = cross_rows(np.broadcast_to(plane, n.shape), n)  # in the plane and across the cone's axis
+        s = np.linalg.norm(along, axis=-1, keepdims=True)  # sine of the axis' angle from the plane's normal
+        u = np.where(s > 1e-9, along, u)
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
     v = cross_rows(n, u)
     ang = 2 * np.pi * np.arange(sides) / sides
-    return n[..., None, :] + mu * (np.cos(ang)[:, None] * u[..., None, :] + np.sin(ang)[:, None] * v[..., None, :])
+    G = n[..., None, :] + mu * (np.cos(ang)[:, None] * u[..., None, :] + np.sin(ang)[:, None] * v[..., None, :])
+    if plane is None:
+        return G
+    # n + mu (cos t u + sin t v) lies in the plane where n . c + mu sin t (v . c) = 0, with
+    # u . c = 0 and v . c = |c x n| = s.
+    t = n @ np.asarray(plane, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sin_t = -t / (mu * s[..., 0])
+    cuts = np.abs(sin_t) <= 1.0
+    first = np.arcsin(np.clip(sin_t, -1.0, 1.0))
+    cut = np.stack([first, np.pi - first], axis=-1)  # (..., 2)
+    G_cut = n[..., None, :] + mu * (np.cos(cut)[..., None] * u[..., None, :] + np.sin(cut)[..., None] * v[..., None, :])
+    G_cut = np.where(cuts[..., None, None], G_cut, G[..., :1, :])
+    return np.concatenate([G, G_cut], axis=-2)
 
 
-def _wrenches(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.ndarray, radius: float, sides: int):
-    G = cone_generators(normals_in, mu, sides)  # (k, sides, 3)
+def _wrenches(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.ndarray, radius: float, sides: int,
+              cuts: bool = True):
+    """Each contact's wrenches (S, 6) along its pyramid's edges, the pyramids turned with the
+    contacts' plane (``cone_generators``); without ``cuts``, the pyramids' own edges only."""
+    plane = contact_plane(points) if len(points) == 3 else None
+    G = cone_generators(normals_in, mu, sides, plane)  # (k, S, 3)
+    if not cuts and plane is not None:
+        G = G[:, :sides]
     torques = cross_rows((points - centre)[:, None, :], G) / radius
-    return list(np.concatenate([G, torques], axis=2))  # per contact (sides, 6)
+    return list(np.concatenate([G, torques], axis=2))  # per contact (S, 6)
 
 
 def certify(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.ndarray, radius: float,
@@ -76,16 +131,16 @@ def certify(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.nd
     points, normals_in = np.asarray(points, float), np.asarray(normals_in, float)
     if mu <= 0:
         return Certificate(False, float("inf"), points, normals_in)
-    W = _wrenches(points, normals_in, margin * mu, centre, radius, sides)
-    k = len(W)
-    # Unknowns: weights (k * sides) >= 0 and slacks (k) >= 0.  Rows: the 6 wrench sums
+    W = _wrenches(points, normals_in, margin * mu * math.cos(math.pi / CHECK_SIDES), centre, radius, sides)
+    k, S = len(W), len(W[0])
+    # Unknowns: weights (k * S) >= 0 and slacks (k) >= 0.  Rows: the 6 wrench sums
     # are 0; each finger's weights sum to 1 + its slack (every finger pushes, by any amount >= 1).
-    A = np.zeros((6 + k, k * sides + k))
+    A = np.zeros((6 + k, k * S + k))
     b = np.zeros(6 + k)
     for i, Wi in enumerate(W):
-        A[:6, i * sides:(i + 1) * sides] = Wi.T
-        A[6 + i, i * sides:(i + 1) * sides] = 1.0
-        A[6 + i, k * sides + i] = -1.0
+        A[:6, i * S:(i + 1) * S] = Wi.T
+        A[6 + i, i * S:(i + 1) * S] = 1.0
+        A[6 + i, k * S + i] = -1.0
         b[6 + i] = 1.0
     _, residual = nnls(A, b)
     # The quality (on first use) takes six-sided pyramids: its 6-D hull costs half the eight-sided one's.
@@ -97,7 +152,8 @@ def epsilon_quality(points: np.ndarray, normals_in: np.ndarray, mu: float, centr
     """Ferrari-Canny epsilon (L1 grasp: unit normal force per finger) with polyhedral cones:
     the distance from the origin to the nearest facet of the hull of the contact wrenches
     (0 when the origin is not strictly inside it)."""
-    W = np.vstack(_wrenches(np.asarray(points, float), np.asarray(normals_in, float), mu, centre, radius, sides))
+    W = np.vstack(_wrenches(np.asarray(points, float), np.asarray(normals_in, float), mu, centre, radius, sides,
+                            cuts=False))
     W = W / np.linalg.norm(W[:, :3], axis=1, keepdims=True) * 1.0  # unit force magnitude along each generator
     global _ENUMERATED
     if "scipy.spatial" not in sys.modules and len(W) <= 18 and _ENUMERATED < ENUMERATE_AT_MOST:
