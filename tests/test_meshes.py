@@ -384,6 +384,30 @@ def test_a_pen_lying_is_held_alike_at_every_yaw(tmp_path, robot):
     assert best[0] > 0.04  # along the pen's length, not across a facet
 
 
+def test_a_beads_search_counts_no_mapping_beyond_the_hands_span(tmp_path, robot):
+    """A 10 mm bead of 1280 triangles on the table: the search finds no candidate on its faces,
+    then searches its rims over the sets holding a rim patch.  The sets of face patches alone,
+    which it leaves to the face search, were counted as "contacts further apart than the
+    hand's span" (157 410 of them), though no two points of the bead lie more than 10 mm apart
+    and the span is 120 mm; the reason now names only what weeded the mappings out."""
+    from grasp_nodes.core.stability.synthesizer import patch_grouping
+
+    bead = trimesh.creation.icosphere(subdivisions=3, radius=0.005)
+    bead.export(str(tmp_path / "bead.stl"))
+    path = write_scene(tmp_path, HEAD + f"""  - id: bead
+    shape: mesh
+    file: bead.stl
+    pose: {{xyz: [0.6, 0.0, {0.4 - bead.bounds[0][2]}], rpy: [0, 0, 0.3]}}
+""")
+    scene = load_scene(path, robot.lower, robot.upper)
+    assert patch_grouping(scene, "bead").rims  # the rim search has patches to search
+    result = synthesize(scene, "bead", R)
+    assert not result.candidates
+    assert "contacts further apart than the hand's span" not in result.weeded, result.weeded
+    assert "contacts further apart than the hand's span" not in result.reason
+    assert "faces cannot oppose" in result.reason
+
+
 def test_stepped_solid_keeps_the_faces_beside_a_step(tmp_path, robot):
     # An L of two boxes (as random_urdfs blobs are): the inner corner's faces are reachable
     # except within a fingertip radius of the step; the old footprint rule is gone.

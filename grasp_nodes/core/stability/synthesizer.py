@@ -1013,6 +1013,7 @@ class _Enumeration:
         self.ctx, self.cfg, self.rims_only, self.diameters = ctx, cfg, rims_only, diameters
         self.n_mult = 0  # ordered mappings of the sets enumerated
         self.refused = 0  # of those, refused by the cap test
+        self.faces_only = 0  # ordered mappings the rim search leaves to the face search (within the span, not in n_mult)
         self.bounds: dict[bool, np.ndarray] = {True: np.zeros(0), False: np.zeros(0)}
         self.sets: dict[bool, np.ndarray] = {True: np.zeros((0, 3), dtype=int), False: np.zeros((0, 3), dtype=int)}
         self._corners: dict = {}
@@ -1103,11 +1104,13 @@ class _Enumeration:
             if len(a):
                 out.append(np.sort(top[np.stack([a, b, lo + c], axis=1)], axis=1))
         sets = np.concatenate(out) if out else np.zeros((0, 3), dtype=int)
+        mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6))
         if self.rims_only and len(sets):  # the sets of face patches alone were searched already
-            sets = sets[ctx.rims[sets].any(axis=1)]
+            with_rim = ctx.rims[sets].any(axis=1)
+            self.faces_only += int(mult[~with_rim].sum())
+            sets, mult = sets[with_rim], mult[with_rim]
         if not len(sets):
             return {True: (np.zeros(0), sets), False: (np.zeros(0), sets)}
-        mult = np.where(sets[:, 1] == sets[:, 0], 3, np.where(sets[:, 1] == sets[:, 2], 3, 6))
         return self._classify(sets, mult)
 
     def _classify(self, sets: np.ndarray, mult: np.ndarray) -> dict:
@@ -1351,7 +1354,7 @@ class _SetQueue:
         examined = sum(e.worked_out for e in self.ctx.exposures)
         P, T = enum.k_pairs, enum.k_triples
         n_all = enum.all_mappings
-        n_far = enum.enumerated_mappings - enum.n_mult
+        n_far = enum.enumerated_mappings - enum.n_mult - enum.faces_only
         if n_far > 0:
             w["contacts further apart than the hand's span"] = n_far
         if n_all > enum.enumerated_mappings:
