@@ -508,13 +508,10 @@ def test_pool_reads_copies_in_the_order_a_sorted_insert_of_every_copy_gives():
 
 
 def _random_rotations(rng, n):
-    """n rotation matrices (n, 3, 3), uniform (QR of Gaussian matrices, signs fixed)."""
-    out = []
-    for _ in range(n):
-        Q, R = np.linalg.qr(rng.normal(size=(3, 3)))
-        Q = Q * np.sign(np.diag(R))
-        out.append(Q if np.linalg.det(Q) > 0 else -Q)
-    return out
+    """n uniform rotation matrices (3, 3) (trimesh's, as test_meshes.py takes them)."""
+    import trimesh
+
+    return [trimesh.transformations.random_rotation_matrix(rng.random(3))[:3, :3] for _ in range(n)]
 
 
 def _pinch(tilt_deg: float):

@@ -36,7 +36,7 @@ from itertools import combinations
 
 import numpy as np
 
-from ..geometry import cross_rows
+from ..geometry import cross3, cross_rows, norm3
 from ..lp import nnls
 
 
@@ -68,20 +68,22 @@ def contact_plane(points: np.ndarray) -> np.ndarray | None:
     """Unit normal (3,) of the plane through three contact points (3, 3), or None when they
     lie (nearly) on one line."""
     points = np.asarray(points, dtype=float)
-    c = np.cross(points[1] - points[0], points[2] - points[0])
-    size = max(float(np.linalg.norm(points[1] - points[0])), float(np.linalg.norm(points[2] - points[0])), 1e-12)
-    length = float(np.linalg.norm(c))
+    ab, ac = points[1] - points[0], points[2] - points[0]
+    c = cross3(ab, ac)
+    size = max(norm3(ab), norm3(ac), 1e-12)
+    length = norm3(c)
     return c / length if length > 1e-6 * size * size else None
 
 
-def cone_generators(normal_in: np.ndarray, mu: float, sides: int = 8, plane: np.ndarray | None = None) -> np.ndarray:
+def cone_generators(normal_in: np.ndarray, mu: float, sides: int = 8, plane: np.ndarray | None = None,
+                    cuts: bool = True) -> np.ndarray:
     """Edges (sides, 3) of the pyramid inscribed in the cone of half-angle atan(mu) about
     normal_in (3,); for normals (k, 3), the edges of each cone (k, sides, 3).
 
     With ``plane`` (3,), the unit normal of the contacts' plane: the first edge lies along
-    that plane (where the plane holds the cone's axis), and each pyramid gets two edges
-    more (k, sides + 2, 3), the lines where the plane cuts its cone (two copies of its first
-    edge where the plane misses the cone but at its apex)."""
+    that plane (where the plane holds the cone's axis), and, with ``cuts``, each pyramid gets
+    two edges more (k, sides + 2, 3), the lines where the plane cuts its cone (two copies of
+    its first edge where the plane misses the cone but at its apex)."""
     n = np.asarray(normal_in, dtype=float)
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
     a = np.where((np.abs(n[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
@@ -94,18 +96,18 @@ def cone_generators(normal_in: np.ndarray, mu: float, sides: int = 8, plane: np.
     v = cross_rows(n, u)
     ang = 2 * np.pi * np.arange(sides) / sides
     G = n[..., None, :] + mu * (np.cos(ang)[:, None] * u[..., None, :] + np.sin(ang)[:, None] * v[..., None, :])
-    if plane is None:
+    if plane is None or not cuts:
         return G
     # n + mu (cos t u + sin t v) lies in the plane where n . c + mu sin t (v . c) = 0, with
     # u . c = 0 and v . c = |c x n| = s.
     t = n @ np.asarray(plane, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         sin_t = -t / (mu * s[..., 0])
-    cuts = np.abs(sin_t) <= 1.0
+    meets = np.abs(sin_t) <= 1.0  # the plane cuts the cone along two lines
     first = np.arcsin(np.clip(sin_t, -1.0, 1.0))
     cut = np.stack([first, np.pi - first], axis=-1)  # (..., 2)
     G_cut = n[..., None, :] + mu * (np.cos(cut)[..., None] * u[..., None, :] + np.sin(cut)[..., None] * v[..., None, :])
-    G_cut = np.where(cuts[..., None, None], G_cut, G[..., :1, :])
+    G_cut = np.where(meets[..., None, None], G_cut, G[..., :1, :])
     return np.concatenate([G, G_cut], axis=-2)
 
 
@@ -114,9 +116,7 @@ def _wrenches(points: np.ndarray, normals_in: np.ndarray, mu: float, centre: np.
     """Each contact's wrenches (S, 6) along its pyramid's edges, the pyramids turned with the
     contacts' plane (``cone_generators``); without ``cuts``, the pyramids' own edges only."""
     plane = contact_plane(points) if len(points) == 3 else None
-    G = cone_generators(normals_in, mu, sides, plane)  # (k, S, 3)
-    if not cuts and plane is not None:
-        G = G[:, :sides]
+    G = cone_generators(normals_in, mu, sides, plane, cuts)  # (k, S, 3)
     torques = cross_rows((points - centre)[:, None, :], G) / radius
     return list(np.concatenate([G, torques], axis=2))  # per contact (S, 6)
 
