@@ -286,3 +286,64 @@ def test_a_stalled_push_out_gives_up_early_and_a_free_one_is_untouched(robot):
                 for c in (limit, stalling)]
         assert free[0].free and free[1].free and free[0].iterations == free[1].iterations
         assert np.array_equal(free[0].q, free[1].q)
+
+
+CAN_SCENE = """name: can
+friction: 0.5
+robot:
+  base: {{xyz: [0, 0, 0], rpy: [0, 0, 0]}}
+  start: [0, 1.5708, -1.5708, 0, 0, 0]
+objects:
+  - id: table
+    shape: box
+    size: [0.6, 1.0, 0.05]
+    pose: {{xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}}
+  - id: can
+    shape: mesh
+    file: can.stl
+    pose: {{xyz: [0.5599, 0.0508, 0.46], rpy: [0, 0, 1.3437]}}
+{box}"""
+CAN_BOX = """  - id: box
+    shape: box
+    size: [0.05, 0.05, 0.1]
+    pose: {xyz: [0.4816, -0.0014, 0.45], rpy: [0, 0, 0.6245]}
+"""
+
+
+def test_a_push_out_stuck_on_an_object_beside_the_target_says_so(tmp_path, robot, urdf, rng):
+    """A 66 x 120 mm can of 128 facets standing on the table, and a 5 x 5 x 10 cm box beside
+    it on the arm's side, as the object evaluation places them (a held-out probe's scene).
+    The can's best candidate (two fingers on one side, the thumb on the other, the palm from
+    the arm) is held without the box, and that grasp passes the independent check there; put
+    the box back and the same configuration has link points inside the box (yourdfpy's FK,
+    sampled link surfaces against the box's face planes).  With the box, the wrist stage
+    refuses the candidate as STILL_ON_OBSTACLE naming the box, not STILL_COLLIDING, so the
+    walk does not count it against the candidates held like it (walk.py)."""
+    import trimesh
+
+    trimesh.creation.cylinder(radius=0.033, height=0.12, sections=128).export(str(tmp_path / "can.stl"))
+    scenes = {}
+    for key, box in (("bare", ""), ("box", CAN_BOX)):
+        (tmp_path / f"{key}.yaml").write_text(CAN_SCENE.format(box=box))
+        scenes[key] = load_scene(tmp_path / f"{key}.yaml", robot.lower, robot.upper)
+    assert scenes["box"].supports("can") == {"table"}
+    best = synthesize(scenes["bare"], "can", robot.fingertip_radius).candidates[0]
+    assert best.approach_from[0] < -0.9  # the palm comes from the arm's side, where the box is
+    held = feasible_grasp(robot, scenes["bare"], CollisionChecker(robot, scenes["bare"]), "can", best)
+    assert isinstance(held, WristGrasp), held
+    independent_check(urdf, scenes["bare"], held.q, "can", held.candidate.centres, rng)
+    box = scenes["box"].object("box").solid
+    urdf.update_cfg(held.q)
+    inside = 0
+    for link in urdf.robot.links:
+        T_wl = scenes["box"].T_world_base @ urdf.get_transform(link.name, "base_link")
+        for col in link.collisions:
+            P = surface_points(col.geometry, rng, 400) @ col.origin[:3, :3].T + col.origin[:3, 3]
+            W = P @ T_wl[:3, :3].T + T_wl[:3, 3]
+            inside += int(np.all(W @ box.normals.T - box.offsets < -1e-3, axis=1).sum())
+    assert inside > 0  # the box is in the hand's way there
+    with_box = synthesize(scenes["box"], "can", robot.fingertip_radius).candidates[0]
+    assert with_box.faces == best.faces and np.allclose(with_box.points, best.points)
+    refused = feasible_grasp(robot, scenes["box"], CollisionChecker(robot, scenes["box"]), "can", with_box)
+    assert not isinstance(refused, WristGrasp)
+    assert refused.code == ResultCode.STILL_ON_OBSTACLE and "'box'" in refused.reason, refused

@@ -527,6 +527,41 @@ def test_candidates_held_alike_are_left_until_the_others_have_been_tried(robot, 
     assert not any(r.candidate == result.index for r in refused)  # left untried before, held now
 
 
+def test_ways_stuck_on_an_obstacle_leave_no_candidate_held_alike(robot, default_scene):
+    """The thirty copies of the test above, and a wrist stage that refuses the first 25 ways
+    as stuck on another object (STILL_ON_OBSTACLE, a stand-in) and then holds them as the
+    real stage does.  An obstacle beside the target blocks some of the copies turned about
+    the vertical and not others, so those refusals count against no contact shape: no copy
+    is left as held alike (-30), where 18 refusals as still colliding leave the rest (the
+    test above), and the walk holds the copy that comes after the 25 refused ways."""
+    scene = default_scene
+    checker = CollisionChecker(robot, scene)
+    best = synthesize(scene, "block_a", robot.fingertip_radius).candidates[0]
+    if best.approach_from[0] > 0:
+        best = dataclasses.replace(best, approach_from=-best.approach_from)
+    shift = 1e-4 * best.plane_normal
+    copies = [dataclasses.replace(best, points=best.points + k * shift, centres=best.centres + k * shift)
+              for k in range(30)]
+    real = InProcessStages(robot, scene, checker)
+    calls = []
+
+    class Stages:
+        contacts = real.contacts
+
+        @staticmethod
+        def wrist(target, realisation, deadline):
+            calls.append(realisation)
+            if len(calls) <= 25:
+                return Rejection("wrist", ResultCode.STILL_ON_OBSTACLE, "a stand-in refusal")
+            return real.wrist(target, realisation, deadline)
+
+    result = walk(Stages(), robot, scene, checker, "block_a", candidates=copies, budget=60.0, through="wrist")
+    assert result.code == ResultCode.SUCCESS, result.message
+    assert not [r for r in result.rejections if r.code == ResultCode.HELD_LIKE_FAILED]
+    assert len([r for r in result.rejections if r.code == ResultCode.STILL_ON_OBSTACLE]) == 25
+    assert result.tried > 25
+
+
 def _held_as(real) -> tuple:
     """What a realisation gives the wrist stage, compared by content: the contacts as held
     (finger rows: patches, points, regions), the leeway, the hand's side, the palm turn,

@@ -408,3 +408,34 @@ def test_a_solid_valid_where_it_was_made_is_valid_wherever_it_is_put():
         moved = plate.transformed(T)
         assert np.allclose(moved.areas, plate.areas, rtol=1e-6, atol=1e-18)
         assert moved.areas.min() == pytest.approx(cut, rel=1e-6)
+
+
+def test_what_an_object_stands_on(default_scene, tmp_path, robot):
+    """The default scene by hand: the table's top is at z 0.4 (0.375 + 0.025) and each block,
+    the wedge too, has its underside there over the table, so each stands on the table and on
+    nothing else; nothing is under the table.  A block resting on block_b (its top at 0.46)
+    stands on block_b alone, and one hanging 1 cm above the table, or standing on the floor
+    beside it, stands on nothing."""
+    for oid in ("block_a", "block_b", "wedge"):
+        assert default_scene.supports(oid) == {"table"}
+    assert default_scene.supports("table") == frozenset()
+    path = write_scene(tmp_path, BASE + BOX + """  - id: low
+    shape: box
+    size: [0.06, 0.12, 0.06]
+    pose: {xyz: [0.62, -0.15, 0.43], rpy: [0, 0, 0]}
+  - id: stacked
+    shape: box
+    size: [0.04, 0.04, 0.04]
+    pose: {xyz: [0.62, -0.15, 0.48], rpy: [0, 0, 0.4]}
+  - id: hanging
+    shape: box
+    size: [0.04, 0.04, 0.04]
+    pose: {xyz: [0.6, 0.2, 0.43], rpy: [0, 0, 0]}
+  - id: beside
+    shape: box
+    size: [0.1, 0.1, 0.3]
+    pose: {xyz: [1.3, 0, 0.15], rpy: [0, 0, 0]}
+""")
+    scene = load_scene(path, robot.lower, robot.upper)
+    assert scene.supports("stacked") == {"low"}
+    assert scene.supports("hanging") == frozenset() and scene.supports("beside") == frozenset()

@@ -37,6 +37,7 @@ class ResultCode:
     TIPS_OFF = -37  # wrist: the fingertips are off their contacts after the IK polish
     FINAL_COLLISION = -38  # wrist: the final configuration touches something
     JOINT_LIMITS = -39  # wrist: the final configuration is outside the joint limits
+    STILL_ON_OBSTACLE = -40  # wrist: eq. 3.12 did not free the hand and arm, which still touch another object
     NO_DIRECTION = -41  # approach: no clear approach direction
     APPROACH_NO_IK = -42  # approach: no IK for a step of the approach
     APPROACH_TOUCHES = -43  # approach: a fingertip touches the target early

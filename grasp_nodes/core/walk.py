@@ -226,8 +226,9 @@ def newcomers(pool: list[ContactCandidate], got: list[ContactCandidate]) -> list
 
 
 # Expensive refusals that belong to the target's shape and the table, so that a candidate
-# held alike meets them too; a blocked approach (an obstacle in the hand's way) and the arm
-# path (the rest of the workcell) are left out.
+# held alike meets them too; a blocked approach or a push-out stuck on another object (an
+# obstacle in the hand's way, STILL_ON_OBSTACLE) and the arm path (the rest of the workcell)
+# are left out.
 ALIKE_FAILURES = frozenset({ResultCode.STILL_COLLIDING, ResultCode.TIPS_OFF, ResultCode.FINAL_COLLISION,
                             ResultCode.JOINT_LIMITS, ResultCode.APPROACH_TOUCHES, ResultCode.FINGER_CANNOT_OPEN,
                             ResultCode.APPROACH_COLLIDES, ResultCode.APPROACH_NO_IK})
@@ -454,6 +455,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
                 grasp = timed("wrist", stages.wrist, target, real, deadline)
                 if isinstance(grasp, Rejection):
                     reject(grasp, k, real.label, True)
+                    if grasp.code in BLOCKED_WRIST:
+                        blocked.append(np.asarray(real.candidate.approach_from, float))
                     continue
                 if through == "wrist":
                     result.grasp, result.index, result.realisation = grasp, k, real.label
@@ -508,6 +511,8 @@ def walk(stages: Stages, robot: RobotModel, scene: Scene, checker: CollisionChec
 # direction for the hand cylinder.  (No IK along the way in and a colliding step were tried
 # too: they moved back the ways between two obstacles, README "How the walk orders the ways".)
 BLOCKED_APPROACH = frozenset({ResultCode.NO_DIRECTION})
+# Wrist refusals that say the same of the hand's place: the push-out ended on another object.
+BLOCKED_WRIST = frozenset({ResultCode.STILL_ON_OBSTACLE})
 W_BLOCKED = 0.3  # added to a way for each blocked approach within BLOCKED_CONE_DEG of its hand's direction
 BLOCKED_CONE_DEG = 15.0
 BLOCKED_CONE_COS = math.cos(math.radians(BLOCKED_CONE_DEG))

@@ -81,7 +81,26 @@ class Scene:
     def object_ids(self) -> list[str]:
         return [o.id for o in self.objects]
 
+    def supports(self, object_id: str) -> frozenset[str]:
+        """The ids of the objects ``object_id`` stands on: each whose top lies within
+        SUPPORT_TOL of the object's lowest point, under its footprint (bounding boxes).
 
+        What the hand meets there is the same all round the object (the table under a
+        can), unlike an object beside it; the walk tells the two apart (walk.py)."""
+        V = self.object(object_id).solid.vertices
+        lo, hi = V.min(axis=0), V.max(axis=0)
+        out = []
+        for o in self.objects:
+            if o.id == object_id:
+                continue
+            W = o.solid.vertices
+            o_lo, o_hi = W.min(axis=0), W.max(axis=0)
+            if (abs(o_hi[2] - lo[2]) <= SUPPORT_TOL and np.all(o_lo[:2] <= hi[:2]) and np.all(lo[:2] <= o_hi[:2])):
+                out.append(o.id)
+        return frozenset(out)
+
+
+SUPPORT_TOL = 5e-3  # m: an object this close under another's lowest point is what it stands on
 OVERLAP_TOL = 1e-3  # m: objects sunk this far into each other are reported (rigid objects cannot be)
 OVERLAP_POINTS = 2000  # vertices of one object tested inside another at most (evenly spread)
 

@@ -23,6 +23,7 @@ int32 STILL_COLLIDING=-36  # wrist: the push-out of eq. 3.12 did not free the ha
 int32 TIPS_OFF=-37  # wrist: the fingertips are off their contacts after the IK polish
 int32 FINAL_COLLISION=-38  # wrist: the final configuration touches something
 int32 JOINT_LIMITS=-39  # wrist: the final configuration is outside the joint limits
+int32 STILL_ON_OBSTACLE=-40  # wrist: eq. 3.12 did not free the hand and arm, which still touch another object
 int32 NO_DIRECTION=-41  # approach: no clear approach direction
 int32 APPROACH_NO_IK=-42  # approach: no IK for a step of the approach
 int32 APPROACH_TOUCHES=-43  # approach: a fingertip touches the target early

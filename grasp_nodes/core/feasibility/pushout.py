@@ -51,7 +51,7 @@ class PushConfig:
 class Iteration:
     """What one step saw before it moved: contacts on the arm and on each finger, the
     fingertip error (root sum of squares, m), the palm position (3,) and its yaw, pitch, roll
-    (rad), and the deepest penetration among the contacts (m)."""
+    (rad), the deepest penetration among the contacts (m) and the scene objects touched."""
 
     arm_contacts: int
     finger_contacts: dict[str, int]
@@ -59,6 +59,7 @@ class Iteration:
     wrist_position: np.ndarray
     wrist_ypr: np.ndarray
     depth: float = 0.0
+    objects: frozenset[str] = frozenset()
 
 
 @dataclass
@@ -75,11 +76,18 @@ class PushResult:
     def iterations(self) -> int:
         return len(self.history)
 
+    @property
+    def touching(self) -> frozenset[str]:
+        """The scene objects the robot touched where the push-out ended (its last step)."""
+        return self.history[-1].objects if self.history else frozenset()
+
     def why_not_free(self) -> str:
         """Why it ended in collision, for a rejection's reason."""
         h = self.history[-1]
         moved = self.iterations - 1  # the last step saw the collision and did not move
         where = f"{h.arm_contacts} arm and {sum(h.finger_contacts.values())} finger contacts"
+        if h.objects:
+            where += " on " + ", ".join(f"'{o}'" for o in sorted(h.objects))
         if self.stalled:
             return f"still colliding after {moved} iterations, {h.depth * 1000:.1f} mm deep and no longer falling ({where})"
         return f"still colliding after {moved} iterations ({where})"
@@ -123,7 +131,8 @@ def step(robot: RobotModel, checker: CollisionChecker, q: np.ndarray, target_cen
         else:
             counts[f] += 1
     record = Iteration(arm, counts, float(np.linalg.norm(dx)), T_palm[:3, 3].copy(), rpy_from_matrix(T_palm[:3, :3])[::-1],
-                       max((c.depth for c in contacts), default=0.0))
+                       max((c.depth for c in contacts), default=0.0),
+                       frozenset(c.other for c in contacts if not c.self_collision))
     if not contacts:
         return q, record, True
     # External torques: contact forces through the link Jacobians (eq. 3.2) ...  A contact

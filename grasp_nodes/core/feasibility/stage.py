@@ -156,7 +156,11 @@ def feasible_grasp(robot: RobotModel, scene: Scene, checker: CollisionChecker, o
                 return WristGrasp(q, current, q0, T, pushes, err, adjusted)
             last = bad
         elif not pushed.free:
-            last = Rejection("wrist", ResultCode.STILL_COLLIDING, pushed.why_not_free())
+            # Stuck on another object (not the target, not what it stands on): the same
+            # contacts held from elsewhere may clear it, so the walk keeps it apart (walk.py).
+            on_obstacle = pushed.touching - {object_id} - scene.supports(object_id)
+            last = Rejection("wrist", ResultCode.STILL_ON_OBSTACLE if on_obstacle else ResultCode.STILL_COLLIDING,
+                             pushed.why_not_free())
         else:
             last = Rejection("wrist", ResultCode.TIPS_OFF, f"fingertips {err * 1000:.1f} mm off their contacts after the IK polish")
         # 3.4: turn the grasp plane towards the first-joint plane of where the wrist went.
