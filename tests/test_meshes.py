@@ -384,6 +384,49 @@ def test_a_pen_lying_is_held_alike_at_every_yaw(tmp_path, robot):
     assert best[0] > 0.04  # along the pen's length, not across a facet
 
 
+def test_a_pepper_mills_search_spends_its_budget_on_sets_its_planes_can_fill(tmp_path, robot):
+    """A 55 x 160 mm pepper mill of 32 sections standing on the table (a waisted body of
+    revolution, 320 triangles): every facet is a patch of its own, a strip 5.4 mm wide (2 x
+    27.5 mm x sin(pi / 32), by hand) and up to 50 mm long.  Sets of three strips on different
+    columns are bounded by the strips' lengths, yet a grasp plane through three columns cuts
+    at least one of them across: the search spent its 400 sets on those and ranked first
+    7.6 mm regions, a strip's width cut at 45 degrees (5.4 mm / sin 45 degrees, by hand), and
+    the walk found no way to hold any of them.  Bounded by their grasp planes before they are
+    solved, such sets wait their turn: the best candidate beats the two fingers on one bottom
+    facet against the thumb on the opposite one (solved for those patches alone), its points
+    lie on the mill and the independent LP holds it."""
+    from grasp_nodes.core.stability.synthesizer import patch_grouping
+
+    profile = [(0, 0), (0.0275, 0), (0.0275, 0.05), (0.02, 0.09), (0.026, 0.13), (0.015, 0.16), (0, 0.16)]
+    mill = trimesh.creation.revolve(np.array(profile), sections=32)
+    mill.export(str(tmp_path / "mill.stl"))
+    path = write_scene(tmp_path, HEAD + """  - id: mill
+    shape: mesh
+    file: mill.stl
+    pose: {xyz: [0.6, 0.0, 0.4005], rpy: [0, 0, 0.3]}
+""")
+    scene = load_scene(path, robot.lower, robot.upper)
+    grouping = patch_grouping(scene, "mill")
+    assert grouping.n_faces == 130 and grouping.spreads[:130].max() < 1e-6  # planar facets (to rounding)
+    result = synthesize(scene, "mill", R)
+    best = result.candidates[0]
+    across = 2 * 0.0275 * math.sin(math.pi / 32) / math.sin(math.pi / 4)
+    assert best.smallest_region > 2.5 * across  # was 7.6 mm: one strip cut across at 45 degrees
+    # Two fingers on a facet of the upright bottom band, the thumb on the one opposite.
+    N = grouping.normals
+    bottom = [f for f in range(grouping.n_faces) if abs(N[f][2]) < 1e-6]
+    assert len(bottom) == 32
+    side = bottom[0]
+    facing = min(bottom, key=lambda f: N[f] @ N[side])
+    pinch = synthesize(scene, "mill", R, faces=(side, side, facing)).candidates
+    assert pinch and best.smallest_region >= pinch[0].smallest_region
+    T = scene.object("mill").T_world_object
+    world = trimesh.Trimesh(np.asarray(mill.vertices) @ T[:3, :3].T + T[:3, 3], mill.faces)
+    _, d, _ = trimesh.proximity.closest_point(world, best.points)
+    assert d.max() < 1e-6
+    assert equilibrium_by_linprog(best.points, best.normals, scene.friction, margin=0.9)
+
+
 def test_a_beads_search_counts_no_mapping_beyond_the_hands_span(tmp_path, robot):
     """A 10 mm bead of 1280 triangles on the table: the search finds no candidate on its faces,
     then searches its rims over the sets holding a rim patch.  The sets of face patches alone,

@@ -16,6 +16,7 @@ import math
 import os
 import time
 from bisect import bisect_right
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import permutations
 
@@ -756,6 +757,7 @@ SEALED_KEY = ("patches in a pocket closed all round (no line out of a fingertip 
 GEOMETRY_FAILED = "patches whose blocked set the 2-D geometry could not work out (taken as unreachable)"
 WIDENED = "search again over twice as many of the largest patches, the first finding none (bounded search)"
 WIDEN_CAPS = 2  # how many times as many of the largest patches the second search takes
+MAX_BOUNDED_SETS = 4  # sets bounded by their grasp planes before solving, at most, per set of the budget
 SOLVE_REFUSALS = (TIPS_OVERLAP, NO_PLANE_CUTS, PATCH_BULGES, SETTLED_SINKS, NO_SURFACE)
 
 
@@ -1200,6 +1202,9 @@ class _SetQueue:
                 enumerations[key] = self.enum
         self._count_refused(self.enum.refused)  # what earlier requests' tiers refused counts in this one too
         self.bounds, self.sets = self.enum.bounds, self.enum.sets  # shared: a tier merged in shows in both
+        # (preferred, set) -> (its _SetSolution, whether made just now), given by the search
+        self.solution_of: Callable[[bool, tuple[int, ...]], tuple[_SetSolution, bool]] | None = None
+        self.made = 0  # solutions made by _planes_bound in this request
 
     def _count_refused(self, n: int) -> None:
         if n:
@@ -1293,8 +1298,44 @@ class _SetQueue:
                     self.pos[preferred] += 1
                     self.requeue(preferred, patches, tight, bound)
                     continue
+            planes = self._planes_bound(preferred, patches)
+            if planes is not None and planes < bound - 1e-12:
+                # Its grasp planes' bound, lower: it waits for its turn by that, uncounted.
+                if from_list:
+                    self.pos[preferred] += 1
+                else:
+                    heapq.heappop(heap)
+                if planes > -math.inf:
+                    self.requeue(preferred, patches, planes, loose)
+                else:
+                    self.result.weed(NO_PLANE_CUTS)
+                continue
             self._top = (preferred, from_list)
             return bound, patches, loose
+
+    def _planes_bound(self, preferred: bool, patches: tuple[int, ...]) -> float | None:
+        """The bound of a set not yet taken in this request from its grasp planes (its
+        :class:`_SetSolution` made, see there), -inf when no plane cuts all three patches,
+        or None once MAX_BOUNDED_SETS times the budget have been made so (then sets come up
+        by their patches' bounds alone, as taking them counts against the budget).
+
+        On a faceted surface of revolution the patches are long strips, and the sets of
+        three strips on different columns are bounded by the strips' lengths, while a plane
+        cuts at least one of them across: a 55 mm pepper mill's best three-column sets have
+        50 mm bounds and 7.6 mm regions, the two fingers on one strip against the thumb
+        opposite 25 mm bounds and 13 mm regions, and the budget went on the former.  A set's
+        planes are known before it is solved; only solving counts against the budget."""
+        if self.solution_of is None or self.made >= MAX_BOUNDED_SETS * self.cfg.max_solved_sets:
+            return None
+        if self.ctx.spreads[list(patches)].max() > 0 or self.ctx.rims[list(patches)].any():
+            # Curved patches are searched within a slack of their whole patches' bound
+            # (SynthesisConfig.curved_region_slack): their order stays that bound's.
+            return None
+        solution, fresh = self.solution_of(preferred, patches)
+        self.made += fresh
+        if solution.found:  # solved in an earlier request: its candidates are pooled when it is taken
+            return None
+        return solution.bound
 
     def _skip_refused(self, preferred: bool) -> int:
         """Move the group's place in its list past the sets holding a patch already refused
@@ -1515,6 +1556,15 @@ def _best_first(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, fa
 
     queue = _SetQueue(ctx, diameters, cfg, result, reachable, faces, deadline, rims_only=rims_only,
                       enumerations=enumerations, widen=widen)
+
+    def solution_of(preferred: bool, canonical: tuple[int, ...]) -> tuple[_SetSolution, bool]:
+        solution = solved.get(canonical)
+        if solution is not None:
+            return solution, False
+        solution = solved[canonical] = _SetSolution(canonical, 0 if preferred else 1, ctx)
+        return solution, True
+
+    queue.solution_of = solution_of
 
     def mappings_of(canonical) -> list[tuple[int, int, int]]:
         if faces is not None:
