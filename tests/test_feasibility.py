@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yourdfpy
-from conftest import REPO
+from conftest import REPO, TABLE_SCENE
 from independent import surface_points
 
 from grasp_nodes.core.collision import CollisionChecker
@@ -288,21 +288,11 @@ def test_a_stalled_push_out_gives_up_early_and_a_free_one_is_untouched(robot):
         assert np.array_equal(free[0].q, free[1].q)
 
 
-CAN_SCENE = """name: can
-friction: 0.5
-robot:
-  base: {{xyz: [0, 0, 0], rpy: [0, 0, 0]}}
-  start: [0, 1.5708, -1.5708, 0, 0, 0]
-objects:
-  - id: table
-    shape: box
-    size: [0.6, 1.0, 0.05]
-    pose: {{xyz: [0.75, 0, 0.375], rpy: [0, 0, 0]}}
-  - id: can
+CAN_SCENE = TABLE_SCENE + """  - id: can
     shape: mesh
     file: can.stl
-    pose: {{xyz: [0.5599, 0.0508, 0.46], rpy: [0, 0, 1.3437]}}
-{box}"""
+    pose: {xyz: [0.5599, 0.0508, 0.46], rpy: [0, 0, 1.3437]}
+"""
 CAN_BOX = """  - id: box
     shape: box
     size: [0.05, 0.05, 0.1]
@@ -324,7 +314,7 @@ def test_a_push_out_stuck_on_an_object_beside_the_target_says_so(tmp_path, robot
     trimesh.creation.cylinder(radius=0.033, height=0.12, sections=128).export(str(tmp_path / "can.stl"))
     scenes = {}
     for key, box in (("bare", ""), ("box", CAN_BOX)):
-        (tmp_path / f"{key}.yaml").write_text(CAN_SCENE.format(box=box))
+        (tmp_path / f"{key}.yaml").write_text(CAN_SCENE + box)
         scenes[key] = load_scene(tmp_path / f"{key}.yaml", robot.lower, robot.upper)
     assert scenes["box"].supports("can") == {"table"}
     best = synthesize(scenes["bare"], "can", robot.fingertip_radius).candidates[0]
