@@ -60,3 +60,32 @@ def test_contacts_picture_of_a_mesh_is_written(tmp_path, robot):
 
     img = matplotlib.image.imread(str(png))
     assert img.shape[0] > 300 and img.shape[1] > 1000
+
+
+def test_a_no_plan_picture_gives_its_reason_in_whole_words(robot, default_scene, tmp_path, monkeypatch):
+    """The title of a `grasp plan --png` without a plan names the stage and the reason, cut
+    at a word with " ..." when it is long (it was cut at 60 characters: "(12 reached the )"),
+    and the picture is drawn without a legend of nothing (matplotlib warned of it)."""
+    import warnings
+
+    import grasp_nodes.viz.plan_plot as plan_plot
+    from grasp_nodes.core.errors import ResultCode
+    from grasp_nodes.core.types import PlanResult
+
+    message = ("no way to hold any of 2 candidates survived (12 reached the wrist stage); last: still colliding "
+               "after 50 iterations, 15.3 mm deep and no longer falling (0 arm and 1 finger contacts on 'box')")
+    result = PlanResult(default_scene.name, "block_a", ResultCode.PLANNING_FAILED, message, stage="wrist")
+    titles = []
+
+    def keep(fig, png, dpi):
+        titles.append(fig._suptitle.get_text())
+        return png
+
+    monkeypatch.setattr(plan_plot, "save_figure", keep)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        plan_plot.draw_plan(robot, default_scene, result, tmp_path / "p.png")
+    (title,) = titles
+    said = title.split("no plan (wrist: ", 1)[1].rsplit(")", 1)[0]
+    assert said.endswith(" ...") and message.startswith(said[:-4]) and message[len(said) - 4] == " "
+    assert len(said) <= 90

@@ -4,6 +4,7 @@ approach and the arm path, from three views, and a close-up of the hand at the g
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -93,10 +94,11 @@ def draw_plan(robot, scene, result, png: str | Path) -> Path:
         ax.set_box_aspect((1, 1, 1))
         orient(ax, elev, azim)
         ax.set_title(name)
-        if k == 0:
+        if k == 0 and ax.get_legend_handles_labels()[0]:  # no plan: nothing labelled to list
             ax.legend(fontsize=7, loc="upper left")
     if closeup:
         _closeup(fig.add_subplot(1, panes, panes, projection="3d"), robot, scene, result)
-    status = "plan found" if result.ok else f"no plan ({result.stage}: {result.message[:60]})"
+    # whole words: a reason cut mid-phrase reads as another reason
+    status = "plan found" if result.ok else f"no plan ({result.stage}: {textwrap.shorten(result.message, 90, placeholder=' ...')})"
     fig.suptitle(f"scene '{scene.name}', target '{result.object_id}': {status}; grey start, blue grasp")
     return save_figure(fig, png, dpi=80)
