@@ -69,6 +69,7 @@ class Scene:
     start_arm: np.ndarray
     objects: list[SceneObject]
     notes: list[str] = field(default_factory=list)  # what loading found odd but usable (see scene_warnings)
+    _supports: dict[str, frozenset[str]] = field(default_factory=dict, repr=False, compare=False)  # supports(), once an object
 
     def object(self, object_id: str) -> SceneObject:
         """The object with this id; InvalidRequestError names the ids that exist."""
@@ -86,7 +87,10 @@ class Scene:
         SUPPORT_TOL of the object's lowest point, under its footprint (bounding boxes).
 
         What the hand meets there is the same all round the object (the table under a
-        can), unlike an object beside it; the walk tells the two apart (walk.py)."""
+        can), unlike an object beside it; the walk tells the two apart (walk.py).  Asked at
+        every push-out that ends in collision, it is worked out once per object."""
+        if object_id in self._supports:
+            return self._supports[object_id]
         V = self.object(object_id).solid.vertices
         lo, hi = V.min(axis=0), V.max(axis=0)
         out = []
@@ -97,7 +101,8 @@ class Scene:
             o_lo, o_hi = W.min(axis=0), W.max(axis=0)
             if (abs(o_hi[2] - lo[2]) <= SUPPORT_TOL and np.all(o_lo[:2] <= hi[:2]) and np.all(lo[:2] <= o_hi[:2])):
                 out.append(o.id)
-        return frozenset(out)
+        self._supports[object_id] = frozenset(out)
+        return self._supports[object_id]
 
 
 SUPPORT_TOL = 5e-3  # m: an object this close under another's lowest point is what it stands on

@@ -1558,6 +1558,7 @@ def _best_first(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, fa
                       enumerations=enumerations, widen=widen)
 
     def solution_of(preferred: bool, canonical: tuple[int, ...]) -> tuple[_SetSolution, bool]:
+        # (the set's solution, whether made just now); made once per scene (``solved``)
         solution = solved.get(canonical)
         if solution is not None:
             return solution, False
@@ -1603,9 +1604,7 @@ def _best_first(ctx: _Context, cfg: SynthesisConfig, result: SynthesisResult, fa
         # with planes left waiting goes back into the queue by their bound, and keeps its
         # bound by whole patches (``loose``, which the curved slack reads).
         nonlocal budget
-        solution = solved.get(canonical)
-        if solution is None:
-            solution = solved[canonical] = _SetSolution(canonical, group.priority, ctx)
+        solution, _ = solution_of(group.preferred, canonical)
         new = solution.advance(group.floor())
         if canonical not in group.taken:  # first time up in this request: what earlier requests solved too
             group.taken[canonical] = loose
